@@ -1,0 +1,1 @@
+"""The FastAPI mission server, its mission runner and the `seek` command line."""

@@ -1,0 +1,1 @@
+"""The `seek` command line (typer); one module per command group."""

@@ -1,0 +1,33 @@
+"""The `seek` command line: one typer app, one sub-app per command group.
+
+Heavy libraries (torch, pybullet, viser, sqlmodel) are imported inside commands, so
+`seek --help` stays fast.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import typer
+
+from server.cli import site as site_cli
+
+app = typer.Typer(
+    name="seek",
+    help="SEEK mission server: semantic object search for inspection robots (RSS 2024).",
+    no_args_is_help=True,
+    add_completion=False,
+)
+app.add_typer(site_cli.app, name="site")
+
+
+@app.callback()
+def _main(verbose: bool = typer.Option(False, "--verbose", "-v", help="Log debug output.")) -> None:
+    logging.basicConfig(
+        level=logging.DEBUG if verbose else logging.WARNING,
+        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
+    )
+
+
+if __name__ == "__main__":
+    app()

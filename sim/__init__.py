@@ -1,0 +1,1 @@
+"""pybullet simulation of the robot, its world and its sensors."""

@@ -1,0 +1,1 @@
+"""Persistence: site files, SQLModel tables, engine and CRUD."""
