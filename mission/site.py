@@ -27,7 +27,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 from shapely.geometry import Point, Polygon
 from shapely.validation import explain_validity
 
-SCHEMA_ID = "seek.site/v1"
+SCHEMA_ID: Literal["seek.site/v1"] = "seek.site/v1"
 MAX_FILE_BYTES = 50 * 1024 * 1024
 MAX_JSON_DEPTH = 32
 
@@ -195,8 +195,11 @@ class Site(_Strict):
         if self.floors and room.floor is None:
             return self.floors[0]
         if room.polygon is None and room.center is not None and room.size is not None:
-            return Floor(id=room.floor or "F0", elevation=room.center[2] - room.size[2] / 2,
-                         height=room.size[2])
+            return Floor(
+                id=room.floor or "F0",
+                elevation=room.center[2] - room.size[2] / 2,
+                height=room.size[2],
+            )
         return Floor(id=room.floor or "F0")
 
     def to_json(self, indent: int | None = 2) -> str:

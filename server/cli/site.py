@@ -42,7 +42,11 @@ def validate(
             )
         else:
             for issue in exc.issues:
-                _err.print(f"[red]{issue.level}[/red] {issue.where}: {issue.message}", markup=True, highlight=False)
+                _err.print(
+                    f"[red]{issue.level}[/red] {issue.where}: {issue.message}",
+                    markup=True,
+                    highlight=False,
+                )
             _err.print(f"{file}: invalid ({sum(i.level == 'error' for i in exc.issues)} errors)")
         raise typer.Exit(1) from None
     warnings = [i for i in check_site(site) if i.level == "warning"]

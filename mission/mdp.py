@@ -1,0 +1,159 @@
+"""The semantic-guided global planner's MDP and its value iteration (paper, IV.C and V.C).
+
+States are the rooms V2 plus an absorbing goal state X^G ("target found"). From room i
+the actions are Move(j) for every other room j and Search(i), so |U| = 2|V2| (less the
+move to itself). Costs come from the DSG look-up table (`RoomCosts`): Move(j) costs the
+travel distance from i's anchor to j's anchor, Search(i) the length of i's coverage tour.
+Transitions to the goal come from the room belief P(y_G):
+
+- Search(i) reaches the goal with q_s(i) = p_i * p_detect, else the robot stays in i;
+- Move(j) reaches the goal on entry with q_m(j) = p_j * p_visible_j when j has not been
+  visited yet in this mission, else the robot is in j. The RSN's p_visible is "how easy it
+  is to find y_G when entering a room for the first time" (paper, V.B), so a room already
+  entered reveals nothing more on re-entry (q_m = 0); without this, the stationary MDP
+  would value bouncing between two doorways as a string of fresh independent looks.
+
+Choices where the paper is silent (each a field of `MdpParams`):
+
+- `move_reveals=True`: entering a room can reveal the target (the RSN's "probability of
+  finding it without searching the room" is exactly this); with False only searches can.
+- `discount=1.0`: costs are metres, so the cost-to-go is an undiscounted expected distance
+  (a stochastic shortest path problem). It is well posed because every cost is positive and
+  `p_floor` keeps a proper policy available; a discount below 1 is allowed.
+- `p_floor=1e-3`: no room's probability is taken below this, so an all-zero belief (an
+  object the RSN thinks exists nowhere) still yields a finite, coverage-like policy.
+- The belief is held fixed inside one solve (the MDP is stationary, as in the paper); the
+  receding horizon re-solves it after every global action with the updated belief, which
+  is what stops the robot searching the same room again.
+
+With the belief fixed, repeating Search(i) until success costs s_i / q_s(i) in
+expectation; we use that closed form for the search branch so value iteration only has to
+propagate the move structure:  J(i) = min( s_i / q_s(i),  min_j c_ij + (1 - q_m(j)) J(j) ).
+This is the same fixed point as iterating the search self-loop, reached in far fewer sweeps.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mission.actions import GlobalAction, Move, Search
+from mission.belief import RoomBelief
+from mission.scene_graph import RoomCosts
+
+
+@dataclass(frozen=True)
+class MdpParams:
+    """Knobs of the global MDP; defaults are the paper's formulation with our choices."""
+
+    p_detect: float = 0.9
+    move_reveals: bool = True
+    discount: float = 1.0
+    p_floor: float = 1e-3
+    tolerance: float = 1e-6
+    max_iterations: int = 10_000
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.p_detect <= 1.0:
+            raise ValueError(f"p_detect must be in (0, 1], got {self.p_detect}")
+        if not 0.0 < self.discount <= 1.0:
+            raise ValueError(f"discount must be in (0, 1], got {self.discount}")
+        if not 0.0 < self.p_floor < 1.0:
+            raise ValueError(f"p_floor must be in (0, 1), got {self.p_floor}")
+
+
+@dataclass(frozen=True)
+class GlobalPolicy:
+    """pi^g: the action for every room, its cost-to-go J, and how the solve went."""
+
+    actions: dict[str, GlobalAction]
+    values: dict[str, float]
+    iterations: int
+    residual: float
+    solve_ms: float = 0.0
+    q_values: dict[str, dict[str, float]] = field(default_factory=dict)
+
+    def route(self, start: str, max_len: int | None = None) -> list[str]:
+        """Rooms the policy visits from `start` if nothing is found, up to its first search."""
+        route = [start]
+        seen = {start}
+        cur = start
+        limit = max_len or len(self.actions) + 1
+        while len(route) <= limit:
+            a = self.actions[cur]
+            if isinstance(a, Search):
+                break
+            cur = a.room
+            route.append(cur)
+            if cur in seen:
+                break
+            seen.add(cur)
+        return route
+
+
+def value_iteration(
+    costs: RoomCosts,
+    belief: RoomBelief,
+    params: MdpParams = MdpParams(),
+    visited: frozenset[str] | set[str] = frozenset(),
+) -> GlobalPolicy:
+    """Solve the room MDP for the current belief; returns the greedy policy and J.
+
+    `visited` are the rooms already entered this mission (no reveal on re-entry).
+    """
+    t0 = time.perf_counter()
+    if tuple(belief.rooms) != tuple(costs.rooms):
+        order = [belief.index(r) for r in costs.rooms]
+        p = np.array([belief.p[i] for i in order])
+        v = np.array([belief.p_visible[i] for i in order])
+    else:
+        p = np.asarray(belief.p, dtype=float)
+        v = np.asarray(belief.p_visible, dtype=float)
+    n = len(costs.rooms)
+    p = np.clip(p, params.p_floor, 1.0)
+    q_s = np.clip(p * params.p_detect, params.p_floor * params.p_detect, 1.0)
+    q_m = p * v if params.move_reveals else np.zeros(n)
+    if visited:
+        q_m = np.where([r in visited for r in costs.rooms], 0.0, q_m)
+    gamma = params.discount
+    search_cost = np.maximum(costs.search, 1e-6)
+    # Search branch, closed form of the self-loop (see module docstring).
+    j_search = search_cost / (1.0 - gamma * (1.0 - q_s))
+    travel = np.array(costs.travel, dtype=float)
+    np.fill_diagonal(travel, np.inf)
+    travel[~np.isfinite(travel)] = np.inf
+    stay = gamma * (1.0 - q_m)
+    J = j_search.copy()
+    residual = math.inf
+    it = 0
+    for it in range(1, params.max_iterations + 1):  # noqa: B007
+        move_q = travel + (stay * J)[None, :]
+        J_new = np.minimum(j_search, move_q.min(axis=1))
+        residual = float(np.max(np.abs(J_new - J)))
+        J = J_new
+        if residual <= params.tolerance * max(1.0, float(np.max(J))):
+            break
+    move_q = travel + (stay * J)[None, :]
+    best_move = move_q.argmin(axis=1)
+    actions: dict[str, GlobalAction] = {}
+    values: dict[str, float] = {}
+    q_values: dict[str, dict[str, float]] = {}
+    for i, room in enumerate(costs.rooms):
+        mv = float(move_q[i, best_move[i]]) if n > 1 else math.inf
+        if j_search[i] <= mv:
+            actions[room] = Search(room)
+        else:
+            actions[room] = Move(costs.rooms[int(best_move[i])])
+        values[room] = float(J[i])
+        q_values[room] = {"search": float(j_search[i]), "move": mv}
+    return GlobalPolicy(
+        actions=actions,
+        values=values,
+        iterations=it,
+        residual=residual,
+        solve_ms=(time.perf_counter() - t0) * 1000.0,
+        q_values=q_values,
+    )

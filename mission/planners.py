@@ -1,0 +1,294 @@
+"""Global planners behind one interface: SEEK and the paper's baselines (section VI-A).
+
+A planner maps the planning problem (rooms, labels, cost table, target) and the search
+state (current room, belief, rooms visited and searched) to the next global action. The
+episode simulator and the mission executor call `plan` after every global action, so
+every planner runs in a receding-horizon loop; only SEEK uses the belief.
+
+- `seek`: value iteration on the room MDP (`mission.mdp`), action of the current room.
+- `room_coverage`: search the current room if not yet searched, else move to the nearest
+  unsearched room (no semantics).
+- `random`: rooms in a random order (seeded per episode), each moved to and searched.
+- `semantic_utility`: the unsearched room maximising 1 / (dist_sem(y_G, room) * dist(x, room))
+  (after Chen et al. 2023), dist_sem an injected text-embedding distance; then search it.
+- `oracle`: knows the nearest instance and goes straight to it (the SPL = 1 reference).
+
+`PLANNERS` is a plain dict from name to a factory taking a `PlannerContext`.
+
+`advance_state` is the one place where a global action's outcome becomes evidence: every
+room entered for the first time is a miss at p_visible (later re-entries add nothing, as
+in the MDP), a search without a sighting is a miss at p_detect, a sighting makes its room
+certain. The episode simulator and the mission executor both call it.
+"""
+
+from __future__ import annotations
+
+import random as _random
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from mission.actions import GlobalAction, Move, Search
+from mission.belief import RoomBelief, update_entered, update_searched, update_seen
+from mission.mdp import GlobalPolicy, MdpParams, value_iteration
+from mission.scene_graph import RoomCosts, SceneGraph
+
+SemanticDistance = Callable[[str, str], float]
+
+
+@dataclass(frozen=True)
+class PlanningProblem:
+    """What does not change during a mission: rooms, their labels, costs, the target."""
+
+    target: str
+    rooms: tuple[str, ...]
+    labels: tuple[str, ...]
+    costs: RoomCosts
+
+    @classmethod
+    def from_graph(cls, graph: SceneGraph, target: str) -> PlanningProblem:
+        costs = graph.room_costs()
+        return cls(target, costs.rooms, tuple(graph.room_label(r) for r in costs.rooms), costs)
+
+    def label(self, room: str) -> str:
+        return self.labels[self.rooms.index(room)]
+
+
+@dataclass(frozen=True)
+class SearchState:
+    """Where the robot is and what it has learned so far in this mission."""
+
+    room: str
+    belief: RoomBelief
+    visited: frozenset[str] = frozenset()
+    searched: frozenset[str] = frozenset()
+    node: str | None = None
+    step: int = 0
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A planner's answer: the next action, and for SEEK the whole policy."""
+
+    action: GlobalAction
+    policy: GlobalPolicy | None = None
+    plan_ms: float = 0.0
+
+
+class Planner(Protocol):
+    """Anything that picks the next global action."""
+
+    name: str
+
+    def plan(self, problem: PlanningProblem, state: SearchState) -> Plan: ...
+
+
+@dataclass(frozen=True)
+class PlannerContext:
+    """What a planner factory may be given (per episode or mission).
+
+    seed: for planners with randomness (Random).
+    semantic_distance: (object label, room label) -> distance in embedding space.
+    oracle_goal: (room id, node id) of the nearest instance, for the Oracle only.
+    mdp: SEEK's MDP parameters.
+    """
+
+    seed: int = 0
+    semantic_distance: SemanticDistance | None = None
+    oracle_goal: tuple[str, str] | None = None
+    mdp: MdpParams = field(default_factory=MdpParams)
+
+
+class PlannerUnavailable(RuntimeError):
+    """The planner cannot run here (e.g. it needs an endpoint or ground truth it lacks)."""
+
+
+def _timed(fn: Callable[[], tuple[GlobalAction, GlobalPolicy | None]]) -> Plan:
+    t0 = time.perf_counter()
+    action, policy = fn()
+    return Plan(action, policy, (time.perf_counter() - t0) * 1000.0)
+
+
+@dataclass
+class SeekPlanner:
+    """SEEK's semantic-guided global planner: value iteration, receding horizon."""
+
+    params: MdpParams = field(default_factory=MdpParams)
+    name: str = "seek"
+
+    def plan(self, problem: PlanningProblem, state: SearchState) -> Plan:
+        def solve() -> tuple[GlobalAction, GlobalPolicy | None]:
+            policy = value_iteration(problem.costs, state.belief, self.params, state.visited)
+            return policy.actions[state.room], policy
+
+        return _timed(solve)
+
+
+def _nearest_unsearched(problem: PlanningProblem, state: SearchState) -> str | None:
+    i = problem.rooms.index(state.room)
+    best, best_d = None, np.inf
+    for j, r in enumerate(problem.rooms):
+        if r in state.searched or r == state.room:
+            continue
+        d = float(problem.costs.travel[i, j])
+        if d < best_d:
+            best, best_d = r, d
+    return best
+
+
+def _search_or(problem: PlanningProblem, state: SearchState, nxt: str | None) -> GlobalAction:
+    if state.room not in state.searched:
+        return Search(state.room)
+    if nxt is None:
+        # Everything has been searched once: start another sweep from the nearest room.
+        others = [r for r in problem.rooms if r != state.room]
+        if not others:
+            return Search(state.room)
+        i = problem.rooms.index(state.room)
+        nxt = min(others, key=lambda r: float(problem.costs.travel[i, problem.rooms.index(r)]))
+    return Move(nxt)
+
+
+@dataclass
+class RoomCoveragePlanner:
+    """Greedy coverage: search here, then the nearest room not yet searched."""
+
+    name: str = "room_coverage"
+
+    def plan(self, problem: PlanningProblem, state: SearchState) -> Plan:
+        nxt = _nearest_unsearched(problem, state)
+        return _timed(lambda: (_search_or(problem, state, nxt), None))
+
+
+@dataclass
+class RandomPlanner:
+    """Rooms in a random order fixed per episode (seeded); each is moved to and searched."""
+
+    seed: int = 0
+    name: str = "random"
+    _order: list[str] | None = None
+
+    def plan(self, problem: PlanningProblem, state: SearchState) -> Plan:
+        def pick() -> tuple[GlobalAction, GlobalPolicy | None]:
+            if self._order is None:
+                self._order = list(problem.rooms)
+                _random.Random(self.seed).shuffle(self._order)
+            nxt = next(
+                (r for r in self._order if r not in state.searched and r != state.room), None
+            )
+            return _search_or(problem, state, nxt), None
+
+        return _timed(pick)
+
+
+@dataclass
+class SemanticUtilityPlanner:
+    """Chen et al. 2023 adapted to rooms: maximise 1 / (dist_sem * dist) over unsearched rooms."""
+
+    semantic_distance: SemanticDistance
+    name: str = "semantic_utility"
+    eps: float = 1e-6
+
+    def plan(self, problem: PlanningProblem, state: SearchState) -> Plan:
+        def pick() -> tuple[GlobalAction, GlobalPolicy | None]:
+            i = problem.rooms.index(state.room)
+            best, best_u = None, -1.0
+            for j, r in enumerate(problem.rooms):
+                if r in state.searched or r == state.room:
+                    continue
+                d_sem = max(self.semantic_distance(problem.target, problem.labels[j]), self.eps)
+                d_geo = max(float(problem.costs.travel[i, j]), self.eps)
+                u = 1.0 / (d_sem * d_geo)
+                if u > best_u:
+                    best, best_u = r, u
+            return _search_or(problem, state, best), None
+
+        return _timed(pick)
+
+
+@dataclass
+class OraclePlanner:
+    """Knows the nearest instance (room, node) and moves straight to it."""
+
+    goal: tuple[str, str]
+    name: str = "oracle"
+
+    def plan(self, problem: PlanningProblem, state: SearchState) -> Plan:
+        room, node = self.goal
+        return _timed(lambda: (Move(room, goal_node=node), None))
+
+
+def advance_state(
+    state: SearchState,
+    action: GlobalAction,
+    rooms_entered: list[str],
+    p_detect: float,
+    seen_in: str | None = None,
+    node: str | None = None,
+) -> SearchState:
+    """The search state after `action`: rooms entered in order, and where the target was seen.
+
+    `rooms_entered` lists the rooms the robot entered while executing the action (in order,
+    its final room last); `seen_in` is the room of a confirmed sighting, if any.
+    """
+    b = state.belief
+    visited = set(state.visited) | {state.room}
+    room = state.room
+    for r in rooms_entered:
+        if r not in visited and r != seen_in:
+            b = update_entered(b, r)
+        visited.add(r)
+        room = r
+    searched = set(state.searched)
+    if isinstance(action, Search) and seen_in != action.room:
+        b = update_searched(b, action.room, p_detect)
+        searched.add(action.room)
+    elif isinstance(action, Search):
+        searched.add(action.room)
+    if seen_in is not None:
+        b = update_seen(b, seen_in)
+    return SearchState(
+        room=room,
+        belief=b,
+        visited=frozenset(visited),
+        searched=frozenset(searched),
+        node=node if node is not None else state.node,
+        step=state.step + 1,
+    )
+
+
+def _make_seek(ctx: PlannerContext) -> Planner:
+    return SeekPlanner(ctx.mdp)
+
+
+def _make_semantic_utility(ctx: PlannerContext) -> Planner:
+    if ctx.semantic_distance is None:
+        raise PlannerUnavailable("semantic_utility needs a semantic distance (the text encoder)")
+    return SemanticUtilityPlanner(ctx.semantic_distance)
+
+
+def _make_oracle(ctx: PlannerContext) -> Planner:
+    if ctx.oracle_goal is None:
+        raise PlannerUnavailable("oracle needs the ground-truth nearest instance")
+    return OraclePlanner(ctx.oracle_goal)
+
+
+PLANNERS: dict[str, Callable[[PlannerContext], Planner]] = {
+    "seek": _make_seek,
+    "room_coverage": lambda ctx: RoomCoveragePlanner(),
+    "random": lambda ctx: RandomPlanner(ctx.seed),
+    "semantic_utility": _make_semantic_utility,
+    "oracle": _make_oracle,
+}
+
+
+def make_planner(name: str, ctx: PlannerContext) -> Planner:
+    """Build a planner by name; KeyError lists the known names."""
+    try:
+        factory = PLANNERS[name]
+    except KeyError:
+        raise KeyError(f"unknown method {name!r}; known: {', '.join(sorted(PLANNERS))}") from None
+    return factory(ctx)
