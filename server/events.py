@@ -1,0 +1,255 @@
+"""Per-mission event bus: ordered, persisted, replayable Contract-4 events.
+
+A running mission publishes events from its worker thread. Each gets the next `seq` of its
+mission, is kept in memory while the mission runs (so a subscriber that joins late replays
+from seq 0 without touching the database, then follows live), and is written to storage in
+small batches (at least every `flush_seconds`, at every global step, and at the end). A
+subscriber to a mission that is not running in this process reads storage instead, polling
+until the mission's `result` event (the last one of every mission) has been read.
+
+Subscribers are asyncio coroutines on the server's event loop; publishers are threads. The
+bridge is `loop.call_soon_threadsafe(asyncio.Event.set)`, so publishing never blocks on a
+slow client and a slow client never blocks a mission.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import threading
+import time
+from collections.abc import AsyncIterator, Callable
+from dataclasses import dataclass, field
+from typing import Any, Literal, get_args
+
+log = logging.getLogger(__name__)
+
+EventType = Literal["state", "pose", "policy", "belief", "detection", "controller", "result"]
+EVENT_TYPES: frozenset[str] = frozenset(get_args(EventType))
+FIRST_SEQ = 1
+"""Events of a mission are numbered 1, 2, 3, ... (storage's `last_seq` 0 means none yet)."""
+TERMINAL_STATUSES: frozenset[str] = frozenset({"succeeded", "failed", "cancelled", "interrupted"})
+
+Event = dict[str, Any]
+PersistFn = Callable[[str, list[Event]], None]
+ReadFn = Callable[[str, int], list[Event]]
+"""`(mission_id, after_seq)`: stored events with seq > after_seq, in order."""
+
+
+def make_event(mission_id: str, seq: int, type_: str, payload: dict[str, Any]) -> Event:
+    """One Contract-4 event: `{"type", "mission_id", "seq", "t", "payload"}`."""
+    if type_ not in EVENT_TYPES:
+        raise ValueError(f"unknown event type {type_!r}; expected one of {sorted(EVENT_TYPES)}")
+    return {
+        "type": type_,
+        "mission_id": mission_id,
+        "seq": seq,
+        "t": time.time(),
+        "payload": payload,
+    }
+
+
+@dataclass(eq=False)
+class _Waiter:
+    loop: asyncio.AbstractEventLoop
+    wake: asyncio.Event
+    cursor: int = 0
+
+    def notify(self) -> None:
+        try:
+            self.loop.call_soon_threadsafe(self.wake.set)
+        except RuntimeError:  # the subscriber's loop is gone
+            pass
+
+
+@dataclass(eq=False)
+class _Log:
+    mission_id: str
+    events: list[Event] = field(default_factory=list)
+    unflushed_from: int = 0
+    last_flush: float = field(default_factory=time.monotonic)
+    closed: bool = False
+    waiters: set[_Waiter] = field(default_factory=set)
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+
+class EventBus:
+    """Sequences, persists and fans out the events of every mission of this process."""
+
+    def __init__(
+        self,
+        persist: PersistFn,
+        read: ReadFn,
+        is_final: Callable[[str], bool],
+        flush_seconds: float = 0.2,
+        poll_seconds: float = 0.5,
+    ) -> None:
+        self._persist = persist
+        self._read = read
+        self._is_final = is_final
+        self._flush_seconds = flush_seconds
+        self._poll_seconds = poll_seconds
+        self._live: dict[str, _Log] = {}
+        self._lock = threading.Lock()
+        self._subscribers: set[_Waiter] = set()
+        self.published_total = 0
+
+    # ----- publishing side (worker threads) -----
+
+    def open(self, mission_id: str, existing: list[Event] | None = None) -> None:
+        """Start the live log of a mission; `existing` are its events already in storage."""
+        lg = _Log(mission_id, events=list(existing or []))
+        lg.unflushed_from = len(lg.events)
+        with self._lock:
+            self._live[mission_id] = lg
+
+    def is_live(self, mission_id: str) -> bool:
+        with self._lock:
+            return mission_id in self._live
+
+    def publish(self, mission_id: str, type_: str, payload: dict[str, Any]) -> Event:
+        """Append one event (next seq) and wake the mission's subscribers.
+
+        A `result` event is the mission's last: it is flushed and the live log closed.
+        """
+        lg = self._get(mission_id)
+        with lg.lock:
+            if lg.closed:
+                raise RuntimeError(f"mission {mission_id} already published its result")
+            seq = int(lg.events[-1]["seq"]) + 1 if lg.events else FIRST_SEQ
+            ev = make_event(mission_id, seq, type_, payload)
+            lg.events.append(ev)
+            waiters = list(lg.waiters)
+            due = time.monotonic() - lg.last_flush >= self._flush_seconds
+        self.published_total += 1
+        for w in waiters:
+            w.notify()
+        if type_ == "result":
+            self.close(mission_id)
+        elif due:
+            self.flush(mission_id)
+        return ev
+
+    def take_unflushed(self, mission_id: str) -> list[Event]:
+        """Hand the not-yet-persisted events to a caller that writes them itself.
+
+        Used for `record_step`, which stores a global step and its events in one transaction.
+        The caller must write them; they are considered persisted from now on.
+        """
+        lg = self._get(mission_id)
+        with lg.lock:
+            batch = lg.events[lg.unflushed_from :]
+            lg.unflushed_from = len(lg.events)
+            lg.last_flush = time.monotonic()
+        return batch
+
+    def flush(self, mission_id: str) -> None:
+        """Write the mission's pending events to storage (in the calling thread)."""
+        lg = self._get(mission_id)
+        with lg.lock:
+            batch = lg.events[lg.unflushed_from :]
+            if not batch:
+                lg.last_flush = time.monotonic()
+                return
+            # Persist under the log lock so batches reach storage in seq order.
+            self._persist(mission_id, batch)
+            lg.unflushed_from += len(batch)
+            lg.last_flush = time.monotonic()
+
+    def close(self, mission_id: str) -> None:
+        """Flush, mark closed and wake subscribers; new subscribers will read storage."""
+        with self._lock:
+            lg = self._live.get(mission_id)
+        if lg is None:
+            return
+        try:
+            self.flush(mission_id)
+        finally:
+            with lg.lock:
+                lg.closed = True
+                waiters = list(lg.waiters)
+            with self._lock:
+                self._live.pop(mission_id, None)
+            for w in waiters:
+                w.notify()
+
+    def _get(self, mission_id: str) -> _Log:
+        with self._lock:
+            lg = self._live.get(mission_id)
+        if lg is None:
+            raise KeyError(f"mission {mission_id} has no live event log")
+        return lg
+
+    # ----- subscribing side (event loop) -----
+
+    async def subscribe(self, mission_id: str, after_seq: int = 0) -> AsyncIterator[Event]:
+        """Every event with `seq > after_seq` in order, then live ones, until the result.
+
+        The default replays the whole mission from its first event.
+        """
+        with self._lock:
+            lg = self._live.get(mission_id)
+        if lg is None:
+            async for ev in self._from_storage(mission_id, after_seq):
+                yield ev
+            return
+        with lg.lock:
+            start = sum(1 for ev in lg.events if int(ev["seq"]) <= after_seq)
+        waiter = _Waiter(asyncio.get_running_loop(), asyncio.Event(), cursor=start)
+        with lg.lock:
+            lg.waiters.add(waiter)
+        with self._lock:
+            self._subscribers.add(waiter)
+        try:
+            while True:
+                while waiter.cursor < len(lg.events):
+                    ev = lg.events[waiter.cursor]
+                    waiter.cursor += 1
+                    yield ev
+                if lg.closed and waiter.cursor >= len(lg.events):
+                    return
+                waiter.wake.clear()
+                if waiter.cursor < len(lg.events) or lg.closed:
+                    continue
+                await waiter.wake.wait()
+        finally:
+            with lg.lock:
+                lg.waiters.discard(waiter)
+            with self._lock:
+                self._subscribers.discard(waiter)
+
+    async def _from_storage(self, mission_id: str, after_seq: int) -> AsyncIterator[Event]:
+        cursor = after_seq
+        while True:
+            batch = await asyncio.to_thread(self._read, mission_id, cursor)
+            for ev in batch:
+                cursor = int(ev["seq"])
+                yield ev
+                if ev["type"] == "result":
+                    return
+            # Not finished: it may be live here now (a race with open) or in another process.
+            with self._lock:
+                lg = self._live.get(mission_id)
+            if lg is not None:
+                async for ev in self.subscribe(mission_id, cursor):
+                    yield ev
+                return
+            if not batch and await asyncio.to_thread(self._is_final, mission_id):
+                return  # finished without a result event (e.g. a crash while finishing)
+            await asyncio.sleep(self._poll_seconds)
+
+    def queue_depth(self) -> int:
+        """Events published but not yet delivered to a subscriber, plus not yet persisted."""
+        with self._lock:
+            logs = list(self._live.values())
+        depth = 0
+        for lg in logs:
+            with lg.lock:
+                depth += len(lg.events) - lg.unflushed_from
+                for w in lg.waiters:
+                    depth += max(0, len(lg.events) - w.cursor)
+        return depth
+
+    def subscriber_count(self) -> int:
+        with self._lock:
+            return len(self._subscribers)

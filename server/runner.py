@@ -1,0 +1,317 @@
+"""Background mission runner: a thread pool executing missions off the request event loop.
+
+Each mission runs in a worker thread of its own (the pool has `max_concurrent_missions`
+workers; more missions wait `queued`). The runner owns the mission's life cycle:
+
+    queued -> running -> succeeded | failed | cancelled | interrupted
+
+and every transition is both stored and published as a `state` event; every mission ends with
+a `result` event, the last of its stream. The mission's work itself is a `MissionBody`
+(`server.mission_body.run_sim_mission` for the simulated robot) that gets a `MissionContext`
+with the callbacks it needs: `publish(type, payload)`, `on_step(step)`, `should_stop()` and a
+paced, cancellable `sleep`.
+
+- Cancel: a queued mission is finished `cancelled` at once by the caller; a running one gets
+  its stop flag set, which the executor polls at every control tick, and `sleep` wakes up at
+  once; the worker then records `cancelled`.
+- Failure: any exception out of the body marks the mission `failed` with the exception as
+  the reason; the worker thread survives and so does the server.
+- Shutdown: running missions are stopped and recorded `interrupted`; missions a crashed
+  server left `queued`/`running` are marked `interrupted` by `recover()` at the next start.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+import traceback
+from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass, field
+from typing import Any, Literal, Protocol
+
+from server.events import EventBus
+
+log = logging.getLogger(__name__)
+
+Outcome = Literal["succeeded", "failed", "cancelled", "interrupted"]
+
+
+class MissionCancelled(Exception):
+    """Raised inside a mission body to end it early because its stop flag is set."""
+
+
+class RunnerStore(Protocol):
+    """What the runner needs from storage (implemented by `server.storage_adapter`)."""
+
+    def mission_record(self, mission_id: str) -> dict[str, Any]: ...
+    def set_running(self, mission_id: str) -> None: ...
+    def finish(
+        self, mission_id: str, status: Outcome, reason: str | None, result: dict[str, Any]
+    ) -> None: ...
+    def events_after(self, mission_id: str, after_seq: int) -> list[dict[str, Any]]: ...
+    def unfinished_missions(self) -> list[str]: ...
+
+
+@dataclass
+class MissionContext:
+    """What a mission body gets: its record and the callbacks into the server."""
+
+    mission_id: str
+    mission: dict[str, Any]
+    pace: float
+    publish: Callable[[str, dict[str, Any]], None]
+    on_step: Callable[[Any], None]
+    stop_event: threading.Event
+
+    def should_stop(self) -> bool:
+        return self.stop_event.is_set()
+
+    def sleep(self, sim_seconds: float) -> bool:
+        """Wait `sim_seconds` of mission time at the configured pace; True when stopped.
+
+        With pace 0 it only yields the GIL (so many fast missions cannot starve the API).
+        """
+        if self.pace <= 0:
+            time.sleep(0)
+            return self.stop_event.is_set()
+        return self.stop_event.wait(max(0.0, sim_seconds) / self.pace)
+
+
+MissionBody = Callable[[MissionContext], dict[str, Any]]
+"""Runs a mission to its end and returns the `result` payload (success, spl, ...)."""
+
+StepSink = Callable[[str, Any, list[dict[str, Any]]], None]
+"""`(mission_id, step, events)`: stores one global step and its events in one transaction."""
+
+
+@dataclass(eq=False)
+class _Slot:
+    mission_id: str
+    stop: threading.Event = field(default_factory=threading.Event)
+    stop_reason: Outcome = "cancelled"
+    state: Literal["queued", "running", "done"] = "queued"
+    lock: threading.Lock = field(default_factory=threading.Lock)
+    done: threading.Event = field(default_factory=threading.Event)
+    future: Future[None] | None = None
+    current_action: dict[str, Any] | None = None
+
+
+class MissionRunner:
+    """Executes missions in a thread pool; see the module docstring for the life cycle."""
+
+    def __init__(
+        self,
+        store: RunnerStore,
+        bus: EventBus,
+        body: MissionBody,
+        max_workers: int = 8,
+        pace: float = 1.0,
+        step_sink: StepSink | None = None,
+        on_plan_seconds: Callable[[float], None] | None = None,
+    ) -> None:
+        self._store = store
+        self._bus = bus
+        self._body = body
+        self._pace = pace
+        self._step_sink = step_sink
+        self._on_plan_seconds = on_plan_seconds
+        self._pool = ThreadPoolExecutor(max_workers=max_workers, thread_name_prefix="mission")
+        self._slots: dict[str, _Slot] = {}
+        self._lock = threading.Lock()
+        self._closed = False
+        self.max_workers = max_workers
+
+    # ----- public API (request threads) -----
+
+    def submit(self, mission_id: str) -> None:
+        """Queue a stored `queued` mission for execution (its `queued` event already stored)."""
+        with self._lock:
+            if self._closed:
+                raise RuntimeError("the mission runner is shut down")
+            if mission_id in self._slots:
+                return
+            slot = _Slot(mission_id)
+            self._slots[mission_id] = slot
+        self._bus.open(mission_id, self._store.events_after(mission_id, 0))
+        slot.future = self._pool.submit(self._run, slot)
+
+    def cancel(self, mission_id: str, wait_s: float = 2.0) -> bool:
+        """Stop a mission of this process; False when it is not queued or running here.
+
+        Waits up to `wait_s` for the worker to record `cancelled`.
+        """
+        with self._lock:
+            slot = self._slots.get(mission_id)
+        if slot is None:
+            return False
+        with slot.lock:
+            if slot.state == "done":
+                return False
+            slot.stop_reason = "cancelled"
+            slot.stop.set()
+            queued = slot.state == "queued"
+            if queued:
+                slot.state = "done"
+        if queued:
+            if slot.future is not None:
+                slot.future.cancel()
+            self._finish(slot, "cancelled", "cancelled before it started", None)
+            return True
+        slot.done.wait(wait_s)
+        return True
+
+    def is_active(self, mission_id: str) -> bool:
+        with self._lock:
+            return mission_id in self._slots
+
+    def current_action(self, mission_id: str) -> dict[str, Any] | None:
+        with self._lock:
+            slot = self._slots.get(mission_id)
+        return slot.current_action if slot is not None else None
+
+    def executing(self) -> int:
+        """Missions running (not queued) now."""
+        with self._lock:
+            return sum(1 for s in self._slots.values() if s.state == "running")
+
+    def active(self) -> int:
+        with self._lock:
+            return len(self._slots)
+
+    def recover(self) -> list[str]:
+        """Mark missions a previous server left queued or running as `interrupted`."""
+        marked = []
+        for mission_id in self._store.unfinished_missions():
+            with self._lock:
+                if mission_id in self._slots:
+                    continue
+            self._bus.open(mission_id, self._store.events_after(mission_id, 0))
+            slot = _Slot(mission_id, state="done")
+            self._finish(slot, "interrupted", "the server stopped while the mission ran", None)
+            marked.append(mission_id)
+        if marked:
+            log.warning("marked %d unfinished missions interrupted: %s", len(marked), marked)
+        return marked
+
+    def shutdown(self, timeout_s: float = 5.0) -> None:
+        """Stop every mission (recorded `interrupted`) and the pool."""
+        with self._lock:
+            self._closed = True
+            slots = list(self._slots.values())
+        for slot in slots:
+            queued = False
+            with slot.lock:
+                if slot.state == "done":
+                    continue
+                slot.stop_reason = "interrupted"
+                slot.stop.set()
+                if slot.state == "queued":
+                    slot.state = "done"
+                    queued = True
+            if queued:
+                if slot.future is not None:
+                    slot.future.cancel()
+                self._finish(slot, "interrupted", "the server shut down before it started", None)
+        deadline = time.monotonic() + timeout_s
+        for slot in slots:
+            slot.done.wait(max(0.0, deadline - time.monotonic()))
+        self._pool.shutdown(wait=False, cancel_futures=True)
+
+    # ----- worker side -----
+
+    def _run(self, slot: _Slot) -> None:
+        mid = slot.mission_id
+        with slot.lock:
+            if slot.state != "queued":
+                return  # cancelled while queued; already finished
+            slot.state = "running"
+        try:
+            record = self._store.mission_record(mid)
+            self._store.set_running(mid)
+            self._bus.publish(mid, "state", {"status": "running"})
+        except Exception as exc:
+            log.exception("mission %s could not start", mid)
+            self._finish(slot, "failed", f"could not start: {type(exc).__name__}: {exc}", None)
+            return
+
+        def publish(type_: str, payload: dict[str, Any]) -> None:
+            if type_ == "result":
+                raise ValueError("a mission body returns its result; it does not publish it")
+            if type_ == "state":
+                raise ValueError("the runner owns state events")
+            if type_ == "controller":
+                slot.current_action = payload
+            if type_ == "policy" and self._on_plan_seconds is not None:
+                plan_ms = payload.get("plan_ms")
+                if isinstance(plan_ms, int | float):
+                    self._on_plan_seconds(float(plan_ms) / 1000.0)
+            self._bus.publish(mid, type_, payload)
+
+        def on_step(step: Any) -> None:
+            if self._step_sink is None:
+                self._bus.flush(mid)
+                return
+            self._step_sink(mid, step, self._bus.take_unflushed(mid))
+
+        ctx = MissionContext(mid, record, self._pace, publish, on_step, slot.stop)
+        try:
+            result = self._body(ctx)
+        except MissionCancelled:
+            self._finish(slot, slot.stop_reason, self._stop_text(slot), None)
+            return
+        except Exception as exc:
+            log.warning("mission %s failed: %s\n%s", mid, exc, traceback.format_exc())
+            if slot.stop.is_set():
+                self._finish(slot, slot.stop_reason, self._stop_text(slot), None)
+            else:
+                self._finish(slot, "failed", f"{type(exc).__name__}: {exc}", None)
+            return
+        if slot.stop.is_set():
+            self._finish(slot, slot.stop_reason, self._stop_text(slot), result)
+            return
+        if result.get("success"):
+            self._finish(slot, "succeeded", None, result)
+        else:
+            self._finish(slot, "failed", str(result.get("reason") or "target not found"), result)
+
+    @staticmethod
+    def _stop_text(slot: _Slot) -> str:
+        if slot.stop_reason == "cancelled":
+            return "cancelled by an operator"
+        return "the server shut down while the mission ran"
+
+    def _finish(
+        self, slot: _Slot, status: Outcome, reason: str | None, result: dict[str, Any] | None
+    ) -> None:
+        """Publish the terminal state and result, store the outcome, release the slot."""
+        mid = slot.mission_id
+        payload: dict[str, Any] = dict(result or {})
+        payload.setdefault("success", False)
+        if reason is not None:
+            payload.setdefault("reason", reason)
+        state: dict[str, Any] = {"status": status}
+        if reason is not None:
+            state["reason"] = reason
+        try:
+            try:
+                self._bus.publish(mid, "state", state)
+            except KeyError:
+                self._bus.open(mid, self._store.events_after(mid, 0))
+                self._bus.publish(mid, "state", state)
+            self._bus.flush(mid)
+            self._store.finish(mid, status, reason, payload)
+            self._bus.publish(mid, "result", payload)
+        except Exception:
+            log.exception("mission %s: could not record its outcome %s", mid, status)
+            try:
+                self._bus.close(mid)
+            except Exception:
+                log.exception("mission %s: could not close its event log", mid)
+        finally:
+            with slot.lock:
+                slot.state = "done"
+            with self._lock:
+                self._slots.pop(mid, None)
+            slot.done.set()
