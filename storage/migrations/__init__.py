@@ -1,0 +1,1 @@
+"""Alembic migrations of the SEEK store (`seek db upgrade`); one file per schema version."""
