@@ -1,0 +1,184 @@
+"""`SimRobot`: the `mission.robot.Robot` protocol on a pybullet `SimWorld`.
+
+Motion is kinematic: at every control tick (0.1 s of mission time by default) the robot
+turns towards the next waypoint at a limited turn rate and, once roughly facing it, moves
+towards it at a limited speed. Each new pose is checked against the walls; a blocked step
+first tries to slide along the wall (the x or y part of the step) and the motion ends as
+"blocked" after a second without progress. Portal segments (stairs, elevators; see
+`mission.passages`) are traversed without wall checks.
+
+Mission time advances by the tick, not by the wall clock. `MotionParams.pace` sets how
+simulated time relates to real time: None runs as fast as the machine allows (benchmarks,
+tests), 1.0 at real time (the live console), 2.0 twice as fast, and so on.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from mission.robot import Detection, MotionResult, Pose2D, TickFn, Waypoint, wrap_angle
+from sim.camera import CameraParams, SemanticCamera
+from sim.world import SimWorld
+
+
+@dataclass(frozen=True)
+class MotionParams:
+    """Kinematic limits of the simulated robot.
+
+    - `speed_mps` 1.0: forward speed (a Spot walks at up to 1.6 m/s).
+    - `turn_rate_dps` 90: turn rate in degrees per second.
+    - `tick_s` 0.1: control period in mission time (pose callbacks run at 10 Hz).
+    - `heading_tolerance_deg` 30: above this heading error the robot turns in place.
+    - `waypoint_tolerance_m` 0.05: a waypoint closer than this counts as reached.
+    - `blocked_after_s` 1.0: stop as "blocked" after this long without progress.
+    - `pace`: None (as fast as possible) or a real-time factor (1.0 = real time).
+    """
+
+    speed_mps: float = 1.0
+    turn_rate_dps: float = 90.0
+    tick_s: float = 0.1
+    heading_tolerance_deg: float = 30.0
+    waypoint_tolerance_m: float = 0.05
+    blocked_after_s: float = 1.0
+    pace: float | None = None
+
+
+class SimRobot:
+    """A simulated robot in a `SimWorld` with a `SemanticCamera`."""
+
+    def __init__(
+        self,
+        world: SimWorld,
+        start: Pose2D,
+        motion: MotionParams | None = None,
+        camera: CameraParams | None = None,
+        seed: int = 0,
+    ):
+        self.world = world
+        self.motion = motion or MotionParams()
+        self.tick_s = self.motion.tick_s
+        self.camera = SemanticCamera(world, camera, seed=seed)
+        self._pose = Pose2D(start.x, start.y, start.yaw, start.z, 0.0)
+        self._stop = threading.Event()
+        self.odometer = 0.0
+        self._wall_start: float | None = None
+        self._t_start = 0.0
+        world.place_robot(self._pose)
+
+    # ------------------------------------------------------------------ protocol
+    def pose(self) -> Pose2D:
+        return self._pose
+
+    def observe(self) -> list[Detection]:
+        return self.camera.observe(self._pose)
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    def follow_path(
+        self,
+        path: Sequence[Waypoint],
+        final_yaw: float | None = None,
+        on_tick: TickFn | None = None,
+    ) -> MotionResult:
+        self._stop.clear()
+        start_t, start_d = self._pose.t, self.odometer
+        m = self.motion
+
+        def result(status: str, reason: str = "") -> MotionResult:
+            return MotionResult(
+                status,  # type: ignore[arg-type]
+                self._pose,
+                self.odometer - start_d,
+                self._pose.t - start_t,
+                reason,
+            )
+
+        for wp in path:
+            stuck_s = 0.0
+            while True:
+                if self._stop.is_set():
+                    return result("stopped", "stop requested")
+                dx, dy = wp.x - self._pose.x, wp.y - self._pose.y
+                dist = math.hypot(dx, dy)
+                if dist <= m.waypoint_tolerance_m:
+                    break
+                moved = self._tick_towards(wp, dist)
+                if moved:
+                    stuck_s = 0.0
+                else:
+                    stuck_s += m.tick_s
+                    if stuck_s >= m.blocked_after_s:
+                        return result(
+                            "blocked", f"a wall blocks the way to ({wp.x:.2f}, {wp.y:.2f})"
+                        )
+                if on_tick is not None and not on_tick(self._pose):
+                    return result("interrupted", "interrupted by the controller")
+        if final_yaw is not None:
+            while abs(wrap_angle(final_yaw - self._pose.yaw)) > 1e-3:
+                if self._stop.is_set():
+                    return result("stopped", "stop requested")
+                err = wrap_angle(final_yaw - self._pose.yaw)
+                turn = max(-self._max_turn(), min(self._max_turn(), err))
+                self._advance(self._pose.x, self._pose.y, self._pose.z, self._pose.yaw + turn, 0.0)
+                if on_tick is not None and not on_tick(self._pose):
+                    return result("interrupted", "interrupted by the controller")
+        return result("reached")
+
+    # ------------------------------------------------------------------ motion
+    def _max_turn(self) -> float:
+        return math.radians(self.motion.turn_rate_dps) * self.motion.tick_s
+
+    def _tick_towards(self, wp: Waypoint, dist: float) -> bool:
+        """One control tick towards `wp`; returns whether the robot made progress."""
+        m = self.motion
+        p = self._pose
+        dx, dy = wp.x - p.x, wp.y - p.y
+        desired = math.atan2(dy, dx)
+        err = wrap_angle(desired - p.yaw)
+        turn = max(-self._max_turn(), min(self._max_turn(), err))
+        yaw = wrap_angle(p.yaw + turn)
+        if abs(err - turn) > math.radians(m.heading_tolerance_deg):
+            self._advance(p.x, p.y, p.z, yaw, 0.0)  # turn in place
+            return True
+        step = min(m.speed_mps * m.tick_s, dist)
+        ux, uy = dx / dist, dy / dist
+        nz = p.z + (wp.z - p.z) * (step / dist)
+        if wp.portal:
+            self._advance(p.x + ux * step, p.y + uy * step, nz, yaw, step)
+            return True
+        for mx, my in ((ux * step, uy * step), (ux * step, 0.0), (0.0, uy * step)):
+            if abs(mx) + abs(my) < 1e-6:
+                continue
+            cand = Pose2D(p.x + mx, p.y + my, yaw, nz, p.t)
+            if not self.world.robot_collides(cand):
+                self._advance(cand.x, cand.y, nz, yaw, math.hypot(mx, my))
+                return True
+        self._advance(p.x, p.y, p.z, yaw, 0.0)
+        return False
+
+    def _advance(self, x: float, y: float, z: float, yaw: float, step: float) -> None:
+        """Commit a pose one tick later, pacing against the wall clock when asked."""
+        t = self._pose.t + self.motion.tick_s
+        self._pose = Pose2D(x, y, wrap_angle(yaw), z, t)
+        self.odometer += step
+        self.world.place_robot(self._pose)
+        pace = self.motion.pace
+        if pace is not None and pace > 0:
+            now = time.monotonic()
+            if self._wall_start is None:
+                self._wall_start, self._t_start = now, t
+            due = self._wall_start + (t - self._t_start) / pace
+            if due > now:
+                time.sleep(due - now)
+
+    # ------------------------------------------------------------------ extras
+    def rgb_image(self, width: int = 320, height: int = 240) -> np.ndarray:
+        """A TinyRenderer RGB image from the robot's camera (for the console)."""
+        return self.world.rgb_image(self._pose, width, height)
