@@ -77,19 +77,22 @@ class GlobalPolicy:
     q_values: dict[str, dict[str, float]] = field(default_factory=dict)
 
     def route(self, start: str, max_len: int | None = None) -> list[str]:
-        """Rooms the policy visits from `start` if nothing is found, up to its first search."""
+        """Rooms the policy visits from `start` if nothing is found, up to its first search.
+
+        The policy of a room other than the robot's is solved for the current `visited`
+        set, so it can point back at a room already on the route (the stationary MDP cannot
+        remember that the route passed there); the route stops before such a repeat.
+        """
         route = [start]
         seen = {start}
         cur = start
         limit = max_len or len(self.actions) + 1
         while len(route) <= limit:
             a = self.actions[cur]
-            if isinstance(a, Search):
+            if isinstance(a, Search) or a.room in seen:
                 break
             cur = a.room
             route.append(cur)
-            if cur in seen:
-                break
             seen.add(cur)
         return route
 

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import random as _random
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -258,6 +258,41 @@ def advance_state(
         node=node if node is not None else state.node,
         step=state.step + 1,
     )
+
+
+def normalize_label(label: str) -> str:
+    """Case, spacing and underscores do not change which class a label names."""
+    return " ".join(label.replace("_", " ").replace("-", " ").lower().split())
+
+
+def oracle_goal(
+    graph: SceneGraph,
+    objects: Sequence[tuple[str, str, Sequence[float]]],
+    target: str,
+    start_node: str,
+) -> tuple[str, str, float] | None:
+    """The nearest instance of `target` from `start_node`: (room, location node, path length).
+
+    `objects` are ground-truth (id, label, position) triples; each instance is added to a
+    copy of the graph as an object node so the distance is measured on the graph the robot
+    moves on. The node returned is the instance's nearest location node (which exists in
+    `graph`); the length runs to the object itself. None when the site has no instance.
+    """
+    want = normalize_label(target)
+    best: tuple[str, str, float] | None = None
+    g = SceneGraph.from_dict(graph.to_dict())
+    nodes = []
+    for obj_id, label, pos in objects:
+        if normalize_label(label) == want:
+            nodes.append(g.add_object(f"gt:{obj_id}", label, pos))
+    if not nodes:
+        return None
+    dist = g.distances_from(start_node)
+    for n in nodes:
+        d = dist.get(n)
+        if d is not None and (best is None or d < best[2]):
+            best = (g.room_of_node(n), str(g.graph.nodes[n]["parent"]), float(d))
+    return best
 
 
 def _make_seek(ctx: PlannerContext) -> Planner:

@@ -23,8 +23,9 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any, Literal
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
-from shapely.geometry import Point, Polygon
+from shapely.geometry import LinearRing, Point, Polygon
 from shapely.validation import explain_validity
 
 SCHEMA_ID: Literal["seek.site/v1"] = "seek.site/v1"
@@ -344,7 +345,9 @@ def check_site(site: Site) -> list[SiteIssue]:
                 err(f"room {r.id!r}", f"polygon has {len(r.polygon)} points, needs at least 3")
                 continue
             poly = Polygon(r.polygon)
-            if poly.area <= 1e-9:
+            pts = np.asarray(r.polygon, dtype=float)
+            collinear = np.linalg.matrix_rank(pts - pts.mean(axis=0), tol=1e-9) < 2
+            if collinear or poly.area <= 1e-9 and LinearRing(r.polygon).is_simple:
                 err(f"room {r.id!r}", "polygon has zero area")
                 continue
             if not poly.is_valid:

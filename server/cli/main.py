@@ -10,6 +10,7 @@ import logging
 
 import typer
 
+from server.cli import plan as plan_cli
 from server.cli import site as site_cli
 
 app = typer.Typer(
@@ -19,6 +20,7 @@ app = typer.Typer(
     add_completion=False,
 )
 app.add_typer(site_cli.app, name="site")
+app.command("plan")(plan_cli.plan)
 
 
 @app.callback()

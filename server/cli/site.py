@@ -9,8 +9,8 @@ import typer
 from rich.console import Console
 
 app = typer.Typer(help="Site files (seek.site/v1): validate, schema, import.", no_args_is_help=True)
-_err = Console(stderr=True)
-_out = Console()
+_err = Console(stderr=True, soft_wrap=True)
+_out = Console(soft_wrap=True)
 
 
 @app.command("validate")

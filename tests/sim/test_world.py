@@ -5,13 +5,13 @@ from __future__ import annotations
 import math
 
 import pytest
-from tests_support import three_room_dict
 
 from mission.passages import passages
 from mission.robot import Pose2D, Waypoint
 from mission.site import site_from_dict
 from sim.robot import MotionParams, SimRobot
 from sim.world import SimWorld, WorldParams, class_colour, wall_pieces
+from tests.support import three_room_dict
 
 
 def test_walls_follow_outlines_with_openings(three_room_site) -> None:

@@ -1,0 +1,150 @@
+"""`seek plan`: one planning step on a site: belief per room, policy, next action."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+_err = Console(stderr=True, soft_wrap=True)
+
+PRIORS = ("rsn", "uniform", "table")
+
+
+def build_prior(kind: str, table: Path | None) -> Any:
+    """A `PriorFn` by name: the RSN (default), a uniform prior, or a JSON table file.
+
+    The table file maps object label -> room label -> [p_room, p_visible].
+    """
+    if kind == "rsn":
+        try:
+            from storage.rsn_store import load_rsn
+        except ImportError as exc:  # the RSN package is part of the `rsn` extra
+            raise typer.BadParameter(f"the RSN is not installed here ({exc}); use --prior uniform")
+        return load_rsn().prior_fn
+    if kind == "uniform":
+        return lambda obj, room: (0.5, 0.5)
+    if kind == "table":
+        if table is None:
+            raise typer.BadParameter("--prior table needs --prior-table FILE")
+        data = json.loads(Path(table).read_text())
+        from mission.planners import normalize_label
+
+        norm = {
+            normalize_label(o): {normalize_label(r): v for r, v in rooms.items()}
+            for o, rooms in data.items()
+        }
+
+        def prior(obj: str, room: str) -> tuple[float, float]:
+            row = norm.get(normalize_label(obj), {})
+            p, v = row.get(normalize_label(room), (0.0, 0.5))
+            return float(p), float(v)
+
+        return prior
+    raise typer.BadParameter(f"unknown prior {kind!r}; choose one of {', '.join(PRIORS)}")
+
+
+def plan(
+    site: str = typer.Option(..., "--site", help="Site file, or 'demo' for the demo office."),
+    target: str = typer.Option(..., "--target", help="Object to find, e.g. 'fire extinguisher'."),
+    start_room: str | None = typer.Option(None, "--start-room", help="Room id (default: first)."),
+    method: str = typer.Option("seek", "--method", help="Planner: seek, room_coverage, ..."),
+    prior: str = typer.Option("rsn", "--prior", help="Room prior: rsn, uniform or table."),
+    prior_table: Path | None = typer.Option(
+        None, "--prior-table", help="JSON table for --prior table."
+    ),
+    json_out: bool = typer.Option(False, "--json", help="Print JSON instead of a table."),
+) -> None:
+    """Plan once: print P(target in room) per room, the policy and the next global action."""
+    import time
+
+    from mission.belief import prior_belief
+    from mission.planners import (
+        PLANNERS,
+        PlannerContext,
+        PlannerUnavailable,
+        PlanningProblem,
+        SearchState,
+        make_planner,
+        oracle_goal,
+    )
+    from mission.scene_graph import SceneGraph
+    from mission.site import SiteError
+    from storage.files import load_site_named
+
+    target = target.strip()
+    if not target or len(target) > 200:
+        _err.print("error: --target must be 1 to 200 characters")
+        raise typer.Exit(2)
+    try:
+        s = load_site_named(site)
+    except SiteError as exc:
+        _err.print(f"error: site {site}: {exc}")
+        raise typer.Exit(1) from None
+    if method not in PLANNERS:
+        _err.print(f"error: unknown method {method!r}; known: {', '.join(sorted(PLANNERS))}")
+        raise typer.Exit(2)
+    t0 = time.perf_counter()
+    graph = SceneGraph.from_site(s)
+    problem = PlanningProblem.from_graph(graph, target)
+    dsg_ms = (time.perf_counter() - t0) * 1000
+    room = start_room or problem.rooms[0]
+    if room not in problem.rooms:
+        _err.print(f"error: unknown start room {room!r}; rooms: {', '.join(problem.rooms)}")
+        raise typer.Exit(2)
+    prior_fn = build_prior(prior, prior_table)
+    belief = prior_belief(target, problem.rooms, problem.labels, prior_fn)
+    sem = None
+    if method == "semantic_utility":
+        from storage.rsn_store import load_rsn
+
+        sem = load_rsn().semantic_distance
+    goal = None
+    if method == "oracle":
+        found = oracle_goal(
+            graph, [(o.id, o.label, o.position) for o in s.objects], target, graph.anchor(room)
+        )
+        goal = (found[0], found[1]) if found else None
+    try:
+        planner = make_planner(method, PlannerContext(semantic_distance=sem, oracle_goal=goal))
+    except PlannerUnavailable as exc:
+        _err.print(f"error: {exc}")
+        raise typer.Exit(1) from None
+    result = planner.plan(problem, SearchState(room=room, belief=belief))
+    out: dict[str, Any] = {
+        "site": s.name,
+        "target": target,
+        "method": method,
+        "start_room": room,
+        "belief": belief.as_dict(),
+        "p_visible": dict(zip(belief.rooms, belief.p_visible, strict=True)),
+        "policy": (
+            {r: a.to_dict() for r, a in result.policy.actions.items()} if result.policy else None
+        ),
+        "values": result.policy.values if result.policy else None,
+        "route": result.policy.route(room) if result.policy else None,
+        "next_action": result.action.to_dict(),
+        "planning_ms": round(result.plan_ms, 3),
+        "dsg_ms": round(dsg_ms, 3),
+    }
+    if json_out:
+        typer.echo(json.dumps(out, indent=2))
+        return
+    table = Table(title=f"{method}: {target!r} from {room}")
+    for col in ("room", "label", "P(target)", "action", "J (m)"):
+        table.add_column(col)
+    for r, lab in zip(problem.rooms, problem.labels, strict=True):
+        act = result.policy.actions[r].to_dict() if result.policy else None
+        table.add_row(
+            r,
+            lab,
+            f"{belief.prob(r):.3f}",
+            f"{act['kind']} {act['room']}" if act else "-",
+            f"{result.policy.values[r]:.1f}" if result.policy else "-",
+        )
+    Console().print(table)
+    Console().print(f"next action: {out['next_action']}  ({out['planning_ms']} ms)")

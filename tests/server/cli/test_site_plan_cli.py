@@ -1,0 +1,110 @@
+"""`seek site validate|schema` and `seek plan` through the real typer app."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from typer.testing import CliRunner
+
+from server.cli.main import app
+from tests.support import three_room_dict
+
+runner = CliRunner()
+
+
+def write(tmp_path: Path, data: dict, name: str = "site.json") -> Path:
+    p = tmp_path / name
+    p.write_text(json.dumps(data))
+    return p
+
+
+def test_validate_ok(tmp_path: Path) -> None:
+    res = runner.invoke(app, ["site", "validate", str(write(tmp_path, three_room_dict()))])
+    assert res.exit_code == 0, res.output
+    assert "valid (3 rooms" in res.output
+
+
+def test_validate_reports_every_error_and_exits_1(tmp_path: Path) -> None:
+    d = three_room_dict()
+    d["rooms"][1]["id"] = "r-kitchen"
+    d["objects"][1]["room"] = "r-void"
+    res = runner.invoke(app, ["site", "validate", "--json", str(write(tmp_path, d))])
+    assert res.exit_code == 1
+    out = json.loads(res.stdout)
+    msgs = " | ".join(i["where"] + " " + i["message"] for i in out["issues"])
+    assert "duplicate id" in msgs and "r-void" in msgs
+
+
+def test_validate_missing_file(tmp_path: Path) -> None:
+    res = runner.invoke(app, ["site", "validate", str(tmp_path / "nope.json")])
+    assert res.exit_code == 1
+    assert "no such file" in res.output
+
+
+def test_schema_prints_json() -> None:
+    res = runner.invoke(app, ["site", "schema"])
+    assert res.exit_code == 0
+    assert json.loads(res.stdout)["title"] == "seek.site/v1"
+
+
+def test_plan_json_with_table_prior(tmp_path: Path) -> None:
+    site = write(tmp_path, three_room_dict())
+    table = write(
+        tmp_path,
+        {
+            "fire extinguisher": {
+                "kitchen": [0.9, 0.7],
+                "corridor 2.01": [0.2, 0.7],
+                "office": [0.05, 0.5],
+            }
+        },
+        "prior.json",
+    )
+    res = runner.invoke(
+        app,
+        [
+            "plan",
+            "--site",
+            str(site),
+            "--target",
+            "fire extinguisher",
+            "--start-room",
+            "r-office",
+            "--prior",
+            "table",
+            "--prior-table",
+            str(table),
+            "--json",
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout)
+    assert out["belief"]["r-kitchen"] == 0.9
+    assert set(out["policy"]) == {"r-kitchen", "r-hall", "r-office"}
+    assert out["next_action"] == {"kind": "move", "room": "r-hall"}
+    assert out["route"][-1] == "r-kitchen"
+    assert out["planning_ms"] >= 0
+
+
+def test_plan_rejects_bad_input(tmp_path: Path) -> None:
+    site = write(tmp_path, three_room_dict())
+    res = runner.invoke(app, ["plan", "--site", str(site), "--target", "  ", "--prior", "uniform"])
+    assert res.exit_code == 2
+    res = runner.invoke(
+        app,
+        [
+            "plan",
+            "--site",
+            str(site),
+            "--target",
+            "mug",
+            "--start-room",
+            "r-x",
+            "--prior",
+            "uniform",
+        ],
+    )
+    assert res.exit_code == 2 and "r-x" in res.output
+    res = runner.invoke(app, ["plan", "--site", str(site), "--target", "mug", "--method", "magic"])
+    assert res.exit_code == 2 and "magic" in res.output

@@ -1,0 +1,55 @@
+"""Plain helpers shared by tests (importable; fixtures live in conftest.py)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+def three_room_dict() -> dict[str, Any]:
+    """Kitchen - hall (a box) - office in a row; a fire extinguisher and a mug."""
+    return {
+        "schema": "seek.site/v1",
+        "name": "three rooms",
+        "floors": [{"id": "F1", "elevation": 0.0, "height": 2.8}],
+        "rooms": [
+            {
+                "id": "r-kitchen",
+                "label": "kitchen",
+                "floor": "F1",
+                "polygon": [[0, 0], [6, 0], [6, 4], [0, 4]],
+            },
+            {
+                "id": "r-hall",
+                "label": "Corridor 2.01",
+                "floor": "F1",
+                "center": [8.0, 2.0, 1.4],
+                "size": [4.0, 2.0, 2.8],
+            },
+            {
+                "id": "r-office",
+                "label": "office",
+                "floor": "F1",
+                "polygon": [[10, 0], [14, 0], [14, 4], [10, 4]],
+            },
+        ],
+        "connections": [
+            {"rooms": ["r-kitchen", "r-hall"], "position": [6.0, 2.0], "width": 0.9},
+            {"rooms": ["r-hall", "r-office"], "position": [10.0, 2.0], "width": 0.9},
+        ],
+        "objects": [
+            {
+                "id": "fe-1",
+                "label": "fire extinguisher",
+                "room": "r-kitchen",
+                "position": [5.6, 0.3, 0.4],
+                "size": [0.2, 0.2, 0.6],
+            },
+            {
+                "id": "mug-1",
+                "label": "coffee mug",
+                "room": "r-office",
+                "position": [12.0, 3.0, 0.8],
+                "size": [0.1, 0.1, 0.1],
+            },
+        ],
+    }
