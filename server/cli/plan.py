@@ -24,7 +24,9 @@ def build_prior(kind: str, table: Path | None) -> Any:
         try:
             from storage.rsn_store import load_rsn
         except ImportError as exc:  # the RSN package is part of the `rsn` extra
-            raise typer.BadParameter(f"the RSN is not installed here ({exc}); use --prior uniform")
+            raise typer.BadParameter(
+                f"the RSN is not installed here ({exc}); use --prior uniform"
+            ) from exc
         return load_rsn().prior_fn
     if kind == "uniform":
         return lambda obj, room: (0.5, 0.5)
