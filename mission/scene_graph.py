@@ -337,28 +337,28 @@ class SceneGraph:
         if len(stops) == 1:
             self._tour_cache[key] = [start]
             return [start]
-        sub = self._nav.subgraph(nodes + ([start] if start not in nodes else []))
         local = {n: i for i, n in enumerate(stops)}
-        d = np.full((len(stops), len(stops)), np.inf)
-        paths: dict[str, dict[str, list[str]]] = {}
-        for s in stops:
-            lengths, p = nx.single_source_dijkstra(sub, s, weight="weight")
-            paths[s] = p
-            for t, length in lengths.items():
-                if t in local:
-                    d[local[s], local[t]] = length
-        # Rooms whose free area splits in parts: fall back to the whole-graph distance.
-        for i, s in enumerate(stops):
-            for j, t in enumerate(stops):
-                if not np.isfinite(d[i, j]):
-                    d[i, j] = self.distance(s, t)
-        order = _nearest_neighbour_order(d)
-        order = _two_opt_open(order, d, self.params.two_opt_rounds)
+        rows, cols, vals = [], [], []
+        for u in stops:
+            for v, e in self._nav.adj[u].items():
+                if v in local:
+                    rows.append(local[u])
+                    cols.append(local[v])
+                    vals.append(max(float(e["weight"]), 1e-9))
+        mat = csr_matrix((vals, (rows, cols)), shape=(len(stops), len(stops)))
+        d, pred = dijkstra(mat, directed=False, return_predecessors=True)
+        order = _nearest_neighbour_order(_finite_or_large(d))
+        order = _two_opt_open(order, _finite_or_large(d), self.params.two_opt_rounds)
         path: list[str] = [stops[order[0]]]
         for i, j in zip(order, order[1:], strict=False):
-            s, t = stops[i], stops[j]
-            seg = paths[s].get(t) or self.shortest_path(s, t)
-            path.extend(seg[1:])
+            if np.isfinite(d[i, j]):
+                seg_idx = [j]
+                while seg_idx[-1] != i:
+                    seg_idx.append(int(pred[i, seg_idx[-1]]))
+                path.extend(stops[k] for k in reversed(seg_idx[:-1]))
+            else:
+                # The room's free area splits in parts: cross through the rest of the graph.
+                path.extend(self.shortest_path(stops[i], stops[j])[1:])
         self._tour_cache[key] = path
         return list(path)
 
@@ -527,6 +527,13 @@ def _anchor_of(g: nx.Graph, room_id: str, footprint: Polygon) -> str:
     a = _nearest_in_room(g, room_id, (c.x, c.y))
     rn["anchor"] = a
     return a
+
+
+def _finite_or_large(d: np.ndarray) -> np.ndarray:
+    """Unreachable pairs cost more than any reachable one (they are crossed via other rooms)."""
+    finite = d[np.isfinite(d)]
+    big = (float(finite.max()) if finite.size else 1.0) * 10.0 + 1.0
+    return np.where(np.isfinite(d), d, big)
 
 
 def _nearest_neighbour_order(d: np.ndarray) -> list[int]:
