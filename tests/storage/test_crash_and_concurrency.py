@@ -1,0 +1,148 @@
+"""Durability and concurrency: a writer SIGKILLed mid-run, restart marking, two writers."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from mission.belief import miss_update
+from storage.models import MissionCreate, MissionEventCreate
+from storage.repo import P_FLOOR, PosteriorEvidence, StepRecord, Store
+
+WORKER = Path(__file__).with_name("crash_worker.py")
+
+
+def _sequential(p: float, d: float, n: int) -> float:
+    for _ in range(n):
+        p = max(P_FLOOR, miss_update(p, d))
+    return p
+
+
+@pytest.mark.slow
+def test_sigkill_mid_run_loses_at_most_the_step_in_flight(
+    store: Store, db_url: str, three_room_json: dict[str, Any]
+) -> None:
+    site = store.create_site("hq", three_room_json)
+    mission, _ = store.create_mission(
+        MissionCreate(site_id=site.id, query="find a coffee mug", target="coffee mug")
+    )
+    store.set_status(mission.id, "running")
+    rooms = ["r-kitchen", "r-hall", "r-office"]
+    proc = subprocess.Popen(
+        [sys.executable, str(WORKER), db_url, str(site.id), mission.id, ",".join(rooms)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
+    last_printed = -1
+    try:
+        assert proc.stdout is not None
+        deadline = time.monotonic() + 60
+        while last_printed < 8 and time.monotonic() < deadline:
+            line = proc.stdout.readline()
+            if not line:
+                break
+            last_printed = int(line.split()[1])
+        assert last_printed >= 8, (
+            f"worker did not get going: {proc.stderr.read() if proc.stderr else ''}"
+        )
+        time.sleep(0.013)  # land the kill somewhere inside a later step
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=10)
+    assert proc.returncode == -signal.SIGKILL
+
+    # A fresh store, as a restarted server would open it.
+    fresh = Store.open(db_url)
+    try:
+        steps = [s.step for s in fresh.list_steps(mission.id)]
+        completed = len(steps)
+        assert steps == list(range(completed)), "steps must be contiguous from 0"
+        assert completed >= last_printed + 1, "a step the worker saw committed is missing"
+        m = fresh.get_mission(mission.id)
+        assert m is not None and m.steps_completed == completed and m.status == "running"
+        post = fresh.get_posterior(site.id, "coffee mug")
+        assert set(post) == set(rooms)
+        expected = _sequential(0.6, 0.5, completed)
+        for room, row in post.items():
+            assert row.n_searched == completed, f"{room}: half-written posterior"
+            assert row.version == completed
+            assert row.p == pytest.approx(expected)
+        events = fresh.events_after(mission.id)
+        assert [e.seq for e in events] == list(range(1, 2 + 2 * completed))
+        assert len(fresh.list_objects(site.id, "chair")) == completed
+
+        assert fresh.mark_interrupted() == [mission.id]
+        m = fresh.get_mission(mission.id)
+        assert m is not None and m.status == "interrupted"
+        kept = fresh.events_after(mission.id)
+        assert len(kept) == len(events) + 1 and kept[-1].payload["status"] == "interrupted"
+    finally:
+        fresh.close()
+
+
+def test_two_writers_on_one_site_lose_no_update(
+    store: Store, db_url: str, three_room_json: dict[str, Any]
+) -> None:
+    """Two robots (two stores, two engines) search the same room at the same time."""
+    site = store.create_site("hq", three_room_json)
+    n = 25
+    missions = []
+    for _ in range(2):
+        m, _ = store.create_mission(MissionCreate(site_id=site.id, query="q", target="coffee mug"))
+        store.set_status(m.id, "running")
+        missions.append(m.id)
+    stores = [Store.open(db_url, migrate=False) for _ in range(2)]
+    barrier = threading.Barrier(2)
+    errors: list[BaseException] = []
+
+    def run(st: Store, mission_id: str) -> None:
+        try:
+            barrier.wait()
+            for i in range(n):
+                st.record_step(
+                    mission_id,
+                    StepRecord(
+                        step=i,
+                        evidence=[
+                            PosteriorEvidence("coffee mug", "r-hall", "searched", 0.9, 0.2, 0.1),
+                            PosteriorEvidence("coffee mug", "r-office", "entered", 0.9, 0.2),
+                        ],
+                        events=[MissionEventCreate(type="belief", t=float(i), payload={})],
+                    ),
+                )
+                # The other robot also appends events outside steps.
+                st.append_event(mission_id, "pose", {"i": i})
+        except BaseException as exc:  # surfaced below
+            errors.append(exc)
+
+    threads = [
+        threading.Thread(target=run, args=(st, m)) for st, m in zip(stores, missions, strict=True)
+    ]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=120)
+    for st in stores:
+        st.close()
+    assert not errors, errors
+    post = store.get_posterior(site.id, "coffee mug")
+    assert post["r-hall"].n_searched == 2 * n
+    assert post["r-hall"].version == 2 * n
+    assert post["r-hall"].p == pytest.approx(_sequential(0.9, 0.1, 2 * n))
+    assert post["r-office"].n_entered == 2 * n
+    assert post["r-office"].p == pytest.approx(_sequential(0.9, 0.2, 2 * n))
+    for mid in missions:
+        assert [e.seq for e in store.events_after(mid)] == list(range(1, 2 + 2 * n))
