@@ -431,7 +431,8 @@ class GeneratorParams:
 
     kind: "house" (hallway spine, bedrooms, bathrooms, ...) or "office" (corridor spine,
         offices, meeting rooms, kitchen, restrooms, ...).
-    n_rooms: total rooms including spine segments, 5..60.
+    n_rooms: total rooms including spine segments, 5..60 per floor (the perf benchmark
+        builds 200 and 500 rooms on several floors).
     floors: storeys (1..n); rooms are split evenly, floors joined by stairs.
     seed: the same seed gives the same building.
     spine_segment: spine length per corridor/hallway room in metres.
@@ -450,8 +451,11 @@ class GeneratorParams:
     stair_length: float = 8.0
 
     def __post_init__(self) -> None:
-        if not 5 <= self.n_rooms <= 60:
-            raise ValueError(f"n_rooms must be in 5..60, got {self.n_rooms}")
+        if not 5 <= self.n_rooms <= 60 * self.floors:
+            raise ValueError(
+                f"n_rooms must be in 5..60 per floor ({60 * self.floors} for "
+                f"{self.floors} floors), got {self.n_rooms}"
+            )
         if self.floors < 1 or self.n_rooms < 5 * self.floors:
             raise ValueError(
                 f"floors must be >= 1 with at least 5 rooms each, got {self.floors} floors "
