@@ -1,0 +1,223 @@
+"""GUI: the console's controls in viser's side panel.
+
+Site selector, target text box with suggestions (the RSN's known objects, else the
+site's remembered objects), start room, Start / Cancel, the mission list, the replay
+controls (load, play / pause, scrub, speed), the token field, the connection and stream
+status, the mission status text and the colour legend. This module only builds widgets
+and formats their text; `console.app.Console` wires the callbacks to the server client.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
+
+from console.scene import legend_html
+
+if TYPE_CHECKING:
+    import viser
+
+AUTO_ROOM = "(robot's current room)"
+NO_SITE = "(no site)"
+NO_MISSION = "(no mission)"
+NO_SUGGESTION = "(suggestions)"
+MAX_MISSIONS_LISTED = 30
+
+
+def mask_token(token: str | None) -> str:
+    """How the token in use is shown: never whole, only its last four characters."""
+    if not token:
+        return "no token set"
+    return f"token in use: …{token[-4:]}"
+
+
+def suggest(known: list[str], typed: str, limit: int = 8) -> list[str]:
+    """Known object labels matching what the operator typed (prefix matches first)."""
+    typed = typed.strip().lower()
+    uniq = sorted(set(k for k in known if k.strip()), key=str.lower)
+    if not typed:
+        return uniq[:limit]
+    prefix = [k for k in uniq if k.lower().startswith(typed)]
+    inner = [k for k in uniq if typed in k.lower() and k not in prefix]
+    return (prefix + inner)[:limit]
+
+
+def mission_option(m: dict[str, Any]) -> str:
+    return f"{m.get('id')} · {m.get('target', '?')} · {m.get('status', '?')}"
+
+
+def missions_markdown(missions: list[dict[str, Any]]) -> str:
+    """The mission list: newest first, id, target, site, status."""
+    if not missions:
+        return "*no missions yet*"
+    rows = ["| mission | target | site | status |", "|---|---|---|---|"]
+    for m in missions[:MAX_MISSIONS_LISTED]:
+        rows.append(
+            f"| `{str(m.get('id', '?'))[:12]}` | {m.get('target', '?')} | "
+            f"{m.get('site_id', '?')} | **{m.get('status', '?')}** |"
+        )
+    return "\n".join(rows)
+
+
+def stream_html(state: str, detail: str, connected: bool, server_detail: str) -> str:
+    """Connection banner: server reachable or not, and the event stream state."""
+    if not connected:
+        return (
+            "<div style='background:#c62828;color:white;padding:4px 8px;border-radius:4px'>"
+            f"<b>server unreachable</b> — {_esc(server_detail)}; retrying</div>"
+        )
+    colors = {
+        "live": "#2e7d32",
+        "lost": "#c62828",
+        "connecting": "#f9a825",
+        "closed": "#546e7a",
+        "idle": "#546e7a",
+        "replay": "#6a1b9a",
+    }
+    labels = {
+        "live": "stream live",
+        "lost": "STREAM LOST — reconnecting",
+        "connecting": "connecting to stream",
+        "closed": "stream ended",
+        "idle": "no stream",
+        "replay": "replay",
+    }
+    color = colors.get(state, "#546e7a")
+    text = labels.get(state, state)
+    extra = f" — {_esc(detail)}" if detail else ""
+    return (
+        f"<div id='seek-stream' data-state='{state}' style='background:{color};color:white;"
+        f"padding:4px 8px;border-radius:4px'><b>{text}</b>{extra}</div>"
+    )
+
+
+def _esc(text: str) -> str:
+    return text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")[:200]
+
+
+class ConsoleGui:
+    """The widgets; `on_*` attributes are set by the app before `build()`."""
+
+    def __init__(self, server: viser.ViserServer, server_url: str, token: str | None):
+        self.server = server
+        self.server_url = server_url
+        self.token = token
+        self.on_site: Callable[[str], None] = lambda site_id: None
+        self.on_start: Callable[[], None] = lambda: None
+        self.on_cancel: Callable[[], None] = lambda: None
+        self.on_watch: Callable[[str], None] = lambda mission_id: None
+        self.on_replay_load: Callable[[str], None] = lambda mission_id: None
+        self.on_play: Callable[[], None] = lambda: None
+        self.on_scrub: Callable[[int], None] = lambda index: None
+        self.on_token: Callable[[str], None] = lambda token: None
+        self.known_objects: list[str] = []
+        self._mission_ids: dict[str, str] = {}
+
+    def build(self) -> None:
+        gui = self.server.gui
+        gui.configure_theme(
+            control_layout="fixed", control_width="large", show_logo=False, show_share_button=False
+        )
+        self.title = gui.add_markdown(f"### SEEK console\nserver `{self.server_url}`")
+        self.connection = gui.add_html(stream_html("idle", "", True, ""))
+        self.status = gui.add_markdown("**Mission:** none")
+
+        with gui.add_folder("Mission"):
+            self.site = gui.add_dropdown("Site", [NO_SITE], initial_value=NO_SITE)
+            self.target = gui.add_text("Target", "", hint="Object to find, e.g. fire extinguisher")
+            self.suggestions = gui.add_dropdown(
+                "Suggestions",
+                [NO_SUGGESTION],
+                initial_value=NO_SUGGESTION,
+                hint="Objects the RSN knows; pick one to fill the target",
+            )
+            self.start_room = gui.add_dropdown("Start room", [AUTO_ROOM], initial_value=AUTO_ROOM)
+            self.start = gui.add_button("Start mission", color="green")
+            self.cancel = gui.add_button("Cancel mission", color="red")
+            self.message = gui.add_markdown("")
+
+        with gui.add_folder("Missions"):
+            self.mission_list = gui.add_markdown("*no missions yet*")
+            self.mission_pick = gui.add_dropdown("Mission", [NO_MISSION], initial_value=NO_MISSION)
+            self.watch = gui.add_button("Watch live")
+            self.replay_load = gui.add_button("Load replay")
+
+        with gui.add_folder("Replay", expand_by_default=False):
+            self.play = gui.add_button("Play / Pause")
+            self.scrub = gui.add_slider("Event", min=0, max=1, step=1, initial_value=0)
+            self.speed = gui.add_slider("Speed", min=0.5, max=20.0, step=0.5, initial_value=4.0)
+            self.replay_info = gui.add_markdown("*no replay loaded*")
+
+        with gui.add_folder("Legend"):
+            gui.add_html(legend_html())
+
+        with gui.add_folder("Connection", expand_by_default=False):
+            self.token_info = gui.add_markdown(mask_token(self.token))
+            self.token_field = gui.add_text("Token", "", hint="Bearer token (viewer or operator)")
+            self.token_apply = gui.add_button("Use token")
+
+        self.site.on_update(lambda _: self.on_site(self.site.value))
+        self.target.on_update(lambda _: self._refresh_suggestions())
+        self.suggestions.on_update(lambda _: self._pick_suggestion())
+        self.start.on_click(lambda _: self.on_start())
+        self.cancel.on_click(lambda _: self.on_cancel())
+        self.watch.on_click(lambda _: self._with_mission(self.on_watch))
+        self.replay_load.on_click(lambda _: self._with_mission(self.on_replay_load))
+        self.play.on_click(lambda _: self.on_play())
+        self.scrub.on_update(lambda _: self.on_scrub(int(self.scrub.value)))
+        self.token_apply.on_click(lambda _: self._apply_token())
+
+    # --- updates from the app ---------------------------------------------------------
+    def set_sites(self, sites: list[dict[str, Any]], selected: str | None) -> None:
+        ids = [str(s["id"]) for s in sites] or [NO_SITE]
+        self.site.options = ids
+        if selected in ids:
+            self.site.value = selected
+
+    def set_rooms(self, rooms: list[tuple[str, str]]) -> None:
+        self.start_room.options = [AUTO_ROOM] + [rid for rid, _ in rooms]
+        self.start_room.value = AUTO_ROOM
+
+    def set_known_objects(self, labels: list[str]) -> None:
+        self.known_objects = labels
+        self._refresh_suggestions()
+
+    def set_missions(self, missions: list[dict[str, Any]]) -> None:
+        self.mission_list.content = missions_markdown(missions)
+        options = {mission_option(m): str(m["id"]) for m in missions[:MAX_MISSIONS_LISTED]}
+        current = self.mission_pick.value
+        current_id = self._mission_ids.get(current)
+        self._mission_ids = options
+        new_options = list(options) or [NO_MISSION]
+        if list(self.mission_pick.options) != new_options:
+            self.mission_pick.options = new_options
+            for label, mid in options.items():
+                if mid == current_id:
+                    self.mission_pick.value = label
+
+    def selected_start_room(self) -> str | None:
+        value = self.start_room.value
+        return None if value == AUTO_ROOM else value
+
+    def _refresh_suggestions(self) -> None:
+        opts = suggest(self.known_objects, self.target.value)
+        self.suggestions.options = [NO_SUGGESTION] + opts
+        self.suggestions.value = NO_SUGGESTION
+
+    def _pick_suggestion(self) -> None:
+        value = self.suggestions.value
+        if value != NO_SUGGESTION and value != self.target.value:
+            self.target.value = value
+
+    def _with_mission(self, fn: Callable[[str], None]) -> None:
+        mid = self._mission_ids.get(self.mission_pick.value)
+        if mid:
+            fn(mid)
+
+    def _apply_token(self) -> None:
+        token = self.token_field.value.strip()
+        if token:
+            self.token = token
+            self.token_field.value = ""
+            self.token_info.content = mask_token(token)
+            self.on_token(token)

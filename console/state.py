@@ -1,0 +1,293 @@
+"""Mission view state: the Contract-4 event stream folded into what the console draws.
+
+The console draws only from events (ARCHITECTURE.md, Contract 4). `MissionView.apply`
+takes one event dict (`{"type", "mission_id", "seq", "t", "payload"}`) and updates the
+fields the scene reads; it returns the set of aspects that changed so the scene redraws
+only those. Events are idempotent by `seq`: a reconnecting stream that replays events
+from the start (or overlaps) changes nothing twice. This module does no I/O and imports
+no viser, so it is tested with recorded events and no browser.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+Aspect = Literal["status", "pose", "policy", "belief", "detections", "controller", "result"]
+StreamStatus = Literal["idle", "connecting", "live", "lost", "closed"]
+
+TERMINAL_STATUSES = frozenset({"succeeded", "failed", "cancelled", "interrupted"})
+MAX_TRAIL_POINTS = 4000
+TRAIL_MIN_STEP_M = 0.05
+
+
+@dataclass(frozen=True)
+class Pose:
+    """The robot pose as last reported (world frame, metres and radians)."""
+
+    x: float
+    y: float
+    z: float
+    yaw: float
+    room: str | None
+    t: float
+
+
+@dataclass(frozen=True)
+class PolicyAction:
+    """One room's action in the global policy: move to `room`, or search here."""
+
+    kind: Literal["move", "search"]
+    room: str
+
+
+@dataclass(frozen=True)
+class DetectionView:
+    """A detection as the console shows it; keyed by `key` (object id or label+position)."""
+
+    key: str
+    label: str
+    confidence: float
+    position: tuple[float, float, float]
+    status: Literal["candidate", "confirmed", "rejected"]
+    object_id: str | None
+
+
+class EventError(ValueError):
+    """An event that does not have the Contract-4 shape; names the field at fault."""
+
+
+def _num(payload: dict[str, Any], key: str, etype: str, default: float | None = None) -> float:
+    value = payload.get(key, default)
+    if value is None:
+        raise EventError(f"{etype} event: payload.{key} is missing")
+    try:
+        out = float(value)
+    except (TypeError, ValueError) as exc:
+        raise EventError(f"{etype} event: payload.{key} is not a number: {value!r}") from exc
+    if not math.isfinite(out):
+        raise EventError(f"{etype} event: payload.{key} is not finite: {value!r}")
+    return out
+
+
+def _vec3(value: Any, etype: str) -> tuple[float, float, float]:
+    if not isinstance(value, list | tuple) or len(value) not in (2, 3):
+        raise EventError(f"{etype} event: payload.position must be [x, y] or [x, y, z]")
+    vals = [float(v) for v in value]
+    if len(vals) == 2:
+        vals.append(0.0)
+    return (vals[0], vals[1], vals[2])
+
+
+@dataclass
+class MissionView:
+    """Everything drawn about one mission, built only from its events."""
+
+    mission_id: str | None = None
+    status: str = "idle"
+    reason: str | None = None
+    last_seq: int = -1
+    last_t: float | None = None
+    pose: Pose | None = None
+    trail: list[tuple[float, float, float]] = field(default_factory=list)
+    actions: dict[str, PolicyAction] = field(default_factory=dict)
+    values: dict[str, float] = field(default_factory=dict)
+    route: list[str] = field(default_factory=list)
+    target: str | None = None
+    belief: dict[str, float] = field(default_factory=dict)
+    detections: dict[str, DetectionView] = field(default_factory=dict)
+    controller_state: str | None = None
+    controller_action: dict[str, Any] = field(default_factory=dict)
+    result: dict[str, Any] | None = None
+    events_applied: int = 0
+    stream: StreamStatus = "idle"
+    stream_detail: str = ""
+
+    @property
+    def finished(self) -> bool:
+        return self.status in TERMINAL_STATUSES
+
+    def reset(self, mission_id: str | None) -> None:
+        """Forget everything (a new mission is being watched, or a replay restarts)."""
+        fresh = MissionView(mission_id=mission_id)
+        self.__dict__.update(fresh.__dict__)
+
+    def apply(self, event: dict[str, Any]) -> set[Aspect]:
+        """Fold one event in; returns the aspects that changed (empty for a repeat)."""
+        if not isinstance(event, dict):
+            raise EventError("event must be a JSON object")
+        etype = event.get("type")
+        if not isinstance(etype, str):
+            raise EventError("event.type is missing")
+        seq_raw = event.get("seq")
+        if not isinstance(seq_raw, int) or isinstance(seq_raw, bool):
+            raise EventError(f"{etype} event: seq must be an integer, got {seq_raw!r}")
+        mid = event.get("mission_id")
+        if self.mission_id is not None and mid is not None and str(mid) != self.mission_id:
+            return set()  # another mission's event; not ours to draw
+        if seq_raw <= self.last_seq:
+            return set()
+        payload = event.get("payload") or {}
+        if not isinstance(payload, dict):
+            raise EventError(f"{etype} event: payload must be an object")
+        t_raw = event.get("t")
+        t = float(t_raw) if isinstance(t_raw, int | float) else (self.last_t or 0.0)
+        handler = getattr(self, f"_on_{etype}", None)
+        changed: set[Aspect] = set() if handler is None else handler(payload, t)
+        # Unknown event types are skipped (forward compatible) but still consume the seq.
+        self.last_seq = seq_raw
+        self.last_t = t
+        if mid is not None and self.mission_id is None:
+            self.mission_id = str(mid)
+        self.events_applied += 1
+        return changed
+
+    def apply_all(self, events: list[dict[str, Any]]) -> set[Aspect]:
+        changed: set[Aspect] = set()
+        for ev in events:
+            changed |= self.apply(ev)
+        return changed
+
+    # --- one handler per event type -------------------------------------------------
+    def _on_state(self, payload: dict[str, Any], t: float) -> set[Aspect]:
+        status = payload.get("status")
+        if not isinstance(status, str) or not status:
+            raise EventError("state event: payload.status is missing")
+        self.status = status
+        self.reason = payload.get("reason")
+        return {"status"}
+
+    def _on_pose(self, payload: dict[str, Any], t: float) -> set[Aspect]:
+        x = _num(payload, "x", "pose")
+        y = _num(payload, "y", "pose")
+        z = _num(payload, "z", "pose", 0.0)
+        yaw = _num(payload, "yaw", "pose", 0.0)
+        room = payload.get("room")
+        self.pose = Pose(x, y, z, yaw, str(room) if room is not None else None, t)
+        if not self.trail or math.dist(self.trail[-1][:2], (x, y)) >= TRAIL_MIN_STEP_M:
+            self.trail.append((x, y, z))
+            if len(self.trail) > MAX_TRAIL_POINTS:
+                # Keep the shape: drop every other point of the older half.
+                half = len(self.trail) // 2
+                self.trail = self.trail[:half:2] + self.trail[half:]
+        return {"pose"}
+
+    def _on_policy(self, payload: dict[str, Any], t: float) -> set[Aspect]:
+        actions_raw = payload.get("actions") or {}
+        if not isinstance(actions_raw, dict):
+            raise EventError("policy event: payload.actions must be an object")
+        actions: dict[str, PolicyAction] = {}
+        for room, act in actions_raw.items():
+            if not isinstance(act, dict) or act.get("kind") not in ("move", "search"):
+                raise EventError(
+                    f"policy event: payload.actions[{room!r}].kind must be move|search"
+                )
+            actions[str(room)] = PolicyAction(act["kind"], str(act.get("room", room)))
+        self.actions = actions
+        values_raw = payload.get("values") or {}
+        self.values = {
+            str(k): float(v)
+            for k, v in values_raw.items()
+            if isinstance(v, int | float) and math.isfinite(v)
+        }
+        route = payload.get("route") or []
+        if not isinstance(route, list):
+            raise EventError("policy event: payload.route must be a list of room ids")
+        self.route = [str(r) for r in route]
+        return {"policy"}
+
+    def _on_belief(self, payload: dict[str, Any], t: float) -> set[Aspect]:
+        rooms = payload.get("rooms")
+        if not isinstance(rooms, dict):
+            raise EventError("belief event: payload.rooms must be an object {room: p}")
+        belief: dict[str, float] = {}
+        for room, p in rooms.items():
+            try:
+                pf = float(p)
+            except (TypeError, ValueError) as exc:
+                raise EventError(f"belief event: payload.rooms[{room!r}] is not a number") from exc
+            if not math.isfinite(pf) or pf < -1e-9 or pf > 1 + 1e-9:
+                raise EventError(f"belief event: payload.rooms[{room!r}] = {p!r} is not in [0, 1]")
+            belief[str(room)] = min(1.0, max(0.0, pf))
+        self.belief = belief
+        if payload.get("target"):
+            self.target = str(payload["target"])
+        return {"belief"}
+
+    def _on_detection(self, payload: dict[str, Any], t: float) -> set[Aspect]:
+        label = payload.get("label")
+        if not isinstance(label, str) or not label:
+            raise EventError("detection event: payload.label is missing")
+        position = _vec3(payload.get("position"), "detection")
+        confidence = _num(payload, "confidence", "detection", 0.0)
+        status = payload.get("status", "candidate")
+        if status not in ("candidate", "confirmed", "rejected"):
+            raise EventError(
+                f"detection event: payload.status must be candidate|confirmed|rejected, "
+                f"got {status!r}"
+            )
+        object_id = payload.get("object_id")
+        key = (
+            str(object_id)
+            if object_id
+            else f"{label}@{position[0]:.1f},{position[1]:.1f},{position[2]:.1f}"
+        )
+        self.detections[key] = DetectionView(
+            key, label, confidence, position, status, str(object_id) if object_id else None
+        )
+        return {"detections"}
+
+    def _on_controller(self, payload: dict[str, Any], t: float) -> set[Aspect]:
+        state = payload.get("state")
+        if not isinstance(state, str):
+            raise EventError("controller event: payload.state is missing")
+        self.controller_state = state
+        action = payload.get("action") or {}
+        self.controller_action = action if isinstance(action, dict) else {"value": action}
+        return {"controller"}
+
+    def _on_result(self, payload: dict[str, Any], t: float) -> set[Aspect]:
+        self.result = dict(payload)
+        return {"result"}
+
+    # --- text for the status panel ----------------------------------------------------
+    def status_markdown(self) -> str:
+        """The mission status panel: id, status, controller state, action, best room."""
+        if self.mission_id is None:
+            return "**Mission:** none"
+        lines = [f"**Mission** `{self.mission_id}`: **{self.status}**"]
+        if self.reason:
+            lines.append(f"reason: {self.reason}")
+        if self.target:
+            lines.append(f"target: *{self.target}*")
+        if self.controller_state:
+            act = self.controller_action
+            where = act.get("room") if isinstance(act, dict) else None
+            kind = act.get("kind") if isinstance(act, dict) else None
+            detail = f" ({kind} {where})" if kind and where else ""
+            lines.append(f"controller: **{self.controller_state}**{detail}")
+        if self.pose is not None:
+            yaw_deg = math.degrees(self.pose.yaw)
+            lines.append(
+                f"robot: ({self.pose.x:.2f}, {self.pose.y:.2f}) yaw {yaw_deg:.0f}°"
+                + (f" in `{self.pose.room}`" if self.pose.room else "")
+            )
+        if self.belief:
+            best = max(self.belief, key=lambda r: self.belief[r])
+            lines.append(f"most likely: `{best}` P={self.belief[best]:.2f}")
+        if self.route:
+            lines.append("route: " + " → ".join(f"`{r}`" for r in self.route))
+        if self.result is not None:
+            r = self.result
+            ok = "found" if r.get("success") else "not found"
+            spl = r.get("spl")
+            pl = r.get("path_length")
+            extra = []
+            if isinstance(pl, int | float):
+                extra.append(f"path {pl:.1f} m")
+            if isinstance(spl, int | float):
+                extra.append(f"SPL {spl:.2f}")
+            lines.append(f"result: **{ok}**" + (f" ({', '.join(extra)})" if extra else ""))
+        lines.append(f"events: {self.events_applied} (seq {self.last_seq})")
+        return "  \n".join(lines)
