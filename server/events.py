@@ -147,14 +147,41 @@ class EventBus:
         """Write the mission's pending events to storage (in the calling thread)."""
         lg = self._get(mission_id)
         with lg.lock:
-            batch = lg.events[lg.unflushed_from :]
-            if not batch:
-                lg.last_flush = time.monotonic()
-                return
+            self._flush_locked(lg)
+
+    def _flush_locked(self, lg: _Log) -> None:
+        batch = lg.events[lg.unflushed_from :]
+        if batch:
             # Persist under the log lock so batches reach storage in seq order.
-            self._persist(mission_id, batch)
+            self._persist(lg.mission_id, batch)
             lg.unflushed_from += len(batch)
-            lg.last_flush = time.monotonic()
+        lg.last_flush = time.monotonic()
+
+    def add_persisted(self, mission_id: str, event: Event) -> None:
+        """Add an event storage wrote itself (e.g. the `state` event of a status change).
+
+        Pending events are flushed first so storage numbered it after them; its `seq` must
+        then be the next one. A `result` event closes the log.
+        """
+        lg = self._get(mission_id)
+        with lg.lock:
+            self._flush_locked(lg)
+            expected = int(lg.events[-1]["seq"]) + 1 if lg.events else FIRST_SEQ
+            if int(event["seq"]) != expected:
+                log.error(
+                    "mission %s: stored event seq %s, expected %s (another writer?)",
+                    mission_id,
+                    event["seq"],
+                    expected,
+                )
+            lg.events.append(event)
+            lg.unflushed_from = len(lg.events)
+            waiters = list(lg.waiters)
+        self.published_total += 1
+        for w in waiters:
+            w.notify()
+        if event["type"] == "result":
+            self.close(mission_id)
 
     def close(self, mission_id: str) -> None:
         """Flush, mark closed and wake subscribers; new subscribers will read storage."""
@@ -237,6 +264,15 @@ class EventBus:
             if not batch and await asyncio.to_thread(self._is_final, mission_id):
                 return  # finished without a result event (e.g. a crash while finishing)
             await asyncio.sleep(self._poll_seconds)
+
+    def snapshot(self, mission_id: str, after_seq: int = 0) -> list[Event] | None:
+        """The live events with seq > after_seq now, or None when the mission is not live."""
+        with self._lock:
+            lg = self._live.get(mission_id)
+        if lg is None:
+            return None
+        with lg.lock:
+            return [ev for ev in lg.events if int(ev["seq"]) > after_seq]
 
     def queue_depth(self) -> int:
         """Events published but not yet delivered to a subscriber, plus not yet persisted."""

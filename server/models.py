@@ -62,7 +62,7 @@ class StartPose(_Request):
 
 
 class MissionCreate(_Request):
-    site_id: str = Field(min_length=1, max_length=64, description="Id of a stored site.")
+    site_id: int = Field(ge=1, le=2**31 - 1, description="Id of a stored site.")
     target: str = Field(
         min_length=1,
         max_length=256,
@@ -86,7 +86,7 @@ class MissionCreate(_Request):
 
 class MissionOut(BaseModel):
     id: str
-    site_id: str
+    site_id: int
     target: str
     status: MissionStatus
     robot: str = "sim"
@@ -103,7 +103,7 @@ class MissionOut(BaseModel):
 
 
 class SiteSummary(BaseModel):
-    id: str
+    id: int
     name: str
     revision: int | None = None
     rooms: int
@@ -117,7 +117,7 @@ class SiteOut(SiteSummary):
 
 
 class BeliefOut(BaseModel):
-    site_id: str
+    site_id: int
     target: str
     rooms: dict[str, float] = Field(description="P(target in room) by room id.")
     p_visible: dict[str, float] = Field(description="P(seen on entry | in room) by room id.")

@@ -43,15 +43,19 @@ class MissionCancelled(Exception):
 
 
 class RunnerStore(Protocol):
-    """What the runner needs from storage (implemented by `server.storage_adapter`)."""
+    """What the runner needs from storage (implemented by `server.service.MissionService`).
+
+    Status changes return the events storage appended for them (a `state` event; for
+    `finish` the `state` then the `result` event), which the runner hands to the bus.
+    """
 
     def mission_record(self, mission_id: str) -> dict[str, Any]: ...
-    def set_running(self, mission_id: str) -> None: ...
+    def set_running(self, mission_id: str) -> list[dict[str, Any]]: ...
     def finish(
         self, mission_id: str, status: Outcome, reason: str | None, result: dict[str, Any]
-    ) -> None: ...
+    ) -> list[dict[str, Any]]: ...
     def events_after(self, mission_id: str, after_seq: int) -> list[dict[str, Any]]: ...
-    def unfinished_missions(self) -> list[str]: ...
+    def recover_unfinished(self) -> list[str]: ...
 
 
 @dataclass
@@ -181,19 +185,11 @@ class MissionRunner:
             return len(self._slots)
 
     def recover(self) -> list[str]:
-        """Mark missions a previous server left queued or running as `interrupted`."""
-        marked = []
-        for mission_id in self._store.unfinished_missions():
-            with self._lock:
-                if mission_id in self._slots:
-                    continue
-            self._bus.open(mission_id, self._store.events_after(mission_id, 0))
-            slot = _Slot(mission_id, state="done")
-            self._finish(slot, "interrupted", "the server stopped while the mission ran", None)
-            marked.append(mission_id)
-        if marked:
-            log.warning("marked %d unfinished missions interrupted: %s", len(marked), marked)
-        return marked
+        """Mark missions a previous server left queued or running as `interrupted`.
+
+        Call once at start-up, before any mission of this process is submitted.
+        """
+        return self._store.recover_unfinished()
 
     def shutdown(self, timeout_s: float = 5.0) -> None:
         """Stop every mission (recorded `interrupted`) and the pool."""
@@ -229,8 +225,9 @@ class MissionRunner:
             slot.state = "running"
         try:
             record = self._store.mission_record(mid)
-            self._store.set_running(mid)
-            self._bus.publish(mid, "state", {"status": "running"})
+            self._bus.flush(mid)
+            for ev in self._store.set_running(mid):
+                self._bus.add_persisted(mid, ev)
         except Exception as exc:
             log.exception("mission %s could not start", mid)
             self._finish(slot, "failed", f"could not start: {type(exc).__name__}: {exc}", None)
@@ -289,20 +286,15 @@ class MissionRunner:
         mid = slot.mission_id
         payload: dict[str, Any] = dict(result or {})
         payload.setdefault("success", False)
+        payload.setdefault("path_length", 0.0)
         if reason is not None:
             payload.setdefault("reason", reason)
-        state: dict[str, Any] = {"status": status}
-        if reason is not None:
-            state["reason"] = reason
         try:
-            try:
-                self._bus.publish(mid, "state", state)
-            except KeyError:
+            if not self._bus.is_live(mid):
                 self._bus.open(mid, self._store.events_after(mid, 0))
-                self._bus.publish(mid, "state", state)
             self._bus.flush(mid)
-            self._store.finish(mid, status, reason, payload)
-            self._bus.publish(mid, "result", payload)
+            for ev in self._store.finish(mid, status, reason, payload):
+                self._bus.add_persisted(mid, ev)
         except Exception:
             log.exception("mission %s: could not record its outcome %s", mid, status)
             try:

@@ -1,0 +1,188 @@
+"""The FastAPI application: `create_app(settings)` builds the store, event bus, runner, metrics
+and routes, and nothing happens at import time.
+
+Start-up (lifespan): missions a previous server left running are marked `interrupted`, the
+site files named in the settings are loaded, and the runner starts accepting missions.
+Shut-down: running missions are stopped and recorded `interrupted`, the engine is disposed.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.middleware.cors import CORSMiddleware
+from fastapi.responses import JSONResponse
+
+from server.auth import Role, TokenVerifier
+from server.events import EventBus
+from server.metrics import RequestLatencyMiddleware, ServerMetrics
+from server.runner import MissionBody, MissionRunner
+from server.service import MissionService
+from server.settings import Settings
+
+log = logging.getLogger(__name__)
+VERSION = "0.1.0"
+
+
+@dataclass
+class ServerState:
+    """Everything the routes reach through `server.deps`."""
+
+    settings: Settings
+    store: Any
+    store_adapter: MissionService
+    bus: EventBus
+    runner: MissionRunner
+    metrics: ServerMetrics
+    verifier: TokenVerifier
+    started_at: float = field(default_factory=time.time)
+    _rsn: Any = None
+    _rsn_lock: threading.Lock = field(default_factory=threading.Lock)
+    mission_lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def rsn(self) -> Any:
+        """The RSN, loaded on first use (seconds: the encoder) and kept for the process."""
+        with self._rsn_lock:
+            if self._rsn is None:
+                from storage.rsn_store import load_rsn
+
+                self._rsn = load_rsn()
+            return self._rsn
+
+
+def create_app(
+    settings: Settings | None = None,
+    *,
+    mission_body: MissionBody | None = None,
+    store: Any = None,
+) -> FastAPI:
+    """Build the app. `mission_body` replaces the simulated-robot mission (tests of the
+    runner's failure handling use it); `store` an already open `Store`."""
+    from storage.repo import Store
+
+    settings = settings or Settings()
+    settings.data_dir.mkdir(parents=True, exist_ok=True)
+    owns_store = store is None
+    if store is None:
+        store = Store.open(settings.resolved_database_url())
+    service = MissionService(store)
+    bus = EventBus(
+        service.persist_events,
+        service.events_after,
+        service.is_final,
+        flush_seconds=settings.event_flush_seconds,
+    )
+    runner_ref: dict[str, MissionRunner] = {}
+    metrics = ServerMetrics(
+        count_by_status=service.count_by_status,
+        queue_depth=bus.queue_depth,
+        running=lambda: runner_ref["r"].executing() if "r" in runner_ref else 0,
+    )
+    if mission_body is None:
+        from server.mission_body import make_sim_mission_body
+
+        mission_body = make_sim_mission_body(store, settings)
+    runner = MissionRunner(
+        service,
+        bus,
+        mission_body,
+        max_workers=settings.max_concurrent_missions,
+        pace=settings.mission_pace,
+        step_sink=_step_sink(store),
+        on_plan_seconds=metrics.planning_seconds.observe,
+    )
+    runner_ref["r"] = runner
+    static: dict[str, Role] = {}
+    if settings.admin_token is not None and settings.admin_token.get_secret_value():
+        static[settings.admin_token.get_secret_value()] = "admin"
+
+    def lookup(token: str) -> str | None:
+        rec = store.verify_token(token)
+        return None if rec is None else str(rec.role)
+
+    verifier = TokenVerifier(lookup, static, cache_seconds=settings.token_cache_seconds)
+    state = ServerState(settings, store, service, bus, runner, metrics, verifier)
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        marked = runner.recover()
+        if marked:
+            log.warning("%d missions from a previous run marked interrupted", len(marked))
+        if settings.site_files:
+            from server.sites import load_site_files
+
+            load_site_files(store, settings.site_files)
+        try:
+            yield
+        finally:
+            runner.shutdown(timeout_s=5.0)
+            if owns_store:
+                store.close()
+
+    app = FastAPI(
+        title="SEEK mission server",
+        version=VERSION,
+        description=(
+            "Semantic object search for inspection robots (SEEK, RSS 2024): sites, RSN "
+            "predictions, missions on the simulated robot, and their live event streams."
+        ),
+        lifespan=lifespan,
+        max_body_size=settings.max_body_bytes,
+    )
+    app.state.seek = state
+    if settings.cors_origins:
+        app.add_middleware(
+            CORSMiddleware,
+            allow_origins=settings.cors_origins,
+            allow_methods=["GET", "POST"],
+            allow_headers=["Authorization", "Content-Type", "Idempotency-Key", "Last-Event-ID"],
+        )
+    app.add_middleware(RequestLatencyMiddleware, metrics=metrics)
+
+    @app.exception_handler(RequestValidationError)
+    async def _validation(request: Request, exc: RequestValidationError) -> JSONResponse:
+        errors = []
+        for err in exc.errors():
+            loc = [str(p) for p in err.get("loc", ())]
+            errors.append(
+                {
+                    "field": ".".join(p for p in loc if p != "body") or "body",
+                    "loc": loc,
+                    "msg": str(err.get("msg", "")),
+                    "type": str(err.get("type", "")),
+                }
+            )
+        return JSONResponse({"detail": errors}, status_code=422)
+
+    from server.routes import events, health, missions, rsn, sites
+    from server.routes import metrics as metrics_routes
+
+    for module in (health, metrics_routes, sites, rsn, missions, events):
+        app.include_router(module.router)
+    return app
+
+
+def _step_sink(store: Any) -> Any:
+    """Writes one global step with its events in one transaction (`Store.record_step`)."""
+    from storage.models import MissionEventCreate
+    from storage.repo import StepRecord
+
+    def sink(mission_id: str, step: Any, events: list[dict[str, Any]]) -> None:
+        evs = tuple(
+            MissionEventCreate(type=e["type"], t=e["t"], payload=e["payload"]) for e in events
+        )
+        if not isinstance(step, StepRecord):
+            raise TypeError(f"on_step needs a storage.repo.StepRecord, got {type(step).__name__}")
+        if step.events:
+            raise ValueError("a step's events go through the event bus (publish), not the record")
+        store.record_step(mission_id, replace(step, events=evs))
+
+    return sink

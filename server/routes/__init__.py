@@ -1,0 +1,1 @@
+"""HTTP routes, one `APIRouter` per resource; storage errors become HTTP errors only here."""

@@ -1,0 +1,161 @@
+"""Missions: start (operator, idempotent with `Idempotency-Key`), list, read, cancel."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Header, HTTPException, Path, Query, Response
+
+from server.deps import Operator, StateDep, Viewer
+from server.models import ErrorOut, MissionCreate, MissionOut, MissionStatus
+
+router = APIRouter(prefix="/api/missions", tags=["missions"])
+
+MissionId = Annotated[str, Path(min_length=1, max_length=64, description="Mission id.")]
+IdempotencyKey = Annotated[
+    str | None,
+    Header(
+        alias="Idempotency-Key",
+        min_length=1,
+        max_length=200,
+        pattern=r"^[\x21-\x7e]+$",
+        description="Retrying with the same key returns the same mission, never a second one.",
+    ),
+]
+NOT_FOUND: dict[int | str, dict[str, Any]] = {404: {"model": ErrorOut}}
+
+
+def _out(state: Any, m: Any) -> dict[str, Any]:
+    return state.store_adapter.public(m, state.runner.current_action(m.id))
+
+
+def _get(state: Any, mission_id: str) -> Any:
+    m = state.store_adapter.get(mission_id)
+    if m is None:
+        raise HTTPException(404, f"no mission {mission_id!r}")
+    return m
+
+
+@router.post(
+    "",
+    response_model=MissionOut,
+    status_code=201,
+    responses={
+        200: {
+            "model": MissionOut,
+            "description": "Replay of an Idempotency-Key: the same mission.",
+        },
+        404: {"model": ErrorOut},
+        422: {"model": ErrorOut},
+        503: {"model": ErrorOut},
+    },
+    summary="Start a mission: find `target` on site `site_id` with the simulated robot",
+)
+def create_mission(
+    state: StateDep,
+    _: Operator,
+    body: MissionCreate,
+    response: Response,
+    idempotency_key: IdempotencyKey = None,
+) -> Any:
+    from mission.site import site_from_dict
+    from storage.repo import ConflictError, NotFoundError
+
+    rev = state.store.get_revision(body.site_id) if body.site_id <= 2**31 - 1 else None
+    if rev is None:
+        raise HTTPException(404, f"no site {body.site_id}")
+    site = site_from_dict(rev.site_json)
+    start_room: str | None = None
+    start: dict[str, Any] | None = None
+    if body.start is not None and hasattr(body.start, "room"):
+        if body.start.room not in site.room_ids():
+            raise HTTPException(
+                422,
+                [
+                    {
+                        "field": "start.room",
+                        "msg": f"site {body.site_id} has no room {body.start.room!r}",
+                    }
+                ],
+            )
+        start_room = body.start.room
+        start = {"room": start_room}
+    elif body.start is not None:
+        pose = body.start.pose  # type: ignore[union-attr]
+        if not _inside_building(site, pose.x, pose.y):
+            raise HTTPException(
+                422,
+                [
+                    {
+                        "field": "start.pose",
+                        "msg": f"({pose.x}, {pose.y}) is inside no room of the site",
+                    }
+                ],
+            )
+        start = {"pose": pose.model_dump()}
+    request = {"start": start, "robot": body.robot, "seed": body.seed, "revision": rev.number}
+    try:
+        mission, created = state.store_adapter.create(
+            site_id=body.site_id,
+            query=body.target,
+            target=body.target,
+            method=body.method,
+            start_room=start_room,
+            request=request,
+            idempotency_key=idempotency_key,
+        )
+    except ConflictError as exc:
+        raise HTTPException(422, [{"field": "Idempotency-Key", "msg": str(exc)}]) from None
+    except NotFoundError as exc:
+        raise HTTPException(404, str(exc)) from None
+    if created:
+        try:
+            state.runner.submit(mission.id)
+        except RuntimeError as exc:
+            raise HTTPException(503, str(exc)) from None
+    else:
+        response.status_code = 200
+    return _out(state, _get(state, mission.id))
+
+
+def _inside_building(site: Any, x: float, y: float) -> bool:
+    from shapely.geometry import Point
+
+    pt = Point(x, y)
+    return any(r.footprint().buffer(0.05).contains(pt) for r in site.rooms)
+
+
+@router.get("", response_model=list[MissionOut], summary="Missions, newest first")
+def list_missions(
+    state: StateDep,
+    _: Viewer,
+    site_id: Annotated[int | None, Query(ge=1, le=2**31 - 1)] = None,
+    status: MissionStatus | None = None,
+    limit: Annotated[int, Query(ge=1, le=500)] = 100,
+    offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
+) -> Any:
+    rows = state.store.list_missions(site_id=site_id, status=status, limit=limit, offset=offset)
+    return [_out(state, m) for m in rows]
+
+
+@router.get("/{mission_id}", response_model=MissionOut, responses=NOT_FOUND, summary="One mission")
+def get_mission(state: StateDep, _: Viewer, mission_id: MissionId) -> Any:
+    return _out(state, _get(state, mission_id))
+
+
+@router.post(
+    "/{mission_id}/cancel",
+    response_model=MissionOut,
+    responses={**NOT_FOUND, 409: {"model": ErrorOut}},
+    summary="Cancel a queued or running mission (stops within a second)",
+)
+def cancel_mission(state: StateDep, _: Operator, mission_id: MissionId) -> Any:
+    m = _get(state, mission_id)
+    if m.status not in ("queued", "running"):
+        raise HTTPException(409, f"mission {mission_id} is {m.status} already")
+    if not state.runner.cancel(mission_id, wait_s=2.0):
+        m = _get(state, mission_id)
+        if m.status not in ("queued", "running"):
+            return _out(state, m)
+        raise HTTPException(409, f"mission {mission_id} is not executed by this server")
+    return _out(state, _get(state, mission_id))

@@ -1,0 +1,198 @@
+"""Mission service: the server's use of `storage.repo.Store` for missions and their events.
+
+It turns storage records into the plain dicts the runner, the event bus and the routes use,
+and keeps the rule that every event of a mission gets its `seq` from storage: events the
+bus buffers are written with `append_events` / `record_step` in order, and status changes
+(`set_status`, `set_result`) return the events storage appended for them.
+
+A mission's request details that have no column of their own (start pose, seed, robot) are
+kept in the payload of its first event, `state` `queued`, under `request`.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from typing import Any
+
+from server.events import Event
+from storage.models import FINAL_STATUSES, MissionCreate, MissionEventCreate, MissionPublic
+from storage.repo import NotFoundError, Store
+
+log = logging.getLogger(__name__)
+
+
+def event_dict(ev: Any) -> Event:
+    """A `MissionEventPublic` as the Contract-4 dict."""
+    return {
+        "type": ev.type,
+        "mission_id": ev.mission_id,
+        "seq": int(ev.seq),
+        "t": float(ev.t),
+        "payload": ev.payload,
+    }
+
+
+def _ts(dt: Any) -> float | None:
+    return None if dt is None else float(dt.timestamp())
+
+
+class MissionService:
+    """Missions and events over a `Store`; implements the runner's `RunnerStore`."""
+
+    def __init__(self, store: Store) -> None:
+        self.store = store
+        self._request_cache: dict[str, dict[str, Any]] = {}
+        self._lock = threading.Lock()
+
+    # ----- creating and reading -----
+
+    def create(
+        self,
+        *,
+        site_id: int,
+        query: str,
+        target: str,
+        method: str,
+        start_room: str | None,
+        request: dict[str, Any],
+        idempotency_key: str | None,
+    ) -> tuple[MissionPublic, bool]:
+        """Store a queued mission and its `queued` event; `(mission, False)` for a replay."""
+        mission, created = self.store.create_mission(
+            MissionCreate(
+                site_id=site_id,
+                query=query,
+                target=target,
+                method=method,
+                start_room=start_room,
+                idempotency_key=idempotency_key,
+            )
+        )
+        if created:
+            self.store.append_event(
+                mission.id, "state", {"status": "queued", "request": request}, t=time.time()
+            )
+        return mission, created
+
+    def get(self, mission_id: str) -> MissionPublic | None:
+        if not mission_id or len(mission_id) > 64:
+            return None
+        return self.store.get_mission(mission_id)
+
+    def mission_exists(self, mission_id: str) -> bool:
+        return self.get(mission_id) is not None
+
+    def request_of(self, mission_id: str) -> dict[str, Any]:
+        """The request details stored in the mission's `queued` event."""
+        with self._lock:
+            hit = self._request_cache.get(mission_id)
+        if hit is not None:
+            return hit
+        first = self.store.events_after(mission_id, 0, limit=1)
+        req: dict[str, Any] = {}
+        if first and first[0].type == "state":
+            req = dict(first[0].payload.get("request") or {})
+        with self._lock:
+            if len(self._request_cache) > 10_000:
+                self._request_cache.clear()
+            self._request_cache[mission_id] = req
+        return req
+
+    def public(self, m: MissionPublic, current_action: dict[str, Any] | None = None) -> dict:
+        """The API form of a mission (`server.models.MissionOut`)."""
+        req = self.request_of(m.id)
+        start = req.get("start")
+        if start is None and m.start_room is not None:
+            start = {"room": m.start_room}
+        return {
+            "id": m.id,
+            "site_id": m.site_id,
+            "target": m.target,
+            "status": m.status,
+            "robot": req.get("robot", "sim"),
+            "method": m.method,
+            "start": start,
+            "reason": m.reason,
+            "created_at": _ts(m.created_at),
+            "started_at": _ts(m.started_at),
+            "finished_at": _ts(m.finished_at),
+            "current_action": current_action if m.status == "running" else None,
+            "result": m.result,
+        }
+
+    def events_after(self, mission_id: str, after_seq: int) -> list[Event]:
+        return [event_dict(e) for e in self.store.events_after(mission_id, after_seq)]
+
+    def is_final(self, mission_id: str) -> bool:
+        m = self.store.get_mission(mission_id)
+        return m is None or m.status in FINAL_STATUSES
+
+    def count_by_status(self) -> dict[str, int]:
+        from sqlalchemy import func
+        from sqlmodel import Session, select
+
+        from storage.models import Mission
+
+        with Session(self.store.engine) as s:
+            rows = s.exec(select(Mission.status, func.count()).group_by(Mission.status)).all()
+        return {str(status): int(n) for status, n in rows}
+
+    # ----- the runner's side (RunnerStore) -----
+
+    def mission_record(self, mission_id: str) -> dict[str, Any]:
+        m = self.store.get_mission(mission_id)
+        if m is None:
+            raise NotFoundError(f"mission {mission_id!r} not found")
+        rec = m.model_dump()
+        rec["request"] = self.request_of(mission_id)
+        return rec
+
+    def persist_events(self, mission_id: str, events: list[Event]) -> None:
+        stored = self.store.append_events(
+            mission_id,
+            [MissionEventCreate(type=e["type"], t=e["t"], payload=e["payload"]) for e in events],
+        )
+        for want, got in zip(events, stored, strict=True):
+            if want["seq"] != got.seq:
+                log.error(
+                    "mission %s: event stored as seq %s, published as %s",
+                    mission_id,
+                    got.seq,
+                    want["seq"],
+                )
+
+    def _last_events(self, mission_id: str, m: MissionPublic, n: int) -> list[Event]:
+        return self.events_after(mission_id, m.last_seq - n)
+
+    def set_running(self, mission_id: str) -> list[Event]:
+        m = self.store.set_status(mission_id, "running", t=time.time())
+        return self._last_events(mission_id, m, 1)
+
+    def finish(
+        self, mission_id: str, status: str, reason: str | None, result: dict[str, Any]
+    ) -> list[Event]:
+        """Final status (its `state` event), then the `result` event: the stream's last."""
+        before = self.store.get_mission(mission_id)
+        if before is None:
+            raise NotFoundError(f"mission {mission_id!r} not found")
+        self.store.set_status(mission_id, status, reason=reason, t=time.time())
+        self.store.set_result(mission_id, result, t=time.time())
+        return self.events_after(mission_id, before.last_seq)
+
+    def recover_unfinished(self) -> list[str]:
+        """Missions a previous server left `running` or `queued` become `interrupted`, each
+        with a `result` event so its stream ends."""
+        reason = "the server stopped while the mission ran"
+        ids = list(self.store.mark_interrupted(reason=reason))
+        for m in self.store.list_missions(status="queued", limit=100_000):
+            self.store.set_status(m.id, "interrupted", reason="the server stopped before it ran")
+            ids.append(m.id)
+        for mid in ids:
+            m = self.store.get_mission(mid)
+            if m is not None and m.result is None:
+                self.store.set_result(
+                    mid, {"success": False, "path_length": 0.0, "reason": m.reason or reason}
+                )
+        return ids

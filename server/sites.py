@@ -1,0 +1,89 @@
+"""Putting sites into the store: validate, build the DSG snapshot, create or revise.
+
+Shared by `POST /api/sites`, `seek serve --site FILE` and `seek demo`.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+from mission.site import Site, check_site
+from storage.repo import Store
+
+log = logging.getLogger(__name__)
+
+
+def dsg_of(site: Site) -> dict[str, Any]:
+    """`SceneGraph.from_site(site).to_dict()`: the snapshot stored with a revision."""
+    from mission.scene_graph import SceneGraph
+
+    return SceneGraph.from_site(site).to_dict()
+
+
+def put_site(store: Store, site: Site) -> tuple[Any, bool]:
+    """Store a validated site: a new site, or a new revision of the site with its name.
+
+    Returns `(SitePublic, created)`; an upload identical to the current revision is a no-op.
+    """
+    doc = site.to_dict()
+    existing = store.get_site_by_name(site.name)
+    if existing is None:
+        from storage.repo import ConflictError
+
+        try:
+            return store.create_site(site.name, doc, dsg=dsg_of(site)), True
+        except ConflictError:  # lost a race with another upload of the same name
+            existing = store.get_site_by_name(site.name)
+            if existing is None:
+                raise
+    current = store.get_revision(existing.id)
+    if current is not None and current.site_json == doc:
+        return existing, False
+    store.add_revision(existing.id, doc, dsg=dsg_of(site))
+    return store.get_site(existing.id), False
+
+
+def warnings_of(site: Site) -> list[str]:
+    return [str(i) for i in check_site(site) if i.level == "warning"]
+
+
+def load_site_files(store: Store, files: Iterable[str | os.PathLike[str] | Path]) -> list[Any]:
+    """Load site files ("demo" for the shipped office) into the store; raises `SiteError`."""
+    from storage.files import load_site_named
+
+    out = []
+    for f in files:
+        site = load_site_named(f)
+        rec, created = put_site(store, site)
+        log.info("site %s (id %s) %s", site.name, rec.id, "created" if created else "up to date")
+        out.append(rec)
+    return out
+
+
+def initial_belief(
+    store: Store, rsn: Any, site_id: int, site: Site, target: str
+) -> tuple[Any, str]:
+    """The room belief the next mission on the site would start from, and its source.
+
+    The RSN prior of every room (from its label), replaced by the stored posterior where
+    earlier missions left evidence for this object class (`Store.get_posterior`).
+    """
+    from mission.belief import RoomBelief, prior_belief
+
+    rooms = [r.id for r in site.rooms]
+    labels = [r.label for r in site.rooms]
+    prior = prior_belief(target, rooms, labels, rsn.prior_fn)
+    stored = store.get_posterior(site_id, target)
+    if not stored:
+        return prior, "rsn prior"
+    p = [stored[r].p if r in stored else prior.p[k] for k, r in enumerate(rooms)]
+    v = [stored[r].p_visible if r in stored else prior.p_visible[k] for k, r in enumerate(rooms)]
+    used = sum(1 for r in rooms if r in stored)
+    return (
+        RoomBelief(target, tuple(rooms), tuple(p), tuple(v)),
+        f"posterior ({used} of {len(rooms)} rooms with evidence), rsn prior elsewhere",
+    )
