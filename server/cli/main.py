@@ -10,6 +10,7 @@ import logging
 
 import typer
 
+from server.cli import console as console_cli
 from server.cli import plan as plan_cli
 from server.cli import site as site_cli
 
@@ -21,6 +22,7 @@ app = typer.Typer(
 )
 app.add_typer(site_cli.app, name="site")
 app.command("plan")(plan_cli.plan)
+app.command("console")(console_cli.console)
 
 
 @app.callback()
