@@ -1,0 +1,408 @@
+"""Room-level episode simulator: runs a global planner over a site's DSG with ground truth.
+
+One episode: a site with ground-truth `objects`, a start room, a target class and a
+planner. The robot starts at the start room's anchor node. It asks the planner for a global
+action, executes it on the location layer and feeds the outcome back (receding horizon):
+
+- `Move(room, goal_node)` walks the DSG shortest path from the current node to `goal_node`,
+  or else to the room's anchor;
+- `Search(room)` walks the room's coverage tour (`SceneGraph.search_tour`), first going to
+  the room if the robot is not in it.
+
+Perception (`mission.perception`) is checked at every node the robot passes, against the
+objects of the room that node belongs to. As soon as an instance of the target class is
+seen, the robot goes by the shortest path to the nearest instance found and stops
+`success_radius` (1.0 m) short of it: success. A false positive (a look-alike reported as
+the target) also draws the robot to it; it is rejected there (the belief of its room gets a
+missed search) and the search goes on. After each global action the belief is updated by
+`mission.planners.advance_state` (entered without seeing, searched without seeing, seen)
+and the planner replans. The episode fails when the global-action budget or the distance
+budget runs out.
+
+Path lengths: the robot's path p is the length walked, plus the final approach (graph
+distance to the object node less `success_radius`, at least 0). The reference l is the same
+quantity from the start to the nearest instance over the same graph, so an Oracle walking
+straight to the nearest instance scores SPL exactly 1.
+
+Everything is pure: `EpisodeWorld` holds the prebuilt DSG with the ground-truth objects as
+object nodes and is reused across episodes on the same site.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from mission.actions import GlobalAction, Move, Search
+from mission.belief import PriorFn, prior_belief, update_false_alarm
+from mission.metrics import spl
+from mission.perception import GroundTruthObject, Perception, Sighting
+from mission.planners import (
+    Planner,
+    PlannerContext,
+    PlanningProblem,
+    SearchState,
+    advance_state,
+    normalize_label,
+)
+from mission.scene_graph import SceneGraph
+from mission.site import Site
+
+EndReason = Literal["found", "action budget", "distance budget", "stuck"]
+
+
+@dataclass(frozen=True)
+class EpisodeParams:
+    """Episode rules.
+
+    success_radius: the robot stops this close to the target instance (the paper's epsilon).
+    max_actions: global-action budget; None = 4 x rooms + 20 (every room moved to and
+        searched twice over).
+    distance_budget_factor: the distance budget is this times (every room's search tour +
+        rooms x the longest anchor-to-anchor trip), a generous bound on a full coverage.
+    p_detect: the planner's belief update after a search without a sighting.
+    """
+
+    success_radius: float = 1.0
+    max_actions: int | None = None
+    distance_budget_factor: float = 3.0
+    p_detect: float = 0.9
+
+
+@dataclass(frozen=True)
+class StepTrace:
+    """One global step: the action, where the robot went, what it believed afterwards."""
+
+    action: dict[str, object]
+    nodes: list[str]
+    rooms_entered: list[str]
+    distance: float
+    plan_ms: float
+    belief: dict[str, float]
+    sightings: list[str]
+
+
+@dataclass(frozen=True)
+class EpisodeResult:
+    """The outcome of one episode, with its full trace."""
+
+    success: bool
+    reason: EndReason
+    path_length: float
+    shortest_path_length: float
+    spl: float
+    rooms_visited: list[str]
+    moves: int
+    plan_ms: float
+    found_object: str | None
+    path: list[str]
+    steps: list[StepTrace] = field(default_factory=list)
+
+
+class EpisodeWorld:
+    """A site's DSG with every ground-truth object added as an object node (reusable)."""
+
+    def __init__(self, site: Site, graph: SceneGraph | None = None) -> None:
+        self.site = site
+        self.graph = graph if graph is not None else SceneGraph.from_site(site)
+        self.objects: list[GroundTruthObject] = []
+        self.object_node: dict[str, str] = {}
+        self.by_room: dict[str, list[GroundTruthObject]] = {r: [] for r in self.graph.room_ids()}
+        for o in site.objects:
+            gt = GroundTruthObject(o.id, normalize_label(o.label), o.room, o.position, o.size)
+            self.objects.append(gt)
+            self.object_node[o.id] = self.graph.add_object(f"gt:{o.id}", o.label, o.position)
+            # the object belongs to the room the site says; perception is per room
+            self.by_room.setdefault(o.room, []).append(gt)
+        self._room_of = {o.id: o.room for o in self.objects}
+        self._problem_cache: dict[str, PlanningProblem] = {}
+        costs = self.graph.room_costs()
+        self.coverage_bound = float(costs.search.sum() + len(costs.rooms) * costs.travel.max())
+
+    def problem(self, target: str) -> PlanningProblem:
+        if target not in self._problem_cache:
+            self._problem_cache[target] = PlanningProblem.from_graph(self.graph, target)
+        return self._problem_cache[target]
+
+    def instances(self, target: str) -> list[GroundTruthObject]:
+        want = normalize_label(target)
+        return [o for o in self.objects if o.label == want]
+
+    def room_of_object(self, object_id: str) -> str:
+        """The room the site puts a ground-truth object in."""
+        return self._room_of[object_id]
+
+    def labels(self) -> set[str]:
+        return {o.label for o in self.objects}
+
+    def nearest_instance(
+        self, target: str, start_node: str
+    ) -> tuple[GroundTruthObject, float] | None:
+        """The instance nearest `start_node` over the graph, and its graph distance."""
+        cands = self.instances(target)
+        if not cands:
+            return None
+        dist = self.graph.distances_from(start_node)
+        best: tuple[GroundTruthObject, float] | None = None
+        for o in cands:
+            d = dist.get(self.object_node[o.id])
+            if d is not None and (best is None or d < best[1]):
+                best = (o, float(d))
+        return best
+
+    def oracle_goal(self, target: str, start_room: str) -> tuple[str, str] | None:
+        """(room, location node) of the nearest instance from the start room's anchor."""
+        near = self.nearest_instance(target, self.graph.anchor(start_room))
+        if near is None:
+            return None
+        node = self.object_node[near[0].id]
+        return (self.graph.room_of_node(node), str(self.graph.graph.nodes[node]["parent"]))
+
+
+class EpisodeError(ValueError):
+    """The episode cannot run: unknown start room, or no instance of the target."""
+
+
+def run_episode(
+    world: EpisodeWorld,
+    start_room: str,
+    target: str,
+    planner: Planner,
+    prior_fn: PriorFn,
+    perception: Perception,
+    params: EpisodeParams = EpisodeParams(),
+    seed: int = 0,
+    keep_trace: bool = True,
+) -> EpisodeResult:
+    """Run one episode; raises `EpisodeError` for an unknown start room or absent target."""
+    g = world.graph
+    if start_room not in world.by_room:
+        raise EpisodeError(f"unknown start room {start_room!r}")
+    want = normalize_label(target)
+    start_node = g.anchor(start_room)
+    nearest = world.nearest_instance(want, start_node)
+    if nearest is None:
+        raise EpisodeError(f"the site has no instance of target {target!r}")
+    r = params.success_radius
+    shortest = max(0.0, nearest[1] - r)
+
+    rng = np.random.default_rng(seed)
+    problem = world.problem(want)
+    belief = prior_belief(want, problem.rooms, problem.labels, prior_fn)
+    state = SearchState(room=start_room, belief=belief, node=start_node)
+    max_actions = params.max_actions or 4 * len(problem.rooms) + 20
+    max_distance = params.distance_budget_factor * world.coverage_bound
+
+    walked = 0.0
+    node = start_node
+    room = start_room
+    path = [start_node]
+    rooms_visited = [start_room]
+    rejected: set[str] = set()
+    found: list[str] = []
+    steps: list[StepTrace] = []
+    plan_total = 0.0
+    moves = 0
+    reason: EndReason = "found"
+    idle_steps = 0
+    relevant_labels = {want} | {
+        b for a, b in getattr(getattr(perception, "params", None), "confusable", ()) if a == want
+    }
+
+    def look(at: str, heading: np.ndarray | None, searching: bool) -> list[Sighting]:
+        objs = [
+            o
+            for o in world.by_room.get(g.room_of_node(at), ())
+            if o.label in relevant_labels and o.id not in rejected
+        ]
+        if not objs:
+            return []
+        return [
+            s
+            for s in perception.look(g.position(at), heading, searching, want, objs, rng)
+            if s.reported_label == want
+        ]
+
+    def nearest_found(at: str, ids: list[str]) -> tuple[str, list[str], float]:
+        best: tuple[str, list[str], float] | None = None
+        for oid in ids:
+            p = g.shortest_path(at, world.object_node[oid])
+            d = g.path_length(p)
+            if best is None or d < best[2]:
+                best = (oid, p, d)
+        assert best is not None
+        return best
+
+    sightings = look(node, None, False)
+    while True:
+        if sightings:
+            true = [s.object_id for s in sightings if not s.false_positive]
+            fakes = [s.object_id for s in sightings if s.false_positive]
+            if true:
+                oid, approach, d = nearest_found(node, true)
+                for n in approach[1:]:
+                    if g.layer(n) == "location":
+                        rr = g.room_of_node(n)
+                        if rr != room:
+                            rooms_visited.append(rr)
+                            room = rr
+                        path.append(n)
+                walked += max(0.0, d - r)
+                found.append(oid)
+                state = advance_state(
+                    state, Move(room), [], params.p_detect, seen_in=world.room_of_object(oid)
+                )
+                break
+            # a false positive: go and look, reject it, search on
+            oid, approach, d = nearest_found(node, fakes)
+            seg_nodes = [n for n in approach[1:] if g.layer(n) == "location"]
+            for n in seg_nodes:
+                rr = g.room_of_node(n)
+                if rr != room:
+                    rooms_visited.append(rr)
+                    room = rr
+                path.append(n)
+            # the robot walks to the candidate's location node and inspects it from there
+            walked += g.path_length([node, *seg_nodes])
+            if seg_nodes:
+                node = seg_nodes[-1]
+            rejected.update(fakes)
+            fp_room = world.room_of_object(oid)
+            state = SearchState(
+                room=room,
+                belief=update_false_alarm(state.belief, fp_room, params.p_detect),
+                visited=state.visited | {room},
+                searched=state.searched,
+                node=node,
+                step=state.step,
+            )
+            sightings = []
+            continue
+        if moves >= max_actions:
+            reason = "action budget"
+            break
+        if walked >= max_distance:
+            reason = "distance budget"
+            break
+        plan = planner.plan(problem, state)
+        plan_total += plan.plan_ms
+        moves += 1
+        action = plan.action
+        seq = _action_nodes(g, action, node)
+        entered: list[str] = []
+        step_nodes: list[str] = []
+        dist0 = walked
+        searching = isinstance(action, Search)
+        for nxt in seq[1:]:
+            walked += float(g._nav.edges[node, nxt]["weight"])
+            heading = g.position(nxt) - g.position(node)
+            node = nxt
+            path.append(nxt)
+            step_nodes.append(nxt)
+            rr = g.room_of_node(nxt)
+            if rr != room:
+                room = rr
+                entered.append(rr)
+                rooms_visited.append(rr)
+            in_target_room = searching and rr == action.room
+            sightings = look(nxt, heading, in_target_room)
+            if sightings:
+                break
+        if searching and not step_nodes and not sightings:
+            # a one-node room: the search is a look all around from where the robot stands
+            sightings = look(node, None, True)
+        seen_true = [s for s in sightings if not s.false_positive]
+        seen_in = world.room_of_object(seen_true[0].object_id) if seen_true else None
+        completed = not sightings
+        eff_action: GlobalAction = action
+        if isinstance(action, Search) and not completed:
+            eff_action = Move(room)  # an interrupted search is not a completed search
+        state = advance_state(
+            state,
+            eff_action,
+            entered,
+            params.p_detect,
+            seen_in=seen_in,
+            node=node,
+        )
+        if keep_trace:
+            steps.append(
+                StepTrace(
+                    action=action.to_dict(),
+                    nodes=step_nodes,
+                    rooms_entered=entered,
+                    distance=walked - dist0,
+                    plan_ms=plan.plan_ms,
+                    belief=state.belief.as_dict(),
+                    sightings=[s.object_id for s in sightings],
+                )
+            )
+        if walked - dist0 <= 1e-12 and not sightings:
+            idle_steps += 1
+            if idle_steps >= 3:
+                reason = "stuck"
+                break
+        else:
+            idle_steps = 0
+
+    success = reason == "found"
+    taken = walked
+    if success and abs(taken - shortest) <= 1e-6 * max(1.0, shortest):
+        taken = shortest
+    return EpisodeResult(
+        success=success,
+        reason=reason,
+        path_length=taken,
+        shortest_path_length=shortest,
+        spl=spl(success, shortest, taken),
+        rooms_visited=rooms_visited,
+        moves=moves,
+        plan_ms=plan_total,
+        found_object=found[0] if found else None,
+        path=path,
+        steps=steps,
+    )
+
+
+def _action_nodes(g: SceneGraph, action: GlobalAction, node: str) -> list[str]:
+    """The node sequence an action walks, starting at the current node."""
+    if isinstance(action, Move):
+        goal = action.goal_node or g.anchor(action.room)
+        return g.shortest_path(node, goal)
+    room = action.room
+    if g.room_of_node(node) != room:
+        to_room = g.shortest_path(node, g.anchor(room))
+        return to_room + g.search_tour(room)[1:]
+    return g.search_tour(room, start=None if node == g.anchor(room) else node)
+
+
+PlannerFactory = Callable[[PlannerContext], Planner]
+
+
+def planner_context(
+    world: EpisodeWorld,
+    start_room: str,
+    target: str,
+    seed: int,
+    semantic_distance: Callable[[str, str], float] | None = None,
+) -> PlannerContext:
+    """The context a planner factory gets for one episode (Oracle's goal from ground truth)."""
+    return PlannerContext(
+        seed=seed,
+        semantic_distance=semantic_distance,
+        oracle_goal=world.oracle_goal(normalize_label(target), start_room),
+    )
+
+
+__all__ = [
+    "EpisodeError",
+    "EpisodeParams",
+    "EpisodeResult",
+    "EpisodeWorld",
+    "StepTrace",
+    "planner_context",
+    "run_episode",
+]
