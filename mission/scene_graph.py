@@ -198,6 +198,11 @@ class SceneGraph:
         self._tour_cache: dict[tuple[str, str | None], list[str]] = {}
         self._costs: RoomCosts | None = None
 
+    def clear_cache(self) -> None:
+        """Forget the cost table and tours (after editing edges, or to time their build)."""
+        self._tour_cache = {}
+        self._costs = None
+
     # -- layer access -------------------------------------------------------------
     def room_ids(self) -> list[str]:
         """Room ids in site order."""

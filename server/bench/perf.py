@@ -1,0 +1,238 @@
+"""How planning cost grows with the building: `seek bench perf`.
+
+For generated offices of 10, 20, 50, 100, 200 and 500 rooms (`mission.generate`, several
+floors above 60 rooms), each step is timed over repeated runs on one core and reported as
+median and p95 in milliseconds:
+
+- `dsg_build`: `SceneGraph.from_site` (location sampling, edges, connections);
+- `cost_table`: `SceneGraph.room_costs` (all-pairs anchor travel + coverage tours);
+- `value_iteration`: `mission.mdp.value_iteration` for a fresh belief;
+- `rsn_predict`: one RSN prediction of a new object over every room label (when the RSN
+  loads here; the label mapping is warm, as it is cached per site in production);
+- `replan`: one receding-horizon step (`advance_state` + SEEK's `plan`);
+- `mission`: one whole room-level SEEK episode (`mission.episode.run_episode`,
+  reveal-on-entry) from the first room to the nearest fire extinguisher.
+
+A least-squares line through log(time) against log(rooms) gives each step's growth
+exponent. Results are a JSON-able dict; `write_report` adds a markdown table and a log-log
+PNG.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import statistics
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mission.belief import RoomBelief
+from mission.generate import GeneratorParams, generate_site, table_prior
+from mission.mdp import MdpParams, value_iteration
+from mission.planners import PlanningProblem, SearchState, SeekPlanner, advance_state
+from mission.scene_graph import SceneGraph
+from mission.site import Site
+
+log = logging.getLogger(__name__)
+
+DEFAULT_SIZES = (10, 20, 50, 100, 200, 500)
+STEPS = ("dsg_build", "cost_table", "value_iteration", "rsn_predict", "replan", "mission")
+
+
+@dataclass(frozen=True)
+class PerfParams:
+    """What to measure. `repeats` is per step; slow steps on big sites use `min_repeats`."""
+
+    sizes: tuple[int, ...] = DEFAULT_SIZES
+    repeats: int = 20
+    min_repeats: int = 3
+    budget_s: float = 4.0
+    seed: int = 0
+    target: str = "fire extinguisher"
+    steps: tuple[str, ...] = STEPS
+
+
+@dataclass
+class StepTiming:
+    samples_ms: list[float] = field(default_factory=list)
+
+    def summary(self) -> dict[str, float]:
+        xs = sorted(self.samples_ms)
+        if not xs:
+            return {"median_ms": math.nan, "p95_ms": math.nan, "n": 0}
+        p95 = xs[min(len(xs) - 1, int(math.ceil(0.95 * len(xs))) - 1)]
+        return {"median_ms": statistics.median(xs), "p95_ms": p95, "n": len(xs)}
+
+
+def site_of_size(n_rooms: int, seed: int) -> Site:
+    """A generated office with `n_rooms` rooms (at most 60 per floor)."""
+    floors = max(1, math.ceil(n_rooms / 60))
+    return generate_site(GeneratorParams(kind="office", n_rooms=n_rooms, floors=floors, seed=seed))
+
+
+def _time(fn: Callable[[], Any], p: PerfParams) -> StepTiming:
+    out = StepTiming()
+    t_start = time.perf_counter()
+    for i in range(p.repeats):
+        t0 = time.perf_counter()
+        fn()
+        out.samples_ms.append((time.perf_counter() - t0) * 1000.0)
+        if i + 1 >= p.min_repeats and time.perf_counter() - t_start > p.budget_s:
+            break
+    return out
+
+
+def _random_belief(problem: PlanningProblem, rng: np.random.Generator) -> RoomBelief:
+    n = len(problem.rooms)
+    return RoomBelief(
+        problem.target,
+        problem.rooms,
+        tuple(float(x) for x in rng.uniform(0.0, 0.6, n)),
+        tuple(float(x) for x in rng.uniform(0.1, 0.9, n)),
+    )
+
+
+def measure_size(
+    n_rooms: int, p: PerfParams, rsn: Any | None = None
+) -> dict[str, dict[str, float]]:
+    """Time every step on one generated site of `n_rooms` rooms."""
+    site = site_of_size(n_rooms, p.seed)
+    rng = np.random.default_rng(p.seed)
+    res: dict[str, dict[str, float]] = {}
+    if "dsg_build" in p.steps:
+        res["dsg_build"] = _time(lambda: SceneGraph.from_site(site), p).summary()
+    graph = SceneGraph.from_site(site)
+    if "cost_table" in p.steps:
+
+        def costs() -> None:
+            graph.clear_cache()
+            graph.room_costs()
+
+        res["cost_table"] = _time(costs, p).summary()
+    problem = PlanningProblem.from_graph(graph, p.target)
+    belief = _random_belief(problem, rng)
+    if "value_iteration" in p.steps:
+        res["value_iteration"] = _time(
+            lambda: value_iteration(problem.costs, belief, MdpParams()), p
+        ).summary()
+    if "rsn_predict" in p.steps and rsn is not None:
+        labels = list(problem.labels)
+        rsn.predict("wall-mounted defibrillator", labels)  # warm the label mapping
+        names = iter(f"inspection object {k}" for k in range(10_000))
+        res["rsn_predict"] = _time(lambda: rsn.predict(next(names), labels), p).summary()
+    if "replan" in p.steps:
+        planner = SeekPlanner()
+        state = SearchState(room=problem.rooms[0], belief=belief)
+
+        def replan() -> None:
+            plan = planner.plan(problem, state)
+            advance_state(state, plan.action, [getattr(plan.action, "room", state.room)], 0.9)
+
+        res["replan"] = _time(replan, p).summary()
+    if "mission" in p.steps:
+        from mission.episode import EpisodeWorld, run_episode
+        from mission.perception import make_perception
+
+        world = EpisodeWorld(site, graph)
+        prior = table_prior()
+        if world.instances(p.target):
+            res["mission"] = _time(
+                lambda: run_episode(
+                    world,
+                    problem.rooms[0],
+                    p.target,
+                    SeekPlanner(),
+                    prior,
+                    make_perception("reveal-on-entry"),
+                    keep_trace=False,
+                ),
+                p,
+            ).summary()
+    return res
+
+
+def fit_exponent(sizes: Sequence[int], times_ms: Sequence[float]) -> float:
+    """Slope of log(time) against log(rooms): time ~ rooms ** exponent."""
+    pts = [(math.log(n), math.log(t)) for n, t in zip(sizes, times_ms, strict=True) if t > 0]
+    if len(pts) < 2:
+        return math.nan
+    x, y = np.array(pts).T
+    return float(np.polyfit(x, y, 1)[0])
+
+
+def run_perf(
+    p: PerfParams = PerfParams(),
+    rsn: Any | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
+    """Measure every size; returns {"sizes", "results": {size: {step: stats}}, "exponents"}."""
+    results: dict[int, dict[str, dict[str, float]]] = {}
+    for n in p.sizes:
+        if progress:
+            progress(f"{n} rooms")
+        results[n] = measure_size(n, p, rsn)
+    exponents: dict[str, float] = {}
+    for step in p.steps:
+        xs = [n for n in p.sizes if step in results[n]]
+        exponents[step] = fit_exponent(xs, [results[n][step]["median_ms"] for n in xs])
+    return {
+        "sizes": list(p.sizes),
+        "results": {str(n): r for n, r in results.items()},
+        "exponents": exponents,
+        "repeats": p.repeats,
+        "seed": p.seed,
+    }
+
+
+def markdown_table(report: dict[str, Any]) -> str:
+    steps = [s for s in STEPS if any(s in r for r in report["results"].values())]
+    head = "| rooms | " + " | ".join(f"{s} median / p95 (ms)" for s in steps) + " |"
+    sep = "|---|" + "---|" * len(steps)
+    rows = []
+    for n in report["sizes"]:
+        r = report["results"][str(n)]
+        cells = [
+            f"{r[s]['median_ms']:.2f} / {r[s]['p95_ms']:.2f}" if s in r else "-" for s in steps
+        ]
+        rows.append(f"| {n} | " + " | ".join(cells) + " |")
+    exps = "| exponent | " + " | ".join(f"{report['exponents'][s]:.2f}" for s in steps) + " |"
+    return "\n".join([head, sep, *rows, exps]) + "\n"
+
+
+def write_report(report: dict[str, Any], out_dir: Path) -> list[Path]:
+    """perf.json, perf.md and a log-log plot perf.png in `out_dir`."""
+    import json
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = [out_dir / "perf.json", out_dir / "perf.md", out_dir / "perf.png"]
+    paths[0].write_text(json.dumps(report, indent=2))
+    paths[1].write_text(markdown_table(report))
+    fig, ax = plt.subplots(figsize=(7, 5))
+    for step in STEPS:
+        xs = [n for n in report["sizes"] if step in report["results"][str(n)]]
+        if not xs:
+            continue
+        ys = [report["results"][str(n)][step]["median_ms"] for n in xs]
+        ax.loglog(xs, ys, marker="o", label=f"{step} (~n^{report['exponents'][step]:.2f})")
+    ax.set_xlabel("rooms")
+    ax.set_ylabel("median time (ms)")
+    ax.set_title("SEEK: cost against building size")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(paths[2], dpi=120)
+    plt.close(fig)
+    return paths
+
+
+__all__ = ["PerfParams", "run_perf", "write_report", "markdown_table"]

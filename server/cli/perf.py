@@ -1,0 +1,59 @@
+"""`seek bench perf`: planning cost against building size (median and p95, log-log plot)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import typer
+from rich.console import Console
+
+
+def perf(
+    sizes: str = typer.Option(
+        "10,20,50,100,200,500", "--sizes", help="Comma-separated room counts to generate."
+    ),
+    repeats: int = typer.Option(20, "--repeats", min=1, help="Runs per step and size."),
+    out: Path | None = typer.Option(None, "--out", help="Folder for perf.json, perf.md, perf.png."),
+    rsn: bool = typer.Option(True, "--rsn/--no-rsn", help="Also time RSN predictions."),
+    seed: int = typer.Option(0, "--seed", help="Generator seed."),
+    json_out: bool = typer.Option(False, "--json", help="Print the JSON report on stdout."),
+) -> None:
+    """Time DSG build, cost table, value iteration, RSN prediction, replan and one mission.
+
+    Runs in this process on one core; each figure is the median and p95 over `--repeats`
+    runs (fewer for slow steps on big sites, at least 3). The fitted exponent says how the
+    step grows with the number of rooms.
+    """
+    from server.bench.perf import PerfParams, markdown_table, run_perf, write_report
+
+    err = Console(stderr=True)
+    try:
+        size_list = tuple(int(s) for s in sizes.split(",") if s.strip())
+    except ValueError:
+        err.print(f"error: --sizes must be integers separated by commas, got {sizes!r}")
+        raise typer.Exit(2) from None
+    if not size_list or min(size_list) < 5:
+        err.print("error: --sizes needs room counts of at least 5")
+        raise typer.Exit(2)
+    model = None
+    if rsn:
+        try:
+            from storage.rsn_store import load_rsn
+
+            model = load_rsn()
+        except Exception as exc:  # the RSN is optional here; say why it is skipped
+            err.print(f"[yellow]RSN not timed:[/yellow] {exc}")
+    with err.status("measuring") as status:
+        report = run_perf(
+            PerfParams(sizes=size_list, repeats=repeats, seed=seed),
+            rsn=model,
+            progress=lambda msg: status.update(f"measuring {msg}"),
+        )
+    if out is not None:
+        for p in write_report(report, out):
+            err.print(f"wrote {p}")
+    if json_out:
+        typer.echo(json.dumps(report, indent=2))
+    else:
+        Console().print(markdown_table(report))
