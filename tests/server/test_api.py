@@ -1,0 +1,388 @@
+"""REST API through a real uvicorn server: auth, sites, bad input, missions, cancel, failure,
+idempotency and the event stream over WebSocket and SSE (runner driven by `scripted_body`)."""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from typing import Any
+
+import httpx
+import pytest
+from websockets.exceptions import InvalidStatus
+from websockets.sync.client import connect
+
+from tests.server.conftest import scripted_body
+from tests.support import three_room_dict
+
+
+def _ws_events(srv: Any, mission_id: str, role: str = "viewer", after: int = 0) -> tuple[list, Any]:
+    url = f"{srv.ws_url}/api/missions/{mission_id}/events"
+    if after:
+        url += f"?after={after}"
+    events = []
+    with connect(url, additional_headers=srv.auth(role), open_timeout=10) as ws:
+        while True:
+            try:
+                msg = ws.recv(timeout=30)
+            except Exception as exc:  # ConnectionClosedOK after the result
+                close = exc
+                break
+            events.append(json.loads(msg))
+    return events, close
+
+
+def _sse_events(srv: Any, mission_id: str, headers: dict[str, str] | None = None) -> list[dict]:
+    out: list[dict] = []
+    h = {**srv.auth("viewer"), "Accept": "text/event-stream", **(headers or {})}
+    with httpx.stream(
+        "GET", f"{srv.url}/api/missions/{mission_id}/events", headers=h, timeout=30
+    ) as resp:
+        assert resp.status_code == 200
+        assert resp.headers["content-type"].startswith("text/event-stream")
+        ids = []
+        for line in resp.iter_lines():
+            if line.startswith("id: "):
+                ids.append(int(line[4:]))
+            if line.startswith("data: "):
+                out.append(json.loads(line[6:]))
+    assert ids == [e["seq"] for e in out]
+    return out
+
+
+def _start(srv: Any, site_id: int, **kw: Any) -> dict[str, Any]:
+    body = {"site_id": site_id, "target": "fire extinguisher", "start": {"room": "r-hall"}, **kw}
+    with srv.client("operator") as c:
+        r = c.post("/api/missions", json=body)
+    assert r.status_code == 201, r.text
+    return r.json()
+
+
+def _check_stream(events: list[dict], mission_id: str) -> None:
+    assert [e["seq"] for e in events] == list(range(1, len(events) + 1))
+    assert all(e["mission_id"] == mission_id for e in events)
+    assert all(set(e) == {"type", "mission_id", "seq", "t", "payload"} for e in events)
+    assert events[0]["type"] == "state" and events[0]["payload"]["status"] == "queued"
+    assert events[1]["payload"] == {"status": "running"}
+    assert events[-1]["type"] == "result"
+    assert events[-2]["type"] == "state"
+    ts = [e["t"] for e in events]
+    assert ts == sorted(ts)
+
+
+def test_health_needs_no_token(live: Any) -> None:
+    srv = live(mission_body=scripted_body())
+    r = httpx.get(srv.url + "/health")
+    assert r.status_code == 200
+    assert r.json()["status"] == "ok" and r.json()["database"] == "sqlite"
+
+
+def test_auth_401_and_403(live: Any) -> None:
+    srv = live(mission_body=scripted_body())
+    site_id = srv.add_site()
+    assert httpx.get(srv.url + "/api/sites").status_code == 401
+    r = httpx.get(srv.url + "/api/sites", headers={"Authorization": "Bearer seek_nope"})
+    assert r.status_code == 401 and r.headers["www-authenticate"].startswith("Bearer")
+    assert (
+        httpx.get(srv.url + "/api/sites", headers={"Authorization": "Basic eDp5"}).status_code
+        == 401
+    )
+    assert httpx.get(srv.url + "/metrics").status_code == 401
+    with srv.client("viewer") as c:
+        assert c.get("/api/sites").status_code == 200
+        assert c.get("/metrics").status_code == 200
+        r = c.post("/api/missions", json={"site_id": site_id, "target": "mug"})
+        assert r.status_code == 403 and "operator" in r.json()["detail"]
+    with srv.client("operator") as c:
+        assert c.post("/api/sites", json=three_room_dict()).status_code == 403
+        assert (
+            c.post("/api/missions", json={"site_id": site_id, "target": "mug"}).status_code == 201
+        )
+    # ?token= for browsers (EventSource cannot set headers)
+    r = httpx.get(srv.url + "/api/sites", params={"token": srv.tokens["viewer"]})
+    assert r.status_code == 200
+    # revoked tokens stop working (cache is off in the test settings)
+    store = srv.app.state.seek.store
+    plain, rec = store.create_token("temp", "viewer")
+    assert (
+        httpx.get(srv.url + "/api/sites", headers={"Authorization": f"Bearer {plain}"}).status_code
+        == 200
+    )
+    store.revoke_token(rec.id)
+    assert (
+        httpx.get(srv.url + "/api/sites", headers={"Authorization": f"Bearer {plain}"}).status_code
+        == 401
+    )
+
+
+def test_websocket_refuses_bad_tokens_and_unknown_missions(live: Any) -> None:
+    srv = live(mission_body=scripted_body())
+    site_id = srv.add_site()
+    m = _start(srv, site_id)
+    url = f"{srv.ws_url}/api/missions/{m['id']}/events"
+    with pytest.raises(InvalidStatus) as e401:
+        connect(url, open_timeout=5)
+    assert e401.value.response.status_code == 401
+    with pytest.raises(InvalidStatus) as e401b:
+        connect(url, additional_headers={"Authorization": "Bearer seek_wrong"}, open_timeout=5)
+    assert e401b.value.response.status_code == 401
+    with pytest.raises(InvalidStatus) as e404:
+        connect(
+            f"{srv.ws_url}/api/missions/nope/events",
+            additional_headers=srv.auth("viewer"),
+            open_timeout=5,
+        )
+    assert e404.value.response.status_code == 404
+
+
+def test_site_upload_validation_and_reads(live: Any) -> None:
+    srv = live(mission_body=scripted_body())
+    with srv.client("admin") as c:
+        bad = three_room_dict()
+        bad["connections"][0]["rooms"] = ["r-kitchen", "r-nowhere"]
+        r = c.post("/api/sites", json=bad)
+        assert r.status_code == 422
+        assert any("r-nowhere" in d["msg"] for d in r.json()["detail"])
+        r = c.post("/api/sites", json={"schema": "seek.site/v1", "name": "x", "rooms": []})
+        assert r.status_code == 422 and r.json()["detail"][0]["field"] == "rooms"
+        assert c.get("/api/sites").json() == []
+        r = c.post("/api/sites", json=three_room_dict())
+        assert r.status_code == 201
+        site = r.json()
+        assert site["rooms"] == 3 and site["revision"] == 1
+        again = c.post("/api/sites", json=three_room_dict())
+        assert again.status_code == 200 and again.json()["revision"] == 1
+        changed = three_room_dict()
+        changed["rooms"][2]["label"] = "open office"
+        rev2 = c.post("/api/sites", json=changed)
+        assert rev2.status_code == 200 and rev2.json()["revision"] == 2
+        got = c.get(f"/api/sites/{site['id']}").json()
+        assert got["site"]["rooms"][2]["label"] == "open office"
+        dsg = c.get(f"/api/sites/{site['id']}/dsg").json()
+        layers = {n["layer"] for n in dsg["nodes"]}
+        assert {"building", "room", "location"} <= layers
+        assert c.get("/api/sites/999").status_code == 404
+        assert c.get("/api/sites/999/dsg").status_code == 404
+        assert c.get("/api/sites/abc").status_code == 422
+
+
+def test_bad_inputs_are_4xx_and_store_nothing(live: Any) -> None:
+    srv = live(mission_body=scripted_body(), max_body_bytes=64 * 1024)
+    site_id = srv.add_site()
+    with srv.client("admin") as c:
+        big = {"site_id": site_id, "target": "mug", "pad": "x" * 100_000}
+        assert c.post("/api/missions", json=big).status_code == 413
+        r = c.post(
+            "/api/missions",
+            content=b'{"site_id": 1, "target": ',
+            headers={"Content-Type": "application/json"},
+        )
+        assert r.status_code == 422
+        cases = [
+            ({"site_id": site_id, "target": ""}, "target"),
+            ({"site_id": site_id, "target": "   "}, "target"),
+            ({"site_id": site_id, "target": "!!!! ????"}, "target"),
+            ({"site_id": site_id, "target": "x" * 300}, "target"),
+            ({"site_id": site_id, "target": "a b c d e f g h"}, "target"),
+            ({"site_id": site_id, "target": "mug\u0000"}, "target"),
+            ({"site_id": site_id}, "target"),
+            ({"site_id": "one", "target": "mug"}, "site_id"),
+            ({"site_id": site_id, "target": "mug", "robot": "spot"}, "robot"),
+            ({"site_id": site_id, "target": "mug", "colour": "red"}, "colour"),
+            ({"site_id": site_id, "target": "mug", "start": {"room": "r-nowhere"}}, "start.room"),
+            (
+                {"site_id": site_id, "target": "mug", "start": {"pose": {"x": 500, "y": 2}}},
+                "start.pose",
+            ),
+        ]
+        for body, field in cases:
+            r = c.post("/api/missions", json=body)
+            assert r.status_code == 422, (body, r.text)
+            fields = [d.get("field", "") for d in r.json()["detail"]]
+            assert any(field in f for f in fields), (body, fields)
+        assert c.post("/api/missions", json={"site_id": 999, "target": "mug"}).status_code == 404
+        assert c.get("/api/missions/does-not-exist").status_code == 404
+        assert c.post("/api/missions/does-not-exist/cancel").status_code == 404
+        assert c.get("/api/missions/does-not-exist/events").status_code == 404
+        assert c.get(f"/api/sites/{site_id}/belief", params={"target": ""}).status_code == 422
+        assert c.get(f"/api/sites/{site_id}/belief", params={"target": "%%%"}).status_code == 422
+        assert c.get("/api/missions").json() == []
+        assert srv.app.state.seek.store.count("mission") == 0
+        assert c.get("/health").status_code == 200
+
+
+def test_full_mission_over_websocket_then_late_replay(live: Any) -> None:
+    srv = live(mission_body=scripted_body(steps=3, poses_per_step=10))
+    site_id = srv.add_site()
+    m = _start(srv, site_id)
+    events, close = _ws_events(srv, m["id"])
+    assert getattr(close, "rcvd", None) is not None and close.rcvd.code == 1000
+    _check_stream(events, m["id"])
+    types = [e["type"] for e in events]
+    assert types.count("pose") == 30 and types.count("policy") == 3
+    assert events[-2]["payload"]["status"] == "succeeded"
+    assert events[-1]["payload"]["success"] is True
+    final = srv.wait_status(m["id"], {"succeeded"})
+    assert final["result"]["spl"] == 1.0
+    # A subscriber after the end replays the same stream from storage, then it closes.
+    replay, _ = _ws_events(srv, m["id"])
+    assert replay == events
+    tail, _ = _ws_events(srv, m["id"], after=len(events) - 2)
+    assert [e["seq"] for e in tail] == [len(events) - 1, len(events)]
+    with srv.client("viewer") as c:
+        stored = c.get(f"/api/missions/{m['id']}/events").json()
+    assert stored == events
+    steps = srv.app.state.seek.store.list_steps(m["id"])
+    assert [s.step for s in steps] == [0, 1, 2]
+
+
+def test_full_mission_over_sse_with_resume(live: Any) -> None:
+    srv = live(mission_body=scripted_body(steps=2, poses_per_step=20))
+    site_id = srv.add_site()
+    m = _start(srv, site_id)
+    events = _sse_events(srv, m["id"])
+    _check_stream(events, m["id"])
+    resumed = _sse_events(srv, m["id"], headers={"Last-Event-ID": str(events[-3]["seq"])})
+    assert resumed == events[-2:]
+
+
+def test_live_subscriber_sees_events_as_they_happen(live: Any) -> None:
+    srv = live(mission_body=scripted_body(steps=2, poses_per_step=20, tick_s=0.5))
+    site_id = srv.add_site()
+    m = _start(srv, site_id)
+    arrivals: list[float] = []
+    url = f"{srv.ws_url}/api/missions/{m['id']}/events"
+    with connect(url, additional_headers=srv.auth("viewer")) as ws:
+        while True:
+            try:
+                ev = json.loads(ws.recv(timeout=30))
+            except Exception:
+                break
+            if ev["type"] == "pose":
+                arrivals.append(time.monotonic())
+    # pace 20 and 0.5 s of mission time per pose: about 40 poses per second, spread out
+    assert len(arrivals) == 40
+    span = arrivals[-1] - arrivals[0]
+    assert 0.8 < span < 10, span
+
+
+def test_cancel_running_mission_stops_within_a_second(live: Any) -> None:
+    srv = live(
+        mission_body=scripted_body(steps=50, poses_per_step=50, tick_s=0.5), mission_pace=1.0
+    )
+    site_id = srv.add_site()
+    m = _start(srv, site_id)
+    srv.wait_status(m["id"], {"running"})
+    time.sleep(0.6)
+    t0 = time.monotonic()
+    with srv.client("operator") as c:
+        r = c.post(f"/api/missions/{m['id']}/cancel")
+    elapsed = time.monotonic() - t0
+    assert r.status_code == 200, r.text
+    assert r.json()["status"] == "cancelled" and elapsed < 1.0, (r.json(), elapsed)
+    assert "cancel" in r.json()["reason"]
+    events, _ = _ws_events(srv, m["id"])
+    assert events[-2]["payload"]["status"] == "cancelled"
+    assert events[-1]["type"] == "result" and events[-1]["payload"]["success"] is False
+    with srv.client("operator") as c:
+        assert c.post(f"/api/missions/{m['id']}/cancel").status_code == 409
+        with srv.client("viewer") as v:
+            assert v.post(f"/api/missions/{m['id']}/cancel").status_code == 403
+
+
+def test_cancel_queued_mission(live: Any) -> None:
+    srv = live(
+        mission_body=scripted_body(steps=50, tick_s=0.5),
+        mission_pace=1.0,
+        max_concurrent_missions=1,
+    )
+    site_id = srv.add_site()
+    first = _start(srv, site_id)
+    second = _start(srv, site_id)
+    srv.wait_status(first["id"], {"running"})
+    with srv.client("operator") as c:
+        assert c.get(f"/api/missions/{second['id']}").json()["status"] == "queued"
+        r = c.post(f"/api/missions/{second['id']}/cancel")
+        assert r.status_code == 200 and r.json()["status"] == "cancelled"
+        assert c.post(f"/api/missions/{first['id']}/cancel").json()["status"] == "cancelled"
+    events, _ = _ws_events(srv, second["id"])
+    assert [e["type"] for e in events] == ["state", "state", "result"]
+
+
+def test_exception_marks_failed_and_server_keeps_serving(live: Any) -> None:
+    srv = live(mission_body=scripted_body(steps=2, poses_per_step=5, fail_at=7))
+    site_id = srv.add_site()
+    m = _start(srv, site_id)
+    events, _ = _ws_events(srv, m["id"])
+    assert events[-2]["payload"]["status"] == "failed"
+    assert "simulated motor fault" in events[-2]["payload"]["reason"]
+    final = srv.wait_status(m["id"], {"failed"})
+    assert "RuntimeError: simulated motor fault" in final["reason"]
+    assert httpx.get(srv.url + "/health").status_code == 200
+
+
+def test_idempotency_key(live: Any) -> None:
+    srv = live(mission_body=scripted_body(steps=1))
+    site_id = srv.add_site()
+    body = {"site_id": site_id, "target": "fire extinguisher"}
+    with srv.client("operator") as c:
+        h = {"Idempotency-Key": "order-42"}
+        a = c.post("/api/missions", json=body, headers=h)
+        b = c.post("/api/missions", json=body, headers=h)
+        assert (a.status_code, b.status_code) == (201, 200)
+        assert a.json()["id"] == b.json()["id"]
+        other = c.post("/api/missions", json={**body, "target": "coffee mug"}, headers=h)
+        assert other.status_code == 422 and "Idempotency-Key" in other.text
+        assert (
+            c.post("/api/missions", json=body, headers={"Idempotency-Key": "bad key"}).status_code
+            == 422
+        )
+
+    results: list[httpx.Response] = []
+
+    def post() -> None:
+        with srv.client("operator") as c:
+            results.append(
+                c.post("/api/missions", json=body, headers={"Idempotency-Key": "race-1"})
+            )
+
+    threads = [threading.Thread(target=post) for _ in range(10)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert sorted(r.status_code for r in results) == [200] * 9 + [201]
+    assert len({r.json()["id"] for r in results}) == 1
+    with srv.client("viewer") as c:
+        assert len(c.get("/api/missions").json()) == 2
+
+
+def test_shutdown_marks_running_missions_interrupted(live: Any, tmp_path: Any) -> None:
+    db = f"sqlite:///{tmp_path / 'restart.db'}"
+    srv = live(db_url=db, mission_body=scripted_body(steps=50, tick_s=0.5), mission_pace=1.0)
+    site_id = srv.add_site()
+    m = _start(srv, site_id)
+    srv.wait_status(m["id"], {"running"})
+    srv.stop()
+    again = live(db_url=db, mission_body=scripted_body())
+    final = again.wait_status(m["id"], {"interrupted"}, timeout=5)
+    assert final["result"]["success"] is False
+    events, _ = _ws_events(again, m["id"])
+    assert events[-2]["payload"]["status"] == "interrupted" and events[-1]["type"] == "result"
+
+
+def test_metrics_report_missions_and_latency(live: Any) -> None:
+    srv = live(mission_body=scripted_body(steps=1))
+    site_id = srv.add_site()
+    m = _start(srv, site_id)
+    srv.wait_status(m["id"], {"succeeded"})
+    with srv.client("viewer") as c:
+        text = c.get("/metrics").text
+    assert 'seek_missions{status="succeeded"} 1.0' in text
+    assert "seek_planning_seconds_count 1.0" in text
+    assert "seek_event_queue_depth" in text
+    assert (
+        'seek_http_request_duration_seconds_count{method="POST",route="/api/missions",status="201"} 1.0'
+        in text
+    )
