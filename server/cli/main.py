@@ -13,6 +13,9 @@ import typer
 from server.cli import console as console_cli
 from server.cli import plan as plan_cli
 from server.cli import site as site_cli
+from server.cli import token as token_cli
+from server.cli.demo import demo as demo_cmd
+from server.cli.serve import serve as serve_cmd
 
 app = typer.Typer(
     name="seek",
@@ -23,6 +26,9 @@ app = typer.Typer(
 app.add_typer(site_cli.app, name="site")
 app.command("plan")(plan_cli.plan)
 app.command("console")(console_cli.console)
+app.command("serve")(serve_cmd)
+app.command("demo")(demo_cmd)
+app.add_typer(token_cli.app, name="token")
 
 
 @app.callback()

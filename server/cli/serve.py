@@ -1,0 +1,186 @@
+"""`seek serve`: the mission server (uvicorn + `create_app(settings)`).
+
+Settings come from `SEEK_*` environment variables (see `server.settings.Settings`), and the
+flags here override them. The first start creates and migrates the database and, unless
+`SEEK_ADMIN_TOKEN` is set, creates an admin token and prints it once.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Any
+
+import typer
+from rich.console import Console
+
+_err = Console(stderr=True)
+log = logging.getLogger(__name__)
+
+
+def build_settings(**flags: Any) -> Any:
+    """`Settings` from the environment with the given non-None flags on top."""
+    from pydantic import ValidationError
+
+    from server.settings import Settings
+
+    try:
+        return Settings(**{k: v for k, v in flags.items() if v is not None and v != []})
+    except ValidationError as exc:
+        for err in exc.errors():
+            field = ".".join(str(p) for p in err["loc"])
+            _err.print(f"[red]error[/red] setting {field}: {err['msg']}")
+        raise typer.Exit(2) from None
+
+
+def open_store(settings: Any) -> Any:
+    """Open (create and migrate) the database of the settings; exits 2 with the reason."""
+    from storage.repo import Store
+
+    try:
+        return Store.open(settings.resolved_database_url())
+    except Exception as exc:
+        _err.print(f"[red]error[/red] cannot open the database: {exc}")
+        raise typer.Exit(2) from None
+
+
+def ensure_admin_token(store: Any, settings: Any) -> str | None:
+    """The admin token to announce: a new one when the database has no live admin token and
+    none is given in `SEEK_ADMIN_TOKEN`; None otherwise (nothing is printed twice)."""
+    if settings.admin_token is not None and settings.admin_token.get_secret_value():
+        return None
+    if any(t.role == "admin" and t.revoked_at is None for t in store.list_tokens()):
+        return None
+    plaintext, _ = store.create_token("first admin", "admin")
+    return str(plaintext)
+
+
+def load_sites(store: Any, sites: list[str]) -> list[Any]:
+    from mission.site import SiteError
+    from server.sites import load_site_files
+
+    try:
+        return load_site_files(store, sites)
+    except SiteError as exc:
+        _err.print(f"[red]error[/red] site file: {exc}")
+        raise typer.Exit(2) from None
+
+
+def run_uvicorn(app: Any, settings: Any, on_started: Any = None) -> None:
+    """Serve `app` on settings.host:port until Ctrl-C / SIGTERM; `on_started()` once up."""
+    import threading
+    import time
+
+    import uvicorn
+
+    config = uvicorn.Config(
+        app,
+        host=settings.host,
+        port=settings.port,
+        log_level="info",
+        ws="websockets-sansio",
+        lifespan="on",
+        timeout_graceful_shutdown=5,
+    )
+    server = uvicorn.Server(config)
+    if on_started is not None:
+
+        def watch() -> None:
+            while not server.started and not server.should_exit:
+                time.sleep(0.05)
+            if server.started:
+                on_started()
+
+        threading.Thread(target=watch, name="seek-started", daemon=True).start()
+    server.run()
+
+
+def serve(
+    host: str = typer.Option(None, "--host", help="Interface to listen on (default 127.0.0.1)."),
+    port: int = typer.Option(None, "--port", help="API port (default 8000)."),
+    console_port: int = typer.Option(
+        None, "--console-port", help="Port of the viser console (default 8080); see --console."
+    ),
+    console: bool = typer.Option(
+        False, "--console/--no-console", help="Also serve the 3D operator console."
+    ),
+    db: str = typer.Option(
+        None, "--db", help="Database URL (default $SEEK_DATABASE_URL, else SQLite in the data dir)."
+    ),
+    site: list[str] = typer.Option(
+        None, "--site", help="Site file to load at start (repeatable; 'demo' = demo office)."
+    ),
+    data_dir: Path = typer.Option(
+        None, "--data-dir", help="Data directory (default $SEEK_DATA_DIR)."
+    ),
+    pace: float = typer.Option(
+        None, "--pace", help="Real-time factor of simulated missions (1 = real time, 0 = max)."
+    ),
+    max_missions: int = typer.Option(
+        None, "--max-missions", help="Missions executed at once (default 8); more wait queued."
+    ),
+    cors: list[str] = typer.Option(
+        None, "--cors", help="Allowed CORS origin (repeatable); CORS is off without it."
+    ),
+) -> None:
+    """Run the mission server: REST API under /api, OpenAPI at /docs, event streams."""
+    settings = build_settings(
+        host=host,
+        port=port,
+        console_port=console_port,
+        database_url=db,
+        site_files=site,
+        data_dir=data_dir,
+        mission_pace=pace,
+        max_concurrent_missions=max_missions,
+        cors_origins=cors,
+    )
+    start_server(settings, with_console=console)
+
+
+def start_server(
+    settings: Any, *, with_console: bool, console_token: str | None = None, banner: bool = True
+) -> None:
+    """Open the database, announce the admin token, load sites, serve (and the console)."""
+    from server.app import create_app
+
+    store = open_store(settings)
+    new_admin = ensure_admin_token(store, settings)
+    if settings.site_files:
+        loaded = load_sites(store, [str(s) for s in settings.site_files])
+        for rec in loaded:
+            _err.print(f"site {rec.id}: {rec.name}")
+    settings = settings.model_copy(update={"site_files": []})
+    app = create_app(settings, store=store)
+    api_url = f"http://{_display_host(settings.host)}:{settings.port}"
+    handle: dict[str, Any] = {}
+
+    def started() -> None:
+        if new_admin is not None:
+            _err.print(
+                "[bold]admin token (shown once, store it now):[/bold] ", new_admin, highlight=False
+            )
+        if banner:
+            _err.print(f"API: {api_url}  (OpenAPI: {api_url}/docs)", highlight=False)
+        if with_console:
+            try:
+                from console.app import run_console
+            except ImportError as exc:
+                _err.print(f"[yellow]console unavailable[/yellow] ({exc}); serving the API alone")
+                return
+            token = console_token or new_admin
+            handle["console"] = run_console(
+                api_url, token, port=settings.console_port, host=settings.host
+            )
+            _err.print(f"console: {handle['console'].url}", highlight=False)
+
+    try:
+        run_uvicorn(app, settings, on_started=started)
+    finally:
+        if "console" in handle:
+            handle["console"].stop()
+        store.close()
+
+
+def _display_host(host: str) -> str:
+    return "127.0.0.1" if host in ("0.0.0.0", "::", "") else host
