@@ -11,6 +11,8 @@ import logging
 import typer
 
 from server.cli import console as console_cli
+from server.cli import db as db_cli
+from server.cli import memory as memory_cli
 from server.cli import plan as plan_cli
 from server.cli import site as site_cli
 from server.cli import token as token_cli
@@ -24,6 +26,9 @@ app = typer.Typer(
     add_completion=False,
 )
 app.add_typer(site_cli.app, name="site")
+site_cli.app.command("export")(memory_cli.export)
+site_cli.app.command("import-memory")(memory_cli.import_memory)
+app.add_typer(db_cli.app, name="db")
 app.command("plan")(plan_cli.plan)
 app.command("console")(console_cli.console)
 app.command("serve")(serve_cmd)
