@@ -94,12 +94,14 @@ class PlannerContext:
     semantic_distance: (object label, room label) -> distance in embedding space.
     oracle_goal: (room id, node id) of the nearest instance, for the Oracle only.
     mdp: SEEK's MDP parameters.
+    chat: an OpenAI-compatible chat function (messages -> reply text), for `llm` only.
     """
 
     seed: int = 0
     semantic_distance: SemanticDistance | None = None
     oracle_goal: tuple[str, str] | None = None
     mdp: MdpParams = field(default_factory=MdpParams)
+    chat: Callable[[list[dict[str, str]]], str] | None = None
 
 
 class PlannerUnavailable(RuntimeError):
@@ -311,12 +313,19 @@ def _make_oracle(ctx: PlannerContext) -> Planner:
     return OraclePlanner(ctx.oracle_goal)
 
 
+def _make_llm(ctx: PlannerContext) -> Planner:
+    from mission.llm_planner import make_llm_planner  # imports this module: load lazily
+
+    return make_llm_planner(ctx.chat)
+
+
 PLANNERS: dict[str, Callable[[PlannerContext], Planner]] = {
     "seek": _make_seek,
     "room_coverage": lambda ctx: RoomCoveragePlanner(),
     "random": lambda ctx: RandomPlanner(ctx.seed),
     "semantic_utility": _make_semantic_utility,
     "oracle": _make_oracle,
+    "llm": _make_llm,
 }
 
 
