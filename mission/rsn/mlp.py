@@ -1,0 +1,94 @@
+"""The RSN's MLP: object embedding -> 27 room-type probabilities + P(seen on entry).
+
+Three hidden layers (section V.B). Inference is plain numpy (`MlpWeights.forward`), so the
+loaded network needs no torch graph and stays fast; training uses torch, imported inside
+`train_mlp`, full-batch Adam, seeded and deterministic on one machine.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+HIDDEN: tuple[int, int, int] = (256, 128, 64)
+
+
+@dataclass(frozen=True)
+class TrainParams:
+    """Training hyper-parameters; the defaults produced the shipped checkpoint."""
+
+    hidden: tuple[int, ...] = HIDDEN
+    epochs: int = 800
+    lr: float = 2e-3
+    weight_decay: float = 1e-4
+    dropout: float = 0.1
+    noise_std: float = 0.02
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class MlpWeights:
+    """Dense layers `(W, b)` with W of shape (in, out); ReLU between, sigmoid at the end."""
+
+    layers: tuple[tuple[np.ndarray, np.ndarray], ...] = field(default_factory=tuple)
+
+    @property
+    def n_params(self) -> int:
+        return int(sum(w.size + b.size for w, b in self.layers))
+
+    @property
+    def in_dim(self) -> int:
+        return int(self.layers[0][0].shape[0])
+
+    @property
+    def out_dim(self) -> int:
+        return int(self.layers[-1][0].shape[1])
+
+    def forward(self, x: np.ndarray) -> np.ndarray:
+        """x: (n, in_dim) embeddings -> (n, out_dim) probabilities in [0, 1]."""
+        h = np.asarray(x, dtype=np.float32)
+        for k, (w, b) in enumerate(self.layers):
+            h = h @ w + b
+            if k < len(self.layers) - 1:
+                h = np.maximum(h, 0.0)
+        return (1.0 / (1.0 + np.exp(-np.clip(h, -60.0, 60.0)))).astype(np.float32)
+
+
+def train_mlp(x: np.ndarray, y: np.ndarray, params: TrainParams = TrainParams()) -> MlpWeights:
+    """Fit the MLP to targets `y` (n, out) in [0, 1] with MSE loss; seeded, deterministic."""
+    import torch
+
+    torch.manual_seed(params.seed)
+    gen = torch.Generator().manual_seed(params.seed)
+    xt = torch.as_tensor(np.asarray(x, dtype=np.float32))
+    yt = torch.as_tensor(np.asarray(y, dtype=np.float32))
+    dims = [xt.shape[1], *params.hidden, yt.shape[1]]
+    mods: list[torch.nn.Module] = []
+    for k in range(len(dims) - 1):
+        mods.append(torch.nn.Linear(dims[k], dims[k + 1]))
+        if k < len(dims) - 2:
+            mods.append(torch.nn.ReLU())
+            if params.dropout > 0:
+                mods.append(torch.nn.Dropout(params.dropout))
+    net = torch.nn.Sequential(*mods)
+    opt = torch.optim.Adam(net.parameters(), lr=params.lr, weight_decay=params.weight_decay)
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(params.seed)
+        net.train()
+        for _ in range(params.epochs):
+            xin = xt
+            if params.noise_std > 0:
+                noise = torch.randn(xt.shape, generator=gen) * params.noise_std
+                xin = torch.nn.functional.normalize(xt + noise, dim=1)
+            opt.zero_grad()
+            loss = torch.nn.functional.mse_loss(torch.sigmoid(net(xin)), yt)
+            loss.backward()
+            opt.step()
+    net.eval()
+    layers = tuple(
+        (m.weight.detach().numpy().T.copy(), m.bias.detach().numpy().copy())
+        for m in net
+        if isinstance(m, torch.nn.Linear)
+    )
+    return MlpWeights(layers=layers)
