@@ -10,6 +10,7 @@ import logging
 
 import typer
 
+from server.cli import bench as bench_cli
 from server.cli import console as console_cli
 from server.cli import db as db_cli
 from server.cli import memory as memory_cli
@@ -34,6 +35,7 @@ app.command("console")(console_cli.console)
 app.command("serve")(serve_cmd)
 app.command("demo")(demo_cmd)
 app.add_typer(token_cli.app, name="token")
+app.add_typer(bench_cli.app, name="bench")
 
 
 @app.callback()

@@ -1,0 +1,227 @@
+"""`seek bench ...`: planner SPL on buildings (Table I layout), generated buildings, perf."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import typer
+from rich.console import Console
+
+from server.cli.perf import perf as perf_command
+
+app = typer.Typer(
+    help="Benchmarks: SPL of the global planners, buildings to run them on, perf.",
+    no_args_is_help=True,
+)
+app.command("perf")(perf_command)
+_err = Console(stderr=True)
+
+
+def _semantic_distance(rsn: Any) -> Any:
+    """Cosine distance of text embeddings: the RSN's when loaded, else the bare encoder's."""
+    if rsn is not None:
+        return rsn.semantic_distance
+    from storage.rsn_store import load_encoder
+
+    enc = load_encoder()
+    cache: dict[str, Any] = {}
+
+    def vec(text: str) -> Any:
+        if text not in cache:
+            cache[text] = enc.encode([text])[0]
+        return cache[text]
+
+    def dist(a: str, b: str) -> float:
+        return float(max(0.0, min(2.0, 1.0 - float(vec(a) @ vec(b)))))
+
+    return dist
+
+
+@app.command("run")
+def run(
+    sites: Path = typer.Option(
+        ..., "--sites", help="A site file or a folder of *.json site files."
+    ),
+    methods: str = typer.Option(
+        "seek,room_coverage,random,semantic_utility,oracle",
+        "--methods",
+        help="Comma-separated planners: seek, room_coverage, random, semantic_utility, oracle.",
+    ),
+    perception: str = typer.Option(
+        "reveal-on-entry", "--perception", help="reveal-on-entry or geometric."
+    ),
+    episodes: Path | None = typer.Option(
+        None,
+        "--episodes",
+        help="Episodes JSON lines (id, site, start_room, target); without it episodes are sampled.",
+    ),
+    samples_per_site: int = typer.Option(
+        10, "--samples-per-site", min=1, help="Sampled episodes per site (without --episodes)."
+    ),
+    seed: int = typer.Option(0, "--seed", help="Seed of the sampling and of every run."),
+    out: Path = typer.Option(
+        ..., "--out", help="Output folder: episodes.jsonl, summary.json, summary.md."
+    ),
+    prior: str = typer.Option(
+        "rsn",
+        "--prior",
+        help="Planner prior: rsn (the trained RSN), table (the generator's own placement "
+        "table, an upper reference on generated buildings) or uniform.",
+    ),
+    workers: int = typer.Option(0, "--workers", min=0, help="Worker processes (0 = all cores)."),
+    false_positive_rate: float = typer.Option(
+        0.0,
+        "--false-positive-rate",
+        min=0.0,
+        max=1.0,
+        help="Geometric perception: per-look rate at which a look-alike is reported as the target.",
+    ),
+) -> None:
+    """Run every method on every episode and write Contract-2 results (SPL, Table I layout).
+
+    Invalid site files and episodes whose site, start room or target does not exist are
+    reported and skipped. The same --seed gives the same numbers, whatever --workers.
+    """
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
+    from mission.perception import GeometricParams
+    from mission.planners import PLANNERS
+    from server.bench.runner import (
+        BenchConfig,
+        check_episodes,
+        load_sites,
+        make_prior_fn,
+        read_episodes,
+        run_bench,
+        sample_episodes,
+        site_files,
+        write_outputs,
+    )
+
+    method_list = tuple(m.strip() for m in methods.split(",") if m.strip())
+    unknown = [m for m in method_list if m not in PLANNERS]
+    if not method_list or unknown:
+        _err.print(
+            f"error: unknown method(s) {', '.join(unknown) or '(none given)'}; "
+            f"known: {', '.join(sorted(PLANNERS))}"
+        )
+        raise typer.Exit(2)
+    if perception not in ("reveal-on-entry", "geometric"):
+        _err.print(f"error: --perception must be reveal-on-entry or geometric, got {perception!r}")
+        raise typer.Exit(2)
+    if prior not in ("rsn", "table", "uniform"):
+        _err.print(f"error: --prior must be rsn, table or uniform, got {prior!r}")
+        raise typer.Exit(2)
+    try:
+        files = site_files(sites)
+    except FileNotFoundError as exc:
+        _err.print(f"error: {exc}")
+        raise typer.Exit(2) from None
+    loaded, problems = load_sites(files)
+    for p in problems:
+        _err.print(f"[yellow]skipped site[/yellow] {p.id}: {p.message}", highlight=False)
+    if not loaded:
+        _err.print(f"error: no usable site under {sites}")
+        raise typer.Exit(1)
+    if episodes is not None:
+        if not episodes.is_file():
+            _err.print(f"error: --episodes {episodes}: no such file")
+            raise typer.Exit(2)
+        eps, ep_problems = read_episodes(episodes)
+    else:
+        eps, ep_problems = [], []
+        for key, (_, site) in loaded.items():
+            eps.extend(sample_episodes(key, site, samples_per_site, seed))
+    pairs, bad = check_episodes(eps, loaded)
+    ep_problems += bad
+    for p in ep_problems:
+        _err.print(f"[yellow]skipped episode[/yellow] {p.id}: {p.message}", highlight=False)
+    problems += ep_problems
+    if not pairs:
+        _err.print("error: no episode to run")
+        raise typer.Exit(1)
+
+    rsn = None
+    if prior == "rsn":
+        try:
+            from storage.rsn_store import load_rsn
+
+            rsn = load_rsn()
+        except Exception as exc:
+            _err.print(
+                f"error: the RSN prior is not available here ({exc}); "
+                "use --prior table or --prior uniform"
+            )
+            raise typer.Exit(1) from None
+    prior_fn = make_prior_fn(prior, perception, rsn)  # type: ignore[arg-type]
+    sem = None
+    if "semantic_utility" in method_list:
+        try:
+            sem = _semantic_distance(rsn)
+        except Exception as exc:
+            _err.print(f"[yellow]semantic_utility skipped[/yellow]: no text encoder ({exc})")
+    config = BenchConfig(
+        methods=method_list,
+        perception=perception,  # type: ignore[arg-type]
+        prior=prior,  # type: ignore[arg-type]
+        samples_per_site=samples_per_site,
+        seed=seed,
+        workers=workers or None,
+        geometric=GeometricParams(false_positive_rate=false_positive_rate),
+    )
+    t0 = time.perf_counter()
+    with Progress(
+        "[progress.description]{task.description}",
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=_err,
+    ) as bar:
+        task = bar.add_task("episodes", total=len(pairs))
+        result = run_bench(
+            loaded,
+            pairs,
+            config,
+            prior_fn,
+            sem,
+            progress=lambda done, total: bar.update(task, completed=done),
+            problems=problems,
+        )
+    elapsed = time.perf_counter() - t0
+    result.summary["elapsed_s"] = round(elapsed, 3)
+    for path in write_outputs(result, out, [e for _, e in pairs]):
+        _err.print(f"wrote {path}")
+    from server.bench.runner import summary_markdown
+
+    typer.echo(summary_markdown(result.summary))
+    _err.print(f"{len(pairs)} episodes x {len(config.methods)} methods in {elapsed:.1f} s")
+
+
+@app.command("generate")
+def generate(
+    out: Path = typer.Option(..., "--out", help="Folder to write the site files into."),
+    count: int = typer.Option(50, "--count", min=1, help="How many buildings."),
+    seed: int = typer.Option(0, "--seed", help="Seed; the same seed gives the same buildings."),
+    kind: str = typer.Option("mixed", "--kind", help="house, office or mixed (alternating)."),
+    min_rooms: int = typer.Option(5, "--min-rooms", min=5, max=60, help="Fewest rooms."),
+    max_rooms: int = typer.Option(60, "--max-rooms", min=5, max=60, help="Most rooms."),
+    max_floors: int = typer.Option(1, "--max-floors", min=1, help="Most floors per building."),
+) -> None:
+    """Write seeded generated buildings (houses and offices with placed objects) as site files."""
+    from mission.generate import generate_sites
+
+    if kind not in ("house", "office", "mixed"):
+        _err.print(f"error: --kind must be house, office or mixed, got {kind!r}")
+        raise typer.Exit(2)
+    if min_rooms > max_rooms:
+        _err.print("error: --min-rooms is larger than --max-rooms")
+        raise typer.Exit(2)
+    out.mkdir(parents=True, exist_ok=True)
+    sites = generate_sites(count, seed, kind, min_rooms, max_rooms, max_floors)  # type: ignore[arg-type]
+    for i, s in enumerate(sites):
+        (out / f"{i:03d}-{s.name}.json").write_text(s.to_json() + "\n", encoding="utf-8")
+    _err.print(f"wrote {len(sites)} site files to {out}")
+    typer.echo(json.dumps({"count": len(sites), "out": str(out)}))
