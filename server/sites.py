@@ -69,21 +69,20 @@ def initial_belief(
 ) -> tuple[Any, str]:
     """The room belief the next mission on the site would start from, and its source.
 
-    The RSN prior of every room (from its label), replaced by the stored posterior where
-    earlier missions left evidence for this object class (`Store.get_posterior`).
+    `storage.memory.next_prior`: the RSN prior of every room (from its label), carried over
+    to the site's stored posterior for this class and raised where a remembered object of
+    the class was seen. The missions use the same function.
     """
-    from mission.belief import RoomBelief, prior_belief
+    from storage.memory import next_prior
 
     rooms = [r.id for r in site.rooms]
     labels = [r.label for r in site.rooms]
-    prior = prior_belief(target, rooms, labels, rsn.prior_fn)
+    belief = next_prior(store, site_id, target, rooms, labels, rsn.prior_fn)
     stored = store.get_posterior(site_id, target)
-    if not stored:
-        return prior, "rsn prior"
-    p = [stored[r].p if r in stored else prior.p[k] for k, r in enumerate(rooms)]
-    v = [stored[r].p_visible if r in stored else prior.p_visible[k] for k, r in enumerate(rooms)]
-    used = sum(1 for r in rooms if r in stored)
-    return (
-        RoomBelief(target, tuple(rooms), tuple(p), tuple(v)),
-        f"posterior ({used} of {len(rooms)} rooms with evidence), rsn prior elsewhere",
+    objects = store.list_objects(site_id, target)
+    if not stored and not objects:
+        return belief, "rsn prior"
+    return belief, (
+        f"rsn prior with site memory ({sum(1 for r in rooms if r in stored)} of {len(rooms)} "
+        f"rooms with evidence, {len(objects)} remembered objects)"
     )

@@ -384,3 +384,27 @@ def test_metrics_report_missions_and_latency(live: Any) -> None:
     assert "seek_event_queue_depth" in text
     latency = 'seek_http_request_duration_seconds_count{method="POST",route="/api/missions",'
     assert latency + 'status="201"} 1.0' in text
+
+
+def test_mission_cancel_and_restart_on_both_backends(live: Any, db_url: str) -> None:
+    """The same flow on SQLite and PostgreSQL: a full mission, a cancel, a restart."""
+    srv = live(db_url=db_url, mission_body=scripted_body(steps=2, poses_per_step=5))
+    site_id = srv.add_site()
+    done = _start(srv, site_id)
+    events, _ = _ws_events(srv, done["id"])
+    _check_stream(events, done["id"])
+    assert _sse_events(srv, done["id"]) == events
+    srv.stop()
+    slow = live(db_url=db_url, mission_body=scripted_body(steps=50, tick_s=0.5), mission_pace=1.0)
+    a = _start(slow, site_id)
+    b = _start(slow, site_id)
+    slow.wait_status(a["id"], {"running"})
+    with slow.client("operator") as c:
+        assert c.post(f"/api/missions/{a['id']}/cancel").json()["status"] == "cancelled"
+    slow.wait_status(b["id"], {"running"})
+    slow.stop()
+    again = live(db_url=db_url, mission_body=scripted_body())
+    assert again.wait_status(b["id"], {"interrupted"}, timeout=5)["status"] == "interrupted"
+    with again.client("viewer") as c:
+        statuses = {m["id"]: m["status"] for m in c.get("/api/missions").json()}
+    assert statuses == {done["id"]: "succeeded", a["id"]: "cancelled", b["id"]: "interrupted"}
