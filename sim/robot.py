@@ -166,7 +166,7 @@ class SimRobot:
     def _advance(self, x: float, y: float, z: float, yaw: float, step: float) -> None:
         """Commit a pose one tick later, pacing against the wall clock when asked."""
         t = self._pose.t + self.motion.tick_s
-        self._pose = Pose2D(x, y, wrap_angle(yaw), z, t)
+        self._pose = Pose2D(float(x), float(y), wrap_angle(float(yaw)), float(z), t)
         self.odometer += step
         self.world.place_robot(self._pose)
         pace = self.motion.pace

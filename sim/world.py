@@ -101,68 +101,92 @@ class WallPiece:
         return math.hypot(self.x1 - self.x0, self.y1 - self.y0)
 
 
-def wall_pieces(site: Site, items: list[Passage] | None = None) -> list[WallPiece]:
-    """The walls of a site: every room's boundary edges with the door openings cut out.
-
-    A door is cut into the edge of each of its two rooms nearest the door point (within
-    0.6 m), centred on the door's projection and `width` wide. Shared walls of neighbouring
-    rooms are built twice (once per room), which is harmless.
-    """
-    items = passages(site) if items is None else items
-    out: list[WallPiece] = []
+def _edges(site: Site) -> list[tuple[str, float, float, float, float, float, float]]:
+    """Every room boundary edge: (room, x0, y0, x1, y1, floor z, floor height)."""
+    out = []
     for room in site.rooms:
         floor = site.floor_of(room)
         ring = list(room.footprint().exterior.coords)
-        edges = [(ring[i], ring[i + 1]) for i in range(len(ring) - 1)]
-        cuts: dict[int, list[tuple[float, float]]] = {i: [] for i in range(len(edges))}
-        for p in items:
-            if p.portal or room.id not in (p.a, p.b):
+        for i in range(len(ring) - 1):
+            (ax, ay), (bx, by) = ring[i], ring[i + 1]
+            if math.hypot(bx - ax, by - ay) > 1e-9:
+                out.append((room.id, ax, ay, bx, by, floor.elevation, floor.height))
+    return out
+
+
+def door_segments(
+    site: Site, items: list[Passage] | None = None
+) -> list[tuple[float, float, float, float, float]]:
+    """Each door as a segment on its wall line: (x0, y0, x1, y1, floor z).
+
+    The wall line is the boundary edge of either of the door's rooms nearest the door point
+    (within 0.6 m); the segment is centred on the door's projection and `width` long.
+    """
+    items = passages(site) if items is None else items
+    edges = _edges(site)
+    out = []
+    for p in items:
+        if p.portal:
+            continue
+        best: tuple[float, float, float, float, float] | None = None
+        for room, ax, ay, bx, by, z, _h in edges:
+            if room not in (p.a, p.b) or abs(z - p.z) > 1e-6:
                 continue
-            best: tuple[float, int, float] | None = None
-            for i, ((ax, ay), (bx, by)) in enumerate(edges):
-                length = math.hypot(bx - ax, by - ay)
-                if length <= 1e-9:
-                    continue
-                ux, uy = (bx - ax) / length, (by - ay) / length
-                s = (p.x - ax) * ux + (p.y - ay) * uy
-                s_clamped = min(max(s, 0.0), length)
-                d = math.hypot(ax + ux * s_clamped - p.x, ay + uy * s_clamped - p.y)
-                if best is None or d < best[0]:
-                    best = (d, i, s_clamped)
-            if best is not None and best[0] <= 0.6:
-                _, i, s = best
-                cuts[i].append((s - p.width / 2, s + p.width / 2))
-        for i, ((ax, ay), (bx, by)) in enumerate(edges):
             length = math.hypot(bx - ax, by - ay)
-            if length <= 1e-9:
-                continue
             ux, uy = (bx - ax) / length, (by - ay) / length
-            pieces = [(0.0, length)]
-            for c0, c1 in sorted(cuts[i]):
-                nxt: list[tuple[float, float]] = []
-                for s0, s1 in pieces:
-                    if c1 <= s0 or c0 >= s1:
-                        nxt.append((s0, s1))
-                        continue
-                    if c0 > s0:
-                        nxt.append((s0, c0))
-                    if c1 < s1:
-                        nxt.append((c1, s1))
-                pieces = nxt
-            for s0, s1 in pieces:
-                if s1 - s0 < 0.02:
+            s = min(max((p.x - ax) * ux + (p.y - ay) * uy, 0.0), length)
+            d = math.hypot(ax + ux * s - p.x, ay + uy * s - p.y)
+            if d <= 0.6 and (best is None or d < best[0]):
+                best = (d, ax + ux * s, ay + uy * s, ux, uy)
+        if best is None:
+            continue
+        _d, cx, cy, ux, uy = best
+        h = p.width / 2
+        out.append((cx - ux * h, cy - uy * h, cx + ux * h, cy + uy * h, p.z))
+    return out
+
+
+def wall_pieces(site: Site, items: list[Passage] | None = None) -> list[WallPiece]:
+    """The walls of a site: every room's boundary edges with the door openings cut out.
+
+    A door opening is cut from every wall collinear with the door (within 5 cm of its line)
+    that it overlaps, whichever room the wall belongs to: a door drawn near the end of a
+    corridor also opens the neighbouring corridor's wall it overlaps. Shared walls of
+    neighbouring rooms are built twice (once per room), which is harmless.
+    """
+    doors = door_segments(site, items)
+    out: list[WallPiece] = []
+    for room, ax, ay, bx, by, z, height in _edges(site):
+        length = math.hypot(bx - ax, by - ay)
+        ux, uy = (bx - ax) / length, (by - ay) / length
+        pieces = [(0.0, length)]
+        for x0, y0, x1, y1, dz in doors:
+            if abs(dz - z) > 1e-6:
+                continue
+            dl = math.hypot(x1 - x0, y1 - y0)
+            if dl <= 1e-9 or abs(((x1 - x0) * uy - (y1 - y0) * ux) / dl) > 1e-3:
+                continue  # not parallel
+            if abs((x0 - ax) * uy - (y0 - ay) * ux) > 0.05:
+                continue  # parallel but on another line
+            s0 = (x0 - ax) * ux + (y0 - ay) * uy
+            s1 = (x1 - ax) * ux + (y1 - ay) * uy
+            c0, c1 = min(s0, s1), max(s0, s1)
+            nxt: list[tuple[float, float]] = []
+            for p0, p1 in pieces:
+                if c1 <= p0 or c0 >= p1:
+                    nxt.append((p0, p1))
                     continue
-                out.append(
-                    WallPiece(
-                        room.id,
-                        ax + ux * s0,
-                        ay + uy * s0,
-                        ax + ux * s1,
-                        ay + uy * s1,
-                        floor.elevation,
-                        floor.height,
-                    )
-                )
+                if c0 > p0:
+                    nxt.append((p0, c0))
+                if c1 < p1:
+                    nxt.append((c1, p1))
+            pieces = nxt
+        for p0, p1 in pieces:
+            if p1 - p0 < 0.02:
+                continue
+            out.append(
+                WallPiece(room, ax + ux * p0, ay + uy * p0, ax + ux * p1, ay + uy * p1, z, height)
+            )
     return out
 
 

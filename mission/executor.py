@@ -1,0 +1,541 @@
+"""Mission executor: global planner + local controller + robot, until the target is found.
+
+The executor runs SEEK's receding-horizon loop (paper, V.C and V.D) on any `Robot`:
+
+1. plan: the planner maps (problem, search state) to the next global action;
+2. act: the local controller (`mission.controller`) executes it, switching between
+   navigate / active search / inspect, and fuses the camera frames into the target belief;
+3. learn: the outcome becomes room evidence through `mission.planners.advance_state`
+   (rooms entered, room searched, target seen) and a rejected false positive counts as a
+   missed look at its room (`update_false_alarm`); then it replans.
+
+It ends in success (a confirmed candidate inspected), failure (distance, time or step
+budget; unreachable; blocked) or cancel (`should_stop()` true, polled at every control
+tick). It produces a `MissionTrace` (poses with time, global actions, controller
+transitions, detections, room belief per step, result with SPL) and talks to its host
+through three callables:
+
+- `on_event(type, payload)`: Contract-4 events (docs/design.md "Events"): `state`, `pose`
+  (every control tick: >= 10 Hz of mission time while moving), `policy`, `belief`,
+  `detection` (a candidate created or changing status), `controller`, `result`. With
+  `emit_lifecycle=False` the `state` and `result` events are left to the host (the server's
+  runner writes those itself).
+- `on_step(step)`: once per completed global step with everything the step learned
+  (`StepRecord`), so storage can write one transaction per step.
+- `should_stop()`: cooperative cancel.
+
+The executor imports no simulator: it lives in `mission/` and drives any `Robot`.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import networkx as nx
+
+from mission.actions import GlobalAction, Move, Search
+from mission.belief import RoomBelief, update_false_alarm
+from mission.controller import (
+    ActionOutcome,
+    ControllerHooks,
+    ControllerParams,
+    LocalController,
+    Transition,
+)
+from mission.mdp import GlobalPolicy
+from mission.metrics import spl
+from mission.passages import Passage
+from mission.planners import (
+    Planner,
+    PlanningProblem,
+    SearchState,
+    advance_state,
+    normalize_label,
+    oracle_goal,
+)
+from mission.robot import Detection, Pose2D, Robot
+from mission.scene_graph import SceneGraph
+from mission.target_belief import BeliefChange, BeliefParams, SensorModel, TargetBelief
+
+log = logging.getLogger(__name__)
+
+MissionStatus = Literal["succeeded", "failed", "cancelled"]
+EventFn = Callable[[str, dict[str, Any]], None]
+
+
+@dataclass(frozen=True)
+class MissionParams:
+    """Budgets and evidence settings of a mission.
+
+    - `max_distance_m` 1500, `max_time_s` 3600 (mission time), `max_steps` 200 global
+      actions: the budget; running out fails the mission with reason "budget".
+    - `p_detect_search` 0.9: detection probability of a careful room search, for the room
+      belief's naive-Bayes update (as in the episode simulator).
+    - `success_radius_m` 1.0: with ground truth, success needs a real instance within this
+      distance of the final pose (a confirmed false positive is a failure).
+    """
+
+    max_distance_m: float = 1500.0
+    max_time_s: float = 3600.0
+    max_steps: int = 200
+    p_detect_search: float = 0.9
+    success_radius_m: float = 1.0
+
+
+@dataclass(frozen=True)
+class GroundTruth:
+    """Ground-truth instances (id, label, position) for evaluation only (SPL, success)."""
+
+    objects: tuple[tuple[str, str, tuple[float, float, float]], ...]
+
+
+@dataclass
+class StepRecord:
+    """Everything one global step learned (what `on_step` receives)."""
+
+    index: int
+    t: float
+    action: dict[str, Any]
+    plan_ms: float
+    outcome: str
+    reason: str
+    room: str
+    rooms_entered: list[str]
+    distance: float
+    belief: RoomBelief
+    evidence: dict[str, str]
+    confirmed: list[dict[str, Any]]
+    rejected: list[dict[str, Any]]
+    candidates: list[dict[str, Any]]
+    transitions: list[dict[str, Any]]
+    pose: dict[str, float]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "index": self.index,
+            "t": self.t,
+            "action": self.action,
+            "plan_ms": self.plan_ms,
+            "outcome": self.outcome,
+            "reason": self.reason,
+            "room": self.room,
+            "rooms_entered": self.rooms_entered,
+            "distance": self.distance,
+            "belief": self.belief.as_dict(),
+            "evidence": self.evidence,
+            "confirmed": self.confirmed,
+            "rejected": self.rejected,
+            "candidates": self.candidates,
+            "transitions": self.transitions,
+            "pose": self.pose,
+        }
+
+
+@dataclass
+class MissionResult:
+    """The end of a mission (the `result` event's payload plus the final status)."""
+
+    status: MissionStatus
+    success: bool
+    reason: str
+    path_length: float
+    shortest_path_length: float | None
+    spl: float | None
+    rooms_visited: list[str]
+    steps: int
+    mission_time_s: float
+    wall_time_s: float
+    found: dict[str, Any] | None = None
+
+    def payload(self) -> dict[str, Any]:
+        return {
+            "success": self.success,
+            "path_length": self.path_length,
+            "shortest_path_length": self.shortest_path_length,
+            "spl": self.spl,
+            "rooms_visited": self.rooms_visited,
+            "reason": self.reason,
+            "status": self.status,
+            "steps": self.steps,
+            "mission_time_s": self.mission_time_s,
+            "wall_time_s": self.wall_time_s,
+            "real_time_factor": (
+                self.mission_time_s / self.wall_time_s if self.wall_time_s > 0 else None
+            ),
+            "found": self.found,
+        }
+
+
+@dataclass
+class MissionTrace:
+    """The full record of a mission."""
+
+    target: str
+    planner: str
+    start_room: str
+    poses: list[tuple[float, float, float, float, float, str]] = field(default_factory=list)
+    actions: list[dict[str, Any]] = field(default_factory=list)
+    transitions: list[Transition] = field(default_factory=list)
+    detections: list[dict[str, Any]] = field(default_factory=list)
+    beliefs: list[dict[str, float]] = field(default_factory=list)
+    steps: list[StepRecord] = field(default_factory=list)
+    result: MissionResult | None = None
+
+    def distance_over_time(self) -> list[tuple[float, float]]:
+        """(mission time, distance travelled so far) at every recorded pose."""
+        out: list[tuple[float, float]] = []
+        d = 0.0
+        prev: tuple[float, float] | None = None
+        for t, x, y, _z, _yaw, _room in self.poses:
+            if prev is not None:
+                d += math.hypot(x - prev[0], y - prev[1])
+            prev = (x, y)
+            out.append((t, d))
+        return out
+
+    def to_dict(self, poses: bool = True) -> dict[str, Any]:
+        return {
+            "target": self.target,
+            "planner": self.planner,
+            "start_room": self.start_room,
+            "poses": (
+                [
+                    {"t": t, "x": x, "y": y, "z": z, "yaw": yaw, "room": room}
+                    for t, x, y, z, yaw, room in self.poses
+                ]
+                if poses
+                else len(self.poses)
+            ),
+            "actions": self.actions,
+            "controller": [tr.to_dict() for tr in self.transitions],
+            "detections": self.detections,
+            "beliefs": self.beliefs,
+            "steps": [s.to_dict() for s in self.steps],
+            "result": self.result.payload() if self.result else None,
+        }
+
+
+def policy_payload(policy: GlobalPolicy | None, action: GlobalAction, room: str) -> dict[str, Any]:
+    """The `policy` event payload: actions and values per room, and the route from `room`."""
+    if policy is None:
+        return {"actions": {room: action.to_dict()}, "values": {}, "route": [action.room]}
+    route: list[str] = []
+    r = room
+    seen: set[str] = set()
+    while r not in seen:
+        seen.add(r)
+        a = policy.actions.get(r)
+        if a is None:
+            break
+        if isinstance(a, Search):
+            route.append(r)
+            break
+        route.append(a.room)
+        r = a.room
+    return {
+        "actions": {k: v.to_dict() for k, v in policy.actions.items()},
+        "values": {k: float(v) for k, v in policy.values.items()},
+        "route": route,
+    }
+
+
+class MissionExecutor:
+    """Runs one mission; build it, then call `run()` once."""
+
+    def __init__(
+        self,
+        graph: SceneGraph,
+        passages: Sequence[Passage],
+        planner: Planner,
+        robot: Robot,
+        belief: RoomBelief,
+        *,
+        params: MissionParams | None = None,
+        controller_params: ControllerParams | None = None,
+        sensor: SensorModel | None = None,
+        belief_params: BeliefParams | None = None,
+        ground_truth: GroundTruth | None = None,
+        on_event: EventFn | None = None,
+        on_step: Callable[[StepRecord], None] | None = None,
+        should_stop: Callable[[], bool] | None = None,
+        emit_lifecycle: bool = True,
+    ) -> None:
+        self.graph = graph
+        self.planner = planner
+        self.robot = robot
+        self.params = params or MissionParams()
+        self.problem = PlanningProblem.from_graph(graph, belief.target)
+        if tuple(belief.rooms) != self.problem.rooms:
+            raise ValueError("the room belief's rooms must be the scene graph's rooms, in order")
+        self.initial_belief = belief
+        self.ground_truth = ground_truth
+        self._emit = on_event or (lambda _t, _p: None)
+        self._on_step = on_step or (lambda _s: None)
+        self._should_stop = should_stop or (lambda: False)
+        self.emit_lifecycle = emit_lifecycle
+        self.trace = MissionTrace(belief.target, getattr(planner, "name", "?"), "")
+        self.target_belief = TargetBelief(
+            belief.target,
+            params=belief_params or BeliefParams(),
+            sensor_max=(sensor or SensorModel()).p_detect_max,
+        )
+        self._rooms_visited: list[str] = []
+        self._pose_room: str | None = None
+        hooks = ControllerHooks(
+            on_tick=self._on_tick,
+            on_transition=self._on_transition,
+            on_detections=self._on_detections,
+            on_candidate=self._on_candidate,
+            should_stop=self._should_stop,
+        )
+        self.controller = LocalController(
+            graph, passages, belief.target, sensor, controller_params, hooks
+        )
+
+    # ------------------------------------------------------------------ hooks
+    def _on_tick(self, pose: Pose2D) -> None:
+        room = self.graph.room_of((pose.x, pose.y, pose.z))
+        if room != self._pose_room:
+            self._pose_room = room
+            if not self._rooms_visited or self._rooms_visited[-1] != room:
+                self._rooms_visited.append(room)
+        self.trace.poses.append((pose.t, pose.x, pose.y, pose.z, pose.yaw, room))
+        self._emit(
+            "pose",
+            {"x": pose.x, "y": pose.y, "z": pose.z, "yaw": pose.yaw, "room": room, "t": pose.t},
+        )
+
+    def _on_transition(self, tr: Transition) -> None:
+        self.trace.transitions.append(tr)
+        self._emit(
+            "controller",
+            {
+                "state": tr.target,
+                "from": tr.source,
+                "reason": tr.reason,
+                "candidate": tr.candidate,
+                "action": tr.action or {},
+                "t": tr.t,
+            },
+        )
+
+    def _on_detections(self, pose: Pose2D, dets: list[Detection]) -> None:
+        for d in dets:
+            if normalize_label(d.label) == normalize_label(self.trace.target):
+                self.trace.detections.append(
+                    {
+                        "t": d.t,
+                        "label": d.label,
+                        "confidence": d.confidence,
+                        "position": list(d.position),
+                        "range_m": d.range_m,
+                    }
+                )
+
+    def _on_candidate(self, ch: BeliefChange) -> None:
+        c = ch.candidate
+        payload = {
+            "label": c.label,
+            "confidence": c.max_confidence,
+            "p": c.p,
+            "position": list(c.mean),
+            "std": c.std,
+            "status": c.status,
+            "object_id": c.id,
+        }
+        self.trace.detections.append({"t": c.last_seen, "event": "candidate", **payload})
+        self._emit("detection", payload)
+
+    # ------------------------------------------------------------------ main loop
+    def run(self) -> MissionTrace:
+        """Execute the mission to its end and return the trace (also in `self.trace`)."""
+        wall0 = time.perf_counter()
+        robot = self.robot
+        pose0 = robot.pose()
+        start_room = self.graph.room_of((pose0.x, pose0.y, pose0.z))
+        start_node = self.graph.nearest_location((pose0.x, pose0.y, pose0.z), start_room)
+        self.trace.start_room = start_room
+        self._rooms_visited = [start_room]
+        self._pose_room = start_room
+        shortest = self._shortest(start_node)
+        if self.emit_lifecycle:
+            self._emit("state", {"status": "running"})
+        state = SearchState(room=start_room, belief=self.initial_belief, node=start_node)
+        self._emit_belief(state.belief)
+        self._on_tick(pose0)
+        distance = 0.0
+        status: MissionStatus = "failed"
+        reason = "budget"
+        found: dict[str, Any] | None = None
+        success = False
+        p = self.params
+        for index in range(p.max_steps):
+            if self._should_stop():
+                status, reason = "cancelled", "cancelled"
+                break
+            if distance >= p.max_distance_m or robot.pose().t >= p.max_time_s:
+                status, reason = "failed", "budget"
+                break
+            plan = self.planner.plan(self.problem, state)
+            action = plan.action
+            self.trace.actions.append(
+                {**action.to_dict(), "t": robot.pose().t, "plan_ms": plan.plan_ms}
+            )
+            self._emit("policy", policy_payload(plan.policy, action, state.room))
+            try:
+                outcome, self.target_belief = self.controller.execute(
+                    action, robot, self.target_belief
+                )
+            except nx.NetworkXNoPath as exc:  # pragma: no cover - the controller catches it
+                outcome = ActionOutcome("unreachable", reason=str(exc))
+            distance += outcome.distance
+            state, evidence = self._learn(state, action, outcome)
+            self._emit_belief(state.belief)
+            step = self._step_record(
+                index, plan.plan_ms, action, outcome, state, evidence, distance
+            )
+            self.trace.steps.append(step)
+            self._on_step(step)
+            if outcome.status == "found":
+                assert outcome.confirmed is not None
+                c = outcome.confirmed
+                found = {"candidate": c.id, "position": list(c.mean), "p": c.p}
+                success, reason = self._judge_success(robot.pose())
+                status = "succeeded" if success else "failed"
+                if success:
+                    reason = f"inspected {c.id}"
+                break
+            if outcome.status == "stopped":
+                status, reason = "cancelled", "cancelled"
+                break
+            if outcome.status in ("unreachable", "blocked"):
+                status, reason = "failed", f"{outcome.status}: {outcome.reason}"
+                break
+        else:
+            status, reason = "failed", "budget"
+        pose = robot.pose()
+        wall = time.perf_counter() - wall0
+        spl_value: float | None = None
+        if shortest is not None:
+            spl_value = spl(success, shortest, distance)
+        result = MissionResult(
+            status=status,
+            success=success,
+            reason=reason,
+            path_length=distance,
+            shortest_path_length=shortest,
+            spl=spl_value,
+            rooms_visited=list(self._rooms_visited),
+            steps=len(self.trace.steps),
+            mission_time_s=pose.t,
+            wall_time_s=wall,
+            found=found,
+        )
+        self.trace.result = result
+        if self.emit_lifecycle:
+            self._emit("result", result.payload())
+            state_payload: dict[str, Any] = {"status": status}
+            if reason:
+                state_payload["reason"] = reason
+            self._emit("state", state_payload)
+        return self.trace
+
+    # ------------------------------------------------------------------ helpers
+    def _learn(
+        self, state: SearchState, action: GlobalAction, outcome: ActionOutcome
+    ) -> tuple[SearchState, dict[str, str]]:
+        """Room evidence of one global step, through the shared `advance_state`."""
+        p = self.params
+        pose = self.robot.pose()
+        here = self.graph.room_of((pose.x, pose.y, pose.z))
+        entered = list(outcome.rooms_entered)
+        seen_in = None
+        if outcome.status == "found" and outcome.confirmed is not None:
+            c = outcome.confirmed
+            seen_in = self.graph.room_of((c.mean[0], c.mean[1], pose.z))
+        completed = outcome.status in ("completed", "found")
+        # An interrupted search is no search: count only the rooms the robot entered.
+        effective: GlobalAction = action if completed else Move(here)
+        node = self.graph.nearest_location((pose.x, pose.y, pose.z), here)
+        new = advance_state(
+            state, effective, entered, p.p_detect_search, seen_in=seen_in, node=node
+        )
+        evidence: dict[str, str] = {}
+        for r in entered:
+            if r not in state.visited and r != state.room:
+                evidence[r] = "entered"
+        if isinstance(effective, Search) and seen_in != effective.room:
+            evidence[effective.room] = "searched"
+        b = new.belief
+        for c in outcome.rejected:
+            room = self.graph.room_of((c.mean[0], c.mean[1], pose.z))
+            b = update_false_alarm(b, room, p.p_detect_search)
+            evidence[room] = "rejected"
+        if seen_in is not None:
+            evidence[seen_in] = "seen"
+        if b is not new.belief:
+            new = SearchState(new.room, b, new.visited, new.searched, new.node, new.step)
+        return new, evidence
+
+    def _step_record(
+        self,
+        index: int,
+        plan_ms: float,
+        action: GlobalAction,
+        outcome: ActionOutcome,
+        state: SearchState,
+        evidence: dict[str, str],
+        distance: float,
+    ) -> StepRecord:
+        pose = self.robot.pose()
+        return StepRecord(
+            index=index,
+            t=pose.t,
+            action=action.to_dict(),
+            plan_ms=plan_ms,
+            outcome=outcome.status,
+            reason=outcome.reason,
+            room=state.room,
+            rooms_entered=list(outcome.rooms_entered),
+            distance=distance,
+            belief=state.belief,
+            evidence=evidence,
+            confirmed=[outcome.confirmed.to_dict()] if outcome.confirmed else [],
+            rejected=[c.to_dict() for c in outcome.rejected],
+            candidates=[c.to_dict() for c in self.target_belief.candidates],
+            transitions=[tr.to_dict() for tr in outcome.transitions],
+            pose={"x": pose.x, "y": pose.y, "z": pose.z, "yaw": pose.yaw, "t": pose.t},
+        )
+
+    def _emit_belief(self, b: RoomBelief) -> None:
+        self.trace.beliefs.append(b.as_dict())
+        self._emit("belief", {"target": b.target, "rooms": b.as_dict()})
+
+    def _shortest(self, start_node: str) -> float | None:
+        """Graph distance from the start to the nearest true instance, less the radius."""
+        if self.ground_truth is None:
+            return None
+        best = oracle_goal(
+            self.graph, list(self.ground_truth.objects), self.trace.target, start_node
+        )
+        if best is None:
+            return None
+        return max(0.0, best[2] - self.params.success_radius_m)
+
+    def _judge_success(self, pose: Pose2D) -> tuple[bool, str]:
+        """With ground truth, a real instance must lie within the success radius."""
+        if self.ground_truth is None:
+            return True, ""
+        want = normalize_label(self.trace.target)
+        best = math.inf
+        for _oid, label, pos in self.ground_truth.objects:
+            if normalize_label(label) == want:
+                best = min(best, math.hypot(pos[0] - pose.x, pos[1] - pose.y))
+        if best <= self.params.success_radius_m:
+            return True, ""
+        return False, f"inspected a false positive (nearest true instance {best:.2f} m away)"
