@@ -68,6 +68,7 @@ class MissionContext:
     publish: Callable[[str, dict[str, Any]], None]
     on_step: Callable[[Any], None]
     stop_event: threading.Event
+    on_plan_seconds: Callable[[float], None] | None = None
 
     def should_stop(self) -> bool:
         return self.stop_event.is_set()
@@ -252,7 +253,9 @@ class MissionRunner:
                 return
             self._step_sink(mid, step, self._bus.take_unflushed(mid))
 
-        ctx = MissionContext(mid, record, self._pace, publish, on_step, slot.stop)
+        ctx = MissionContext(
+            mid, record, self._pace, publish, on_step, slot.stop, self._on_plan_seconds
+        )
         try:
             result = self._body(ctx)
         except MissionCancelled:

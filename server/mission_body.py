@@ -1,0 +1,155 @@
+"""The server's mission on the simulated robot: site -> RSN prior -> `sim.session.run_sim_mission`.
+
+`make_sim_mission_body(store, settings)` returns the `MissionBody` the runner executes in a
+worker thread. It loads the mission's site revision, gets the RSN (`ServerState.rsn`, loaded
+once per process), and runs the pybullet mission at the configured pace with the executor's
+callbacks wired to the runner: every Contract-4 event goes to the event bus, every global
+step becomes one `Store.record_step` transaction (the step, posterior evidence, objects the
+robot confirmed, detections and the step's events), and `should_stop` is the cancel flag.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from typing import Any
+
+from server.runner import MissionContext
+from server.settings import Settings
+
+log = logging.getLogger(__name__)
+
+
+def step_record(
+    step: Any, target: str, prior: Any, p_detect: float, room_of: Callable[[list[float]], str]
+) -> Any:
+    """An executor `StepRecord` as a `storage.repo.StepRecord` (what one transaction writes).
+
+    Evidence kinds: entered / searched / seen as in `storage.memory.step_evidence`; a
+    rejected candidate counts as a missed search of its room (as the executor's
+    `update_false_alarm`).
+    """
+    from storage.models import DetectionCreate
+    from storage.repo import ObjectSighting, PosteriorEvidence, StepRecord
+
+    evidence = []
+    for room, kind in step.evidence.items():
+        if room not in prior.rooms:
+            continue
+        k = "searched" if kind == "rejected" else kind
+        if k not in ("entered", "searched", "seen"):
+            continue
+        evidence.append(
+            PosteriorEvidence(
+                target,
+                room,
+                k,
+                prior.prob(room),
+                prior.visible(room),
+                p_detect if k == "searched" else None,
+            )
+        )
+    objects = []
+    detections = []
+    for c, status in [(c, "confirmed") for c in step.confirmed] + [
+        (c, "rejected") for c in step.rejected
+    ]:
+        pos = [float(v) for v in c["position"]]
+        room = room_of(pos)
+        conf = min(1.0, max(0.0, float(c.get("p", 0.0))))
+        if status == "confirmed":
+            objects.append(ObjectSighting(str(c["id"]), str(c["label"]), room, tuple(pos), conf))
+        detections.append(
+            DetectionCreate(
+                label=str(c["label"]),
+                confidence=conf,
+                x=pos[0],
+                y=pos[1],
+                z=pos[2],
+                room_id=room,
+                status=status,
+                object_id=str(c["id"]),
+                t=float(step.t),
+            )
+        )
+    return StepRecord(
+        step=int(step.index),
+        action=dict(step.action),
+        room_id=step.room,
+        evidence=tuple(evidence),
+        objects=tuple(objects),
+        detections=tuple(detections),
+    )
+
+
+def make_sim_mission_body(store: Any, settings: Settings, rsn: Callable[[], Any] | None = None):  # noqa: ANN201
+    """The runner's `MissionBody` for `robot: "sim"` missions."""
+
+    def load_rsn() -> Any:
+        if rsn is not None:
+            return rsn()
+        from storage.rsn_store import load_rsn as _load
+
+        return _load()
+
+    def body(ctx: MissionContext) -> dict[str, Any]:
+        from dataclasses import replace
+
+        from mission.scene_graph import SceneGraph
+        from mission.site import site_from_dict
+        from sim.robot import MotionParams
+        from sim.session import SimSettings, run_sim_mission
+
+        m = ctx.mission
+        req = m.get("request") or {}
+        rev_no = req.get("revision")
+        rev = store.get_revision(m["site_id"], rev_no)
+        if rev is None:
+            raise RuntimeError(f"site {m['site_id']} revision {rev_no} is gone")
+        site = site_from_dict(rev.site_json)
+        target = str(m["target"])
+        network = load_rsn()
+        start = req.get("start") or {}
+        start_room = m.get("start_room")
+        s = SimSettings()
+        graph = SceneGraph.from_site(site, s.dsg)
+        if start_room is None and "pose" in start:
+            pose = start["pose"]
+            start_room = graph.room_of((float(pose["x"]), float(pose["y"]), 0.0))
+        pace = ctx.pace if ctx.pace > 0 else None
+        s = replace(s, motion=replace(s.motion or MotionParams(), pace=pace))
+        from mission.belief import prior_belief
+
+        prior = prior_belief(target, graph.room_ids(), graph.room_labels(), network.prior_fn)
+        p_detect = s.mission.p_detect_search
+
+        def room_of(pos: list[float]) -> str:
+            return graph.room_of((pos[0], pos[1], pos[2]))
+
+        def on_step(step: Any) -> None:
+            if ctx.on_plan_seconds is not None:
+                ctx.on_plan_seconds(float(step.plan_ms) / 1000.0)
+            ctx.on_step(step_record(step, target, prior, p_detect, room_of))
+
+        trace = run_sim_mission(
+            site,
+            target,
+            network.prior_fn,
+            start_room=start_room,
+            method=str(m.get("method") or "seek"),
+            seed=int(req.get("seed") or 0),
+            settings=s,
+            graph=graph,
+            on_event=ctx.publish,
+            on_step=on_step,
+            should_stop=ctx.should_stop,
+            emit_lifecycle=False,
+        )
+        result = trace.result
+        if result is None:
+            raise RuntimeError("the executor returned no result")
+        # A cancelled run returns normally too; the runner sees its stop flag and records
+        # `cancelled` with this (partial) result.
+        return result.payload()
+
+    return body
