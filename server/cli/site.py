@@ -81,3 +81,50 @@ def schema() -> None:
     from mission.site import site_json_schema
 
     typer.echo(json.dumps(site_json_schema(), indent=2))
+
+
+@app.command("import")
+def import_site(
+    source: Path = typer.Argument(..., help="The file to import (e.g. a ProcTHOR house JSON)."),
+    out: Path = typer.Argument(..., help="Where to write the seek.site/v1 JSON file."),
+    from_format: str = typer.Option(..., "--from", help="Input format: procthor."),
+    name: str | None = typer.Option(
+        None, "--name", help="Site name (default: the input file stem)."
+    ),
+    force: bool = typer.Option(False, "--force", help="Overwrite OUT if it exists."),
+) -> None:
+    """Convert another building format to a site file. Exit 1 on bad input, nothing written.
+
+    procthor: AI2-THOR / ProcTHOR house JSON (rooms from floorPolygon, connections from
+    doors and open walls, objects typed by their id prefix, children included).
+    """
+    from mission.importers.procthor import ProcthorError, site_from_procthor
+
+    if from_format != "procthor":
+        _err.print(f"error: --from must be procthor, got {from_format!r}")
+        raise typer.Exit(2)
+    if out.exists() and not force:
+        _err.print(f"error: {out} exists (use --force to overwrite)")
+        raise typer.Exit(1)
+    try:
+        data = json.loads(source.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        _err.print(f"error: {source}: no such file")
+        raise typer.Exit(1) from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        _err.print(f"error: {source}: not valid JSON ({exc})")
+        raise typer.Exit(1) from None
+    try:
+        site = site_from_procthor(data, name or source.stem)
+    except ProcthorError as exc:
+        _err.print(f"error: {source}: {exc}", highlight=False)
+        raise typer.Exit(1) from None
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(out.name + ".tmp")
+    tmp.write_text(site.to_json() + "\n", encoding="utf-8")
+    tmp.replace(out)
+    _out.print(
+        f"{out}: {len(site.rooms)} rooms, {len(site.connections)} connections, "
+        f"{len(site.objects)} objects",
+        highlight=False,
+    )

@@ -13,7 +13,7 @@ from mission.perception import Geometric, GeometricParams, RevealOnEntry
 from mission.planners import Plan, PlanningProblem, SearchState, make_planner
 from mission.site import Site, site_from_dict
 from storage.files import load_site_named
-from tests.conftest import three_room_dict
+from tests.support import three_room_dict
 
 
 @dataclass
