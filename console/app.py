@@ -27,8 +27,6 @@ from console.state import EventError, MissionView
 
 log = logging.getLogger(__name__)
 
-PREFERRED_SITES = ("demo-office", "demo")
-
 
 class Console:
     """One operator console: the view state, the scene, the GUI and the server client."""
@@ -147,17 +145,26 @@ class Console:
 
     def _load_sites(self) -> None:
         sites = self.client.sites()
-        preferred = self.site_id
         ids = [str(s["id"]) for s in sites]
+        preferred = self.site_id
         if preferred not in ids:
-            preferred = next((p for p in PREFERRED_SITES if p in ids), ids[0] if ids else None)
+            demo = [str(s["id"]) for s in sites if "demo" in str(s.get("name", "")).lower()]
+            preferred = (demo or ids or [None])[0]
         self.gui.set_sites(sites, preferred)
-        try:
-            self.gui.set_known_objects(self.client.known_objects())
-        except ServerError:
-            pass
+        self._refresh_suggestions()
         if preferred is not None and preferred != self.site_id:
             self.select_site(preferred)
+
+    def _refresh_suggestions(self, remembered: list[str] | None = None) -> None:
+        """Target suggestions: the RSN's known objects when the server lists them, else
+        the site's remembered objects and earlier missions' targets."""
+        try:
+            known = self.client.known_objects()
+        except ServerError:
+            known = []
+        if not known:
+            known = list(remembered or []) + [str(m.get("target", "")) for m in self.missions]
+        self.gui.set_known_objects(sorted({k for k in known if k}))
 
     def select_site(self, site_id: str) -> None:
         """Draw a site's building and remembered objects; fill the start rooms."""
@@ -180,10 +187,12 @@ class Console:
             if self.view.mission_id is not None:
                 self.scene.draw(self.view, set(), full=True)
         self.gui.set_rooms(self.site_rooms)
-        if self.gui.site.value != site_id and site_id in self.gui.site.options:
-            self.gui.site.value = site_id
-        if not self.gui.known_objects:
-            self.gui.set_known_objects(sorted({label for _, label, _ in objects}))
+        self.gui.set_sites(self.client.sites(), site_id)
+        self.gui.title.content = (
+            f"### SEEK console\nserver `{self.client.base_url}` · site **{layout.name}** "
+            f"(#{site_id}, {len(layout.rooms)} rooms)"
+        )
+        self._refresh_suggestions([label for _, label, _ in objects])
         self._frame_camera()
 
     def _frame_camera(self) -> None:
@@ -193,7 +202,7 @@ class Console:
         x0, y0, x1, y1 = layout.bounds
         cx, cy, cz = layout.center
         span = max(x1 - x0, y1 - y0, 4.0)
-        position = (cx, cy - 0.3 * span, cz + 0.95 * span)
+        position = (cx, cy - 0.3 * span, cz + 0.75 * span)
         self.viser.initial_camera.position = position
         self.viser.initial_camera.look_at = (cx, cy, cz)
         for client in self.viser.get_clients().values():
@@ -242,7 +251,8 @@ class Console:
             on_event=lambda ev, s=mission_id: self._on_event(s, ev),
             on_state=lambda st, d, s=mission_id: self._on_stream_state(s, st, d),
             transport=self.transport,  # type: ignore[arg-type]
-            is_finished=lambda: self.view.finished and self.view.result is not None,
+            is_finished=lambda: self.view.result is not None,
+            last_seq=lambda: self.view.last_seq,
         )
         self.stream = stream
         stream.start()

@@ -120,21 +120,23 @@ class ServerClient:
     def cancel_mission(self, mission_id: str) -> dict[str, Any]:
         return self._request("POST", f"/api/missions/{mission_id}/cancel")
 
-    def mission_events(self, mission_id: str, timeout: float = 30.0) -> list[dict[str, Any]]:
-        """All stored events of a (finished) mission, read from its event stream."""
-        events: list[dict[str, Any]] = []
-        for ev in iter_sse(self, mission_id, timeout=timeout):
-            events.append(ev)
-        return events
+    def mission_events(self, mission_id: str, after: int = 0) -> list[dict[str, Any]]:
+        """The events stored so far of a mission (a plain GET: JSON array, no waiting)."""
+        data = self._request(
+            "GET", f"/api/missions/{mission_id}/events", params={"after": after} if after else None
+        )
+        return [e for e in _items(data) if isinstance(e, dict)]
 
     # --- URLs for the stream ------------------------------------------------------------
-    def events_url(self, mission_id: str, transport: Transport) -> str:
+    def events_url(self, mission_id: str, transport: Transport, after: int = 0) -> str:
+        """The stream's URL; `after` resumes after that seq (events are numbered from 1)."""
         path = f"/api/missions/{mission_id}/events"
-        if transport == "sse":
-            return self.base_url + path
+        query = f"after={after}" if after > 0 else ""
         parts = urlsplit(self.base_url)
-        scheme = "wss" if parts.scheme == "https" else "ws"
-        return urlunsplit((scheme, parts.netloc, parts.path.rstrip("/") + path, "", ""))
+        scheme = (
+            parts.scheme if transport == "sse" else ("wss" if parts.scheme == "https" else "ws")
+        )
+        return urlunsplit((scheme, parts.netloc, parts.path.rstrip("/") + path, query, ""))
 
 
 def _items(data: Any) -> list[Any]:
@@ -178,10 +180,12 @@ def _parse_sse(lines: Iterator[str]) -> Iterator[dict[str, Any]]:
             pass
 
 
-def iter_sse(client: ServerClient, mission_id: str, timeout: float = 30.0) -> Iterator[dict]:
-    """Events of one mission over SSE until the server closes the stream."""
+def iter_sse(
+    client: ServerClient, mission_id: str, after: int = 0, timeout: float = 30.0
+) -> Iterator[dict]:
+    """Events of one mission over SSE (after seq `after`) until the server ends the stream."""
     headers = {**client.headers(), "Accept": "text/event-stream"}
-    url = client.events_url(mission_id, "sse")
+    url = client.events_url(mission_id, "sse", after)
     try:
         with httpx.stream(
             "GET", url, headers=headers, timeout=httpx.Timeout(timeout, read=timeout)
@@ -198,7 +202,8 @@ class EventStream:
     """Follows one mission's events in a thread; reconnects until the stream ends cleanly.
 
     `on_event(event)` is called for each event (possibly repeated after a reconnect; the
-    caller dedupes by `seq`); `on_state(state, detail)` reports `connecting`, `live`,
+    caller dedupes by `seq`; a reconnect asks only for events after `last_seq()`);
+    `on_state(state, detail)` reports `connecting`, `live`,
     `lost` (with the error, before each retry) and `closed` (the server ended the stream
     after the mission's result, or `stop()` was called).
     """
@@ -211,6 +216,7 @@ class EventStream:
         on_state: Callable[[StreamState, str], None],
         transport: Transport = "ws",
         is_finished: Callable[[], bool] | None = None,
+        last_seq: Callable[[], int] | None = None,
         max_backoff_s: float = 5.0,
     ):
         self.client = client
@@ -219,6 +225,7 @@ class EventStream:
         self.on_state = on_state
         self.transport: Transport = transport
         self.is_finished = is_finished or (lambda: False)
+        self.last_seq = last_seq or (lambda: 0)
         self.max_backoff_s = max_backoff_s
         self._stop = threading.Event()
         self._ws: Any = None
@@ -279,7 +286,7 @@ class EventStream:
         from websockets.exceptions import ConnectionClosedOK, InvalidStatus
         from websockets.sync.client import connect
 
-        url = self.client.events_url(self.mission_id, "ws")
+        url = self.client.events_url(self.mission_id, "ws", max(0, self.last_seq()))
         try:
             ws = connect(url, additional_headers=self.client.headers(), open_timeout=5.0)
         except InvalidStatus as exc:
@@ -303,7 +310,8 @@ class EventStream:
 
     def _run_sse(self) -> None:
         first = True
-        for event in iter_sse(self.client, self.mission_id, timeout=30.0):
+        after = max(0, self.last_seq())
+        for event in iter_sse(self.client, self.mission_id, after=after, timeout=30.0):
             if first:
                 self.on_state("live", "sse")
                 first = False

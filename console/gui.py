@@ -42,6 +42,10 @@ def suggest(known: list[str], typed: str, limit: int = 8) -> list[str]:
     return (prefix + inner)[:limit]
 
 
+def site_option(s: dict[str, Any]) -> str:
+    return f"{s.get('name', '?')} (#{s.get('id')})"
+
+
 def mission_option(m: dict[str, Any]) -> str:
     return f"{m.get('id')} · {m.get('target', '?')} · {m.get('status', '?')}"
 
@@ -112,12 +116,14 @@ class ConsoleGui:
         self.on_token: Callable[[str], None] = lambda token: None
         self.known_objects: list[str] = []
         self._mission_ids: dict[str, str] = {}
+        self._site_ids: dict[str, str] = {}
 
     def build(self) -> None:
         gui = self.server.gui
-        gui.configure_theme(
-            control_layout="fixed", control_width="large", show_logo=False, show_share_button=False
-        )
+        gui.configure_theme(control_width="large", show_logo=False, show_share_button=False)
+        panel = gui.main_panel
+        panel.dock_right()
+        panel.set_width(400)
         self.title = gui.add_markdown(f"### SEEK console\nserver `{self.server_url}`")
         self.connection = gui.add_html(stream_html("idle", "", True, ""))
         self.status = gui.add_markdown("**Mission:** none")
@@ -156,7 +162,7 @@ class ConsoleGui:
             self.token_field = gui.add_text("Token", "", hint="Bearer token (viewer or operator)")
             self.token_apply = gui.add_button("Use token")
 
-        self.site.on_update(lambda _: self.on_site(self.site.value))
+        self.site.on_update(lambda _: self._pick_site())
         self.target.on_update(lambda _: self._refresh_suggestions())
         self.suggestions.on_update(lambda _: self._pick_suggestion())
         self.start.on_click(lambda _: self.on_start())
@@ -169,10 +175,16 @@ class ConsoleGui:
 
     # --- updates from the app ---------------------------------------------------------
     def set_sites(self, sites: list[dict[str, Any]], selected: str | None) -> None:
-        ids = [str(s["id"]) for s in sites] or [NO_SITE]
-        self.site.options = ids
-        if selected in ids:
-            self.site.value = selected
+        self._site_ids = {site_option(s): str(s["id"]) for s in sites}
+        labels = list(self._site_ids) or [NO_SITE]
+        if list(self.site.options) != labels:
+            self.site.options = labels
+        for label, sid in self._site_ids.items():
+            if sid == selected and self.site.value != label:
+                self.site.value = label
+
+    def selected_site(self) -> str | None:
+        return self._site_ids.get(self.site.value)
 
     def set_rooms(self, rooms: list[tuple[str, str]]) -> None:
         self.start_room.options = [AUTO_ROOM] + [rid for rid, _ in rooms]
@@ -198,6 +210,11 @@ class ConsoleGui:
     def selected_start_room(self) -> str | None:
         value = self.start_room.value
         return None if value == AUTO_ROOM else value
+
+    def _pick_site(self) -> None:
+        sid = self.selected_site()
+        if sid is not None:
+            self.on_site(sid)
 
     def _refresh_suggestions(self) -> None:
         opts = suggest(self.known_objects, self.target.value)

@@ -167,12 +167,12 @@ def site_doc(obj: dict[str, Any]) -> dict[str, Any]:
 
     Accepts the document itself or a wrapper holding it under `site`/`document`/`data`.
     """
-    if "rooms" in obj:
-        return obj
     for key in ("site", "document", "data", "content"):
         inner = obj.get(key)
-        if isinstance(inner, dict) and "rooms" in inner:
+        if isinstance(inner, dict) and isinstance(inner.get("rooms"), list):
             return inner
+    if isinstance(obj.get("rooms"), list):
+        return obj
     raise ValueError("site answer holds no seek.site/v1 document (no 'rooms' found)")
 
 

@@ -1,9 +1,15 @@
-"""Fixtures of the console tests: a short mission's events in Contract-4 shape."""
+"""Console test fixtures: recorded Contract-4 events; the real server, console and Chromium."""
 
 from __future__ import annotations
 
+import socket
+import threading
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
 from typing import Any
 
+import httpx
 import pytest
 
 
@@ -111,3 +117,146 @@ def three_room_mission() -> list[dict[str, Any]]:
 @pytest.fixture
 def mission_events() -> list[dict[str, Any]]:
     return three_room_mission()
+
+
+# --- end-to-end fixtures: the real server (uvicorn), the console, headless Chromium ----
+
+ARTIFACTS = Path(__file__).resolve().parents[2] / "artifacts" / "console"
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--use-gl=swiftshader",
+    "--enable-unsafe-swiftshader",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+    "--disable-quic",
+]
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class ApiServer:
+    """`create_app(settings)` under uvicorn in a thread on a fixed local port (restartable)."""
+
+    def __init__(self, settings: Any, port: int, mission_body: Any = None) -> None:
+        self.settings = settings
+        self.port = port
+        self.mission_body = mission_body
+        self.url = f"http://127.0.0.1:{port}"
+        self.tokens: dict[str, str] = {}
+        self.app: Any = None
+        self.server: Any = None
+        self.thread: threading.Thread | None = None
+        self.sock: socket.socket | None = None
+
+    def start(self) -> ApiServer:
+        import uvicorn
+
+        from server.app import create_app
+
+        self.app = create_app(self.settings, mission_body=self.mission_body)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        self.sock.bind(("127.0.0.1", self.port))
+        config = uvicorn.Config(self.app, log_level="warning", lifespan="on")
+        self.server = uvicorn.Server(config)
+        self.thread = threading.Thread(
+            target=self.server.run, kwargs={"sockets": [self.sock]}, daemon=True
+        )
+        self.thread.start()
+        deadline = time.monotonic() + 30
+        while not self.server.started:
+            if not self.thread.is_alive() or time.monotonic() > deadline:
+                raise RuntimeError("uvicorn did not start")
+            time.sleep(0.02)
+        if not self.tokens:
+            store = self.app.state.seek.store
+            for role in ("viewer", "operator"):
+                self.tokens[role], _ = store.create_token(f"console test {role}", role)
+        return self
+
+    def stop(self) -> None:
+        if self.server is not None:
+            self.server.should_exit = True
+        if self.thread is not None:
+            self.thread.join(timeout=30)
+        if self.sock is not None:
+            self.sock.close()
+        self.server = self.thread = self.sock = None
+
+    def client(self, role: str = "viewer") -> httpx.Client:
+        return httpx.Client(
+            base_url=self.url,
+            headers={"Authorization": f"Bearer {self.tokens[role]}"},
+            timeout=30.0,
+        )
+
+
+@pytest.fixture
+def api_server(tmp_path: Path) -> Iterator[Callable[..., ApiServer]]:
+    """Factory: the real mission server with the demo office loaded, on a free port."""
+    from server.settings import Settings
+
+    servers: list[ApiServer] = []
+
+    def start(mission_body: Any = None, **kw: Any) -> ApiServer:
+        settings = Settings(
+            database_url=f"sqlite:///{tmp_path / 'server.db'}",
+            data_dir=tmp_path / "data",
+            site_files=["demo"],
+            **{"mission_pace": 4.0, "token_cache_seconds": 0.0, **kw},
+        )
+        srv = ApiServer(settings, free_port(), mission_body).start()
+        servers.append(srv)
+        return srv
+
+    yield start
+    for srv in servers:
+        srv.stop()
+
+
+@pytest.fixture
+def console_app() -> Iterator[Callable[..., Any]]:
+    """Factory: `run_console(server_url, token, port)` on a free port, stopped at the end."""
+    from console.app import run_console
+
+    handles: list[Any] = []
+
+    def start(server_url: str, token: str | None, **kw: Any) -> Any:
+        handle = run_console(server_url, token, port=free_port(), poll_s=0.5, **kw)
+        handles.append(handle)
+        return handle
+
+    yield start
+    for h in handles:
+        h.stop()
+
+
+@pytest.fixture
+def browser_page() -> Iterator[Any]:
+    """A page in Debian's headless Chromium (software WebGL), driven by playwright."""
+    if not Path(CHROMIUM).exists():
+        pytest.fail(f"{CHROMIUM} is missing: run `make browser` (installs Debian chromium)")
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        page = browser.new_page(viewport={"width": 1400, "height": 900})
+        try:
+            yield page
+        finally:
+            browser.close()
+
+
+@pytest.fixture
+def artifacts() -> Path:
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    return ARTIFACTS

@@ -26,7 +26,7 @@ from console.scene import (
     yaw_wxyz,
 )
 from console.state import PolicyAction, Pose
-from tests.conftest import three_room_dict
+from tests.support import three_room_dict
 
 DEMO = Path(__file__).resolve().parents[2] / "storage" / "sites" / "demo-office.json"
 
@@ -43,7 +43,8 @@ def test_layout_has_every_room_with_its_label_and_box_rooms():
 
 def test_site_doc_unwraps_the_server_answer():
     doc = three_room_dict()
-    assert site_doc({"id": "s1", "name": "x", "site": doc}) is doc
+    assert site_doc({"id": 1, "name": "x", "rooms": 3, "site": doc}) is doc
+    assert site_doc(doc) is doc
     with pytest.raises(ValueError, match="rooms"):
         site_doc({"id": "s1"})
 

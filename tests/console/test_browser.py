@@ -1,0 +1,201 @@
+"""The console in a real browser: the real server (uvicorn), the console, headless Chromium.
+
+Each test starts the mission server with the demo office on a free port, the console on
+another, opens the console in Debian's Chromium with software WebGL, and checks both sides:
+the server (missions, events over its API) and the page (GUI text, viser's scene tree).
+Screenshots go to artifacts/console/ (gitignored); timings to artifacts/console/timings.json.
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from console.client import wait_for
+
+pytestmark = [pytest.mark.browser, pytest.mark.slow]
+
+DEMO_ROOMS = 21
+TERMINAL = {"succeeded", "failed", "cancelled", "interrupted"}
+
+
+def _no_missions(ctx: Any) -> dict[str, Any]:
+    raise AssertionError("this test starts no mission")
+
+
+# --- page helpers -----------------------------------------------------------------------
+
+
+def open_console(page: Any, url: str) -> float:
+    """Load the console; seconds until viser's renderer has drawn its first frame."""
+    t0 = time.perf_counter()
+    page.goto(url)
+    page.wait_for_function(
+        "() => window.__viserTestpoints && window.__viserTestpoints.rendererInfo.render.frame > 0",
+        timeout=60_000,
+    )
+    first_frame = time.perf_counter() - t0
+    # viser tells the user it runs on software WebGL; close the toast so it hides nothing.
+    close = page.locator(".mantine-Notification-root button")
+    if close.count():
+        close.first.click()
+    return first_frame
+
+
+def scene_names(page: Any) -> list[str]:
+    return page.evaluate("() => Object.keys(window.__viserSceneTree.getState())")
+
+
+def wait_scene(page: Any, js_predicate: str, timeout_ms: int = 30_000) -> None:
+    page.wait_for_function(
+        "() => { const names = Object.keys(window.__viserSceneTree.getState());"
+        f" return ({js_predicate}); }}",
+        timeout=timeout_ms,
+    )
+
+
+def input_by_label(page: Any, label: str) -> Any:
+    return page.locator(
+        f"xpath=//label[normalize-space()='{label}']/ancestor::div[.//input][1]//input"
+    ).first
+
+
+def panel_text(page: Any) -> str:
+    return page.evaluate("() => document.body.innerText")
+
+
+def screenshot(page: Any, path: Path) -> None:
+    page.wait_for_timeout(400)  # let the demand-driven renderer settle a frame
+    page.screenshot(path=str(path))
+
+
+def record_timing(artifacts: Path, key: str, value: Any) -> None:
+    path = artifacts / "timings.json"
+    data = json.loads(path.read_text()) if path.exists() else {}
+    data[key] = value
+    path.write_text(json.dumps(data, indent=2, sort_keys=True))
+
+
+# --- tests ------------------------------------------------------------------------------
+
+
+def test_console_page_renders_the_demo_office(api_server, console_app, browser_page, artifacts):
+    server = api_server(mission_body=_no_missions)
+    console = console_app(server.url, server.tokens["viewer"])
+    page = browser_page
+    first_frame = open_console(page, console.url)
+    wait_scene(page, f"names.filter(n => n.startsWith('/rooms/')).length === {DEMO_ROOMS}")
+    names = scene_names(page)
+    assert sum(n.startswith("/labels/") for n in names) == DEMO_ROOMS
+    assert "/building/walls" in names
+    assert sum(n.startswith("/building/doors/") for n in names) >= DEMO_ROOMS - 1
+    text = panel_text(page)
+    assert "SEEK console" in text and "demo-office" in text
+    assert "Start mission" in text and "no stream" in text
+    screenshot(page, artifacts / "smoke.png")
+    record_timing(artifacts, "first_frame_s", round(first_frame, 3))
+
+
+def test_mission_from_the_browser_end_to_end(api_server, console_app, browser_page, artifacts):
+    server = api_server()
+    console = console_app(server.url, server.tokens["operator"])
+    page = browser_page
+    first_frame = open_console(page, console.url)
+    wait_scene(page, f"names.filter(n => n.startsWith('/rooms/')).length === {DEMO_ROOMS}")
+    nodes_before = len(scene_names(page))
+    screenshot(page, artifacts / "start.png")
+
+    # Record, in the page, when the robot node's pose changes (epoch ms, x, y).
+    page.evaluate(
+        """() => {
+        window.__seekPoses = [];
+        let last = null;
+        const tick = () => {
+            const r = window.__viserMutable.nodeRefFromName['/robot'];
+            if (r) {
+                const key = r.position.x.toFixed(4) + ',' + r.position.y.toFixed(4);
+                if (key !== last) {
+                    last = key;
+                    window.__seekPoses.push(
+                        [performance.timeOrigin + performance.now(), r.position.x, r.position.y]);
+                }
+            }
+            requestAnimationFrame(tick);
+        };
+        requestAnimationFrame(tick);
+    }"""
+    )
+
+    target = input_by_label(page, "Target")
+    target.fill("fire extinguisher")
+    target.press("Enter")
+    page.wait_for_timeout(300)  # the GUI value reaches the server
+    assert wait_for(lambda: console.console.gui.target.value == "fire extinguisher", 5)
+    page.get_by_role("button", name="Start mission").click()
+
+    # Server side: exactly one mission, for what was typed, on the demo office.
+    with server.client() as c:
+        assert wait_for(lambda: len(c.get("/api/missions").json()) == 1, 10)
+        mission = c.get("/api/missions").json()[0]
+    assert mission["target"] == "fire extinguisher"
+    mid = mission["id"]
+
+    # Mid-mission: the robot is drawn and has moved.
+    wait_scene(page, "names.includes('/robot') && names.includes('/trail')", 60_000)
+    page.wait_for_function("() => window.__seekPoses.length >= 5", timeout=60_000)
+    screenshot(page, artifacts / "mid.png")
+    mid_text = panel_text(page)
+    assert "running" in mid_text and "controller:" in mid_text
+
+    with server.client() as c:
+        assert wait_for(lambda: c.get(f"/api/missions/{mid}").json()["status"] in TERMINAL, 240)
+        final = c.get(f"/api/missions/{mid}").json()
+        events = c.get(f"/api/missions/{mid}/events").json()
+    assert final["status"] == "succeeded", final
+    assert final["result"]["success"] is True
+    kinds = {e["type"] for e in events}
+    assert {"state", "pose", "policy", "belief", "controller", "result"} <= kinds
+
+    # Page side: the console saw every event and says how it ended.
+    assert wait_for(lambda: console.console.view.last_seq == events[-1]["seq"], 15)
+    page.wait_for_function("() => document.body.innerText.includes('succeeded')", timeout=15_000)
+    text = panel_text(page)
+    assert "result: found" in text and "stream ended" in text
+    names = scene_names(page)
+    assert len(names) > nodes_before
+    assert "/policy/route" in names or "/policy/arrows" in names
+    assert any(n.startswith("/detections/") for n in names)
+    screenshot(page, artifacts / "end.png")
+
+    # Pose latency: server publish time (event t) -> the page's robot node at that pose.
+    poses = [e for e in events if e["type"] == "pose"]
+    seen = page.evaluate("() => window.__seekPoses")
+    latencies = []
+    for t_ms, x, y in seen:
+        match = [
+            e
+            for e in poses
+            if abs(e["payload"]["x"] - x) < 2e-4 and abs(e["payload"]["y"] - y) < 2e-4
+        ]
+        if match:
+            latencies.append(t_ms / 1000.0 - match[0]["t"])
+    assert len(latencies) >= 5
+    lat = sorted(latencies)
+    record_timing(artifacts, "first_frame_s_e2e", round(first_frame, 3))
+    record_timing(
+        artifacts,
+        "pose_to_view_ms",
+        {
+            "n": len(lat),
+            "median": round(1000 * statistics.median(lat), 1),
+            "p95": round(1000 * lat[int(0.95 * (len(lat) - 1))], 1),
+            "max": round(1000 * lat[-1], 1),
+            "pose_events": len(poses),
+        },
+    )
+    assert statistics.median(lat) < 1.0  # generous bound for a 2-core CI machine
