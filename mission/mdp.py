@@ -55,6 +55,7 @@ class MdpParams:
     p_floor: float = 1e-3
     tolerance: float = 1e-6
     max_iterations: int = 10_000
+    max_policy_iterations: int = 20
 
     def __post_init__(self) -> None:
         if not 0.0 < self.p_detect <= 1.0:
@@ -139,7 +140,24 @@ def value_iteration(
         J = J_new
         if residual <= params.tolerance * max(1.0, float(np.max(J))):
             break
+    # Polish with exact policy evaluation + improvement (policy iteration): value iteration
+    # alone crawls when cheap moves form loops with tiny goal probability, and a small
+    # residual then does not mean J is near the fixed point.
+    for _ in range(params.max_policy_iterations):
+        move_q = travel + (stay * J)[None, :]
+        best = move_q.argmin(axis=1)
+        use_search = j_search <= move_q[np.arange(n), best]
+        J_pi = _evaluate(j_search, travel, stay, best, use_search)
+        if J_pi is None:
+            break
+        J = np.minimum(J, J_pi) if np.all(J_pi >= 0) else J
+        move_q = travel + (stay * J)[None, :]
+        best2 = move_q.argmin(axis=1)
+        use2 = j_search <= move_q[np.arange(n), best2]
+        if np.array_equal(use2, use_search) and np.array_equal(best2[~use2], best[~use_search]):
+            break
     move_q = travel + (stay * J)[None, :]
+    residual = float(np.max(np.abs(np.minimum(j_search, move_q.min(axis=1)) - J)))
     best_move = move_q.argmin(axis=1)
     actions: dict[str, GlobalAction] = {}
     values: dict[str, float] = {}
@@ -160,3 +178,32 @@ def value_iteration(
         solve_ms=(time.perf_counter() - t0) * 1000.0,
         q_values=q_values,
     )
+
+
+def _evaluate(
+    j_search: np.ndarray,
+    travel: np.ndarray,
+    stay: np.ndarray,
+    best: np.ndarray,
+    use_search: np.ndarray,
+) -> np.ndarray | None:
+    """Exact cost-to-go of a fixed policy; None when it is improper (a loop never ending)."""
+    n = j_search.shape[0]
+    A = np.eye(n)
+    b = np.empty(n)
+    for i in range(n):
+        if use_search[i]:
+            b[i] = j_search[i]
+        else:
+            a = int(best[i])
+            b[i] = travel[i, a]
+            A[i, a] -= stay[a]
+    if not np.all(np.isfinite(b)):
+        return None
+    try:
+        J = np.linalg.solve(A, b)
+    except np.linalg.LinAlgError:
+        return None
+    if not np.all(np.isfinite(J)) or np.any(J < -1e-9):
+        return None
+    return np.asarray(J)

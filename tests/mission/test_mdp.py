@@ -91,7 +91,9 @@ def test_visited_rooms_reveal_nothing_more() -> None:
     data=st.data(),
 )
 def test_converges_to_bellman_fixed_point(n: int, data: st.DataObject) -> None:
-    xs = data.draw(st.lists(st.floats(-30, 30), min_size=n, max_size=n))
+    # Distinct rooms are apart (anchors differ), so every move costs something.
+    gaps = data.draw(st.lists(st.floats(0.5, 15), min_size=n, max_size=n))
+    xs = list(np.cumsum(gaps) - 30.0)
     search = data.draw(st.lists(st.floats(0.5, 40), min_size=n, max_size=n))
     p = data.draw(st.lists(st.floats(0, 1), min_size=n, max_size=n))
     v = data.draw(st.lists(st.floats(0, 1), min_size=n, max_size=n))
