@@ -56,6 +56,7 @@ class MdpParams:
     tolerance: float = 1e-6
     max_iterations: int = 10_000
     max_policy_iterations: int = 20
+    polish_after: int = 200
 
     def __post_init__(self) -> None:
         if not 0.0 < self.p_detect <= 1.0:
@@ -140,10 +141,11 @@ def value_iteration(
         J = J_new
         if residual <= params.tolerance * max(1.0, float(np.max(J))):
             break
-    # Polish with exact policy evaluation + improvement (policy iteration): value iteration
-    # alone crawls when cheap moves form loops with tiny goal probability, and a small
-    # residual then does not mean J is near the fixed point.
-    for _ in range(params.max_policy_iterations):
+    # Polish with exact policy evaluation + improvement (policy iteration) when value
+    # iteration was slow (> polish_after sweeps): it crawls when cheap moves form loops with
+    # tiny goal probability, and a small residual then does not mean J is near the fixed
+    # point. Typical sites converge in well under a hundred sweeps and skip this.
+    for _ in range(params.max_policy_iterations if it >= params.polish_after else 0):
         move_q = travel + (stay * J)[None, :]
         best = move_q.argmin(axis=1)
         use_search = j_search <= move_q[np.arange(n), best]
