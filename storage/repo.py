@@ -116,9 +116,10 @@ T = TypeVar("T")
 
 P_FLOOR = 0.02
 P_CEILING = 0.98
-"""Stored posteriors are kept inside [P_FLOOR, P_CEILING]: a room once seen holding the class
-stays likely but not certain, so later misses (the object moved) can still lower it, and a
-room searched many times stays searchable."""
+"""Evidence never pushes a stored posterior outside [P_FLOOR, P_CEILING]: a room once seen
+holding the class stays likely but not certain, so later misses (the object moved) can still
+lower it, and a room searched many times stays searchable. (An RSN prior already outside
+the band, e.g. 0.01 for a corridor, is kept as it is.)"""
 
 TOKEN_PREFIX = "seek_"
 
@@ -227,8 +228,13 @@ def _check_site_json(site_json: dict[str, Any]) -> int:
     return len(site.rooms)
 
 
-def _clamp(p: float) -> float:
-    return min(P_CEILING, max(P_FLOOR, p))
+def _bounded(new: float, old: float) -> float:
+    """Evidence moves p no further than [P_FLOOR, P_CEILING]; a prior already outside stays."""
+    if new < old:
+        return max(new, min(old, P_FLOOR))
+    if new > old:
+        return min(new, max(old, P_CEILING))
+    return new
 
 
 def apply_evidence_value(p: float, p_visible: float, ev: PosteriorEvidence) -> float:
@@ -241,7 +247,7 @@ def apply_evidence_value(p: float, p_visible: float, ev: PosteriorEvidence) -> f
         b = update_searched(b, ev.room_id, ev.p_detect)
     else:
         b = update_seen(b, ev.room_id)
-    return _clamp(b.p[0])
+    return _bounded(b.p[0], p)
 
 
 def _is_transient(exc: OperationalError) -> bool:
@@ -949,7 +955,7 @@ def _apply_evidence(
                     site_id=site_id,
                     object_class=cls,
                     room_id=ev.room_id,
-                    p=_clamp(ev.p_prior),
+                    p=ev.p_prior,
                     p_prior=ev.p_prior,
                     p_visible=ev.p_visible,
                     version=0,

@@ -258,6 +258,10 @@ def test_posterior_is_clamped_so_memory_can_still_change(
     assert store.get_posterior(site.id, "coffee mug")["r-hall"].p == pytest.approx(0.98)
     store.apply_evidence(site.id, [_ev("r-hall", "searched", 0.9)])
     assert store.get_posterior(site.id, "coffee mug")["r-hall"].p < 0.9
+    # A prior already below the floor is not raised by a miss.
+    low_prior = PosteriorEvidence("coffee mug", "r-kitchen", "entered", 0.01, 0.3)
+    store.apply_evidence(site.id, [low_prior])
+    assert store.get_posterior(site.id, "coffee mug")["r-kitchen"].p == pytest.approx(0.01)
     with pytest.raises(NotFoundError):
         store.apply_evidence(site.id + 1, [_ev("r-hall", "seen")])
     with pytest.raises(ValueError, match="p_detect"):
