@@ -10,6 +10,7 @@ from typing import Any
 import typer
 from rich.console import Console
 
+from server.cli.memory import bench_memory as memory_command
 from server.cli.perf import perf as perf_command
 
 app = typer.Typer(
@@ -17,6 +18,7 @@ app = typer.Typer(
     no_args_is_help=True,
 )
 app.command("perf")(perf_command)
+app.command("memory")(memory_command)
 _err = Console(stderr=True)
 
 

@@ -94,3 +94,110 @@ def import_memory(
         f"{summary.revisions_added} revisions added, {summary.posterior_rows} posterior rows, "
         f"{summary.objects} objects"
     )
+
+
+def bench_memory(
+    out: Path = typer.Option(
+        ..., "--out", help="Output folder: memory.json, memory.md, memory.png."
+    ),
+    site: str = typer.Option("demo", "--site", help="Site file, or 'demo' for the demo office."),
+    target: str = typer.Option("coffee mug", "--target", help="Object class searched for."),
+    runs: int = typer.Option(12, "--runs", min=1, help="Consecutive missions."),
+    start_rooms: str = typer.Option(
+        "r-reception,r-lab,r-office-104",
+        "--start-rooms",
+        help="Comma-separated start room ids, used in turn.",
+    ),
+    perception: str = typer.Option(
+        "geometric", "--perception", help="geometric or reveal-on-entry."
+    ),
+    prior: str = typer.Option(
+        "rsn", "--prior", help="rsn (the trained RSN), table (generator table) or uniform."
+    ),
+    seed: int = typer.Option(0, "--seed", help="Seed of perception and planners (run k: seed+k)."),
+    baseline: bool = typer.Option(
+        True, "--baseline/--no-baseline", help="Also run the same missions with memory off."
+    ),
+    db: str | None = typer.Option(
+        None, "--db", help="Database for the study (default: a fresh SQLite file in --out)."
+    ),
+) -> None:
+    """Paper Fig. 6: Brier score of the RSN's room prediction and SPL over consecutive runs.
+
+    Each run is a room-level episode whose steps are written to the store; with memory on the
+    next run starts from the stored posterior and object nodes. Writes a table and a plot.
+    """
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress
+
+    from mission.site import SiteError
+    from server.bench.memory_study import (
+        MemoryStudyParams,
+        markdown_table,
+        run_memory_study,
+        write_outputs,
+    )
+    from storage.files import load_site_named
+    from storage.repo import Store
+
+    if perception not in ("geometric", "reveal-on-entry"):
+        raise _fail(f"--perception must be geometric or reveal-on-entry, got {perception!r}", 2)
+    if prior not in ("rsn", "table", "uniform"):
+        raise _fail(f"--prior must be rsn, table or uniform, got {prior!r}", 2)
+    try:
+        site_obj = load_site_named(site)
+    except SiteError as exc:
+        raise _fail("; ".join(f"{i.where}: {i.message}" for i in exc.issues), 2) from None
+    starts = tuple(s.strip() for s in start_rooms.split(",") if s.strip())
+    room_ids = {r.id for r in site_obj.rooms}
+    bad = [s for s in starts if s not in room_ids]
+    if not starts or bad:
+        raise _fail(f"--start-rooms: unknown room(s) {', '.join(bad) or '(none given)'}", 2)
+    if prior == "rsn":
+        try:
+            from storage.rsn_store import load_rsn
+
+            prior_fn = load_rsn().prior_fn
+        except Exception as exc:
+            raise _fail(f"the RSN is not available here ({exc}); use --prior table", 1) from None
+    else:
+        from server.bench.runner import make_prior_fn
+
+        prior_fn = make_prior_fn(prior, perception)  # type: ignore[arg-type]
+    out.mkdir(parents=True, exist_ok=True)
+    results = {}
+    modes = [True, False] if baseline else [True]
+    with Progress(
+        "[progress.description]{task.description}", BarColumn(), MofNCompleteColumn(), console=_err
+    ) as bar:
+        for memory in modes:
+            name = "memory" if memory else "no-memory"
+            url = db if (db and memory) else f"sqlite:///{out / f'{name}.db'}"
+            if db is None or not memory:
+                (out / f"{name}.db").unlink(missing_ok=True)
+                for suffix in ("-wal", "-shm"):
+                    (out / f"{name}.db{suffix}").unlink(missing_ok=True)
+            store = Store.open(url)
+            task = bar.add_task(name, total=runs)
+            try:
+                results[memory] = run_memory_study(
+                    site_obj,
+                    store,
+                    prior_fn,
+                    MemoryStudyParams(
+                        target=target,
+                        runs=runs,
+                        start_rooms=starts,
+                        perception=perception,
+                        seed=seed,
+                        memory=memory,
+                    ),
+                    progress=lambda done, _total, task=task: bar.update(task, completed=done),
+                )
+            except ValueError as exc:
+                raise _fail(str(exc), 2) from None
+            finally:
+                store.close()
+    on, off = results[True], results.get(False)
+    for path in write_outputs(on, off, out):
+        _err.print(f"wrote {path}")
+    typer.echo(markdown_table(on, off))
