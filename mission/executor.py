@@ -221,7 +221,8 @@ class MissionTrace:
 
 
 def policy_payload(policy: GlobalPolicy | None, action: GlobalAction, room: str) -> dict[str, Any]:
-    """The `policy` event payload: actions and values per room, and the route from `room`."""
+    """The `policy` event payload: actions and values per room, and the route from `room`
+    (the rooms the policy leads through, until a search or a room already on the route)."""
     if policy is None:
         return {"actions": {room: action.to_dict()}, "values": {}, "route": [action.room]}
     route: list[str] = []
@@ -233,7 +234,10 @@ def policy_payload(policy: GlobalPolicy | None, action: GlobalAction, room: str)
         if a is None:
             break
         if isinstance(a, Search):
-            route.append(r)
+            if not route or route[-1] != r:
+                route.append(r)
+            break
+        if a.room in seen:
             break
         route.append(a.room)
         r = a.room

@@ -1,0 +1,160 @@
+"""Mission executor: receding-horizon loop, events, per-step records, cancel, budget."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from typing import Any
+
+import pytest
+
+from mission.belief import prior_belief
+from mission.executor import GroundTruth, MissionExecutor, MissionParams, StepRecord
+from mission.passages import passages
+from mission.planners import PlannerContext, PlanningProblem, make_planner
+from mission.robot import Pose2D
+from mission.scene_graph import SceneGraph
+from tests.mission.fake_robot import FakeObject, FakeRobot
+
+TARGET = "fire extinguisher"
+PRIOR = {"kitchen": 0.8, "corridor 2.01": 0.2, "office": 0.1}
+
+
+def prior_fn(obj: str, room_label: str) -> tuple[float, float]:
+    return PRIOR.get(room_label.lower(), 0.1), 0.7
+
+
+def _setup(site, objects, method: str = "seek", start_room: str = "r-office", seed: int = 0, **kw):
+    graph = SceneGraph.from_site(site)
+    problem = PlanningProblem.from_graph(graph, TARGET)
+    belief = prior_belief(TARGET, problem.rooms, problem.labels, prior_fn)
+    p = graph.position(graph.anchor(start_room))
+    robot = FakeRobot(
+        Pose2D(float(p[0]), float(p[1]), math.pi),
+        objects,
+        room_of=lambda x, y: graph.room_of((x, y, 0.0)),
+        seed=seed,
+    )
+    events: list[tuple[str, dict[str, Any]]] = []
+    steps: list[StepRecord] = []
+    gt = GroundTruth(tuple((o.id, o.label, o.position) for o in objects if o.reported_as is None))
+    ex = MissionExecutor(
+        graph,
+        passages(site),
+        make_planner(method, PlannerContext(seed=seed)),
+        robot,
+        belief,
+        ground_truth=gt,
+        on_event=lambda t, pl: events.append((t, pl)),
+        on_step=steps.append,
+        **kw,
+    )
+    return ex, robot, events, steps
+
+
+FE = FakeObject("fe-1", TARGET, (5.6, 0.3, 0.4))
+
+
+def test_mission_succeeds_with_events_and_steps(three_room_site) -> None:
+    ex, robot, events, steps = _setup(three_room_site, [FE])
+    trace = ex.run()
+    r = trace.result
+    assert r is not None and r.status == "succeeded" and r.success
+    assert math.hypot(robot.pose().x - 5.6, robot.pose().y - 0.3) <= 1.0
+    assert r.path_length == pytest.approx(robot.odometer)
+    assert r.shortest_path_length is not None and 0 < r.spl <= 1.0
+    assert r.rooms_visited[0] == "r-office" and r.rooms_visited[-1] == "r-kitchen"
+    types = [t for t, _ in events]
+    assert types[0] == "state" and events[0][1]["status"] == "running"
+    assert types[-2:] == ["result", "state"] and events[-1][1]["status"] == "succeeded"
+    for needed in ("pose", "policy", "belief", "controller", "detection"):
+        assert needed in types
+    # Poses at >= 10 Hz of mission time.
+    ts = [pl["t"] for t, pl in events if t == "pose"]
+    assert max(b - a for a, b in zip(ts, ts[1:], strict=False)) <= 0.1 + 1e-9
+    # The controller's switches show in the stream and the trace.
+    ctl_states = [pl["state"] for t, pl in events if t == "controller"]
+    assert "search" in ctl_states and "inspect" in ctl_states
+    assert [tr.target for tr in trace.transitions] == ctl_states
+    # One on_step per global step, the last one with the confirmed object and evidence.
+    assert len(steps) == len(trace.steps) == r.steps >= 1
+    assert steps[-1].confirmed and steps[-1].evidence.get("r-kitchen") == "seen"
+    assert steps[-1].belief.prob("r-kitchen") == 1.0
+    assert [s.index for s in steps] == list(range(len(steps)))
+
+
+def test_policy_event_has_seek_values_and_route(three_room_site) -> None:
+    ex, _robot, events, _steps = _setup(three_room_site, [FE])
+    ex.run()
+    pol = next(pl for t, pl in events if t == "policy")
+    assert set(pol["actions"]) == {"r-kitchen", "r-hall", "r-office"}
+    assert pol["values"] and pol["route"]
+    assert pol["route"][-1] == "r-kitchen"
+
+
+def test_receding_horizon_replans_after_each_action(three_room_site) -> None:
+    # No target anywhere: the robot keeps planning until the step budget runs out.
+    ex, _robot, events, steps = _setup(three_room_site, [], params=MissionParams(max_steps=5))
+    trace = ex.run()
+    assert trace.result.status == "failed" and trace.result.reason == "budget"
+    assert trace.result.spl is None  # no instance: SPL undefined
+    assert len(steps) == 5 == sum(1 for t, _ in events if t == "policy")
+    # Evidence lowers the belief of the rooms searched.
+    assert steps[-1].belief.prob("r-kitchen") < PRIOR["kitchen"]
+
+
+def test_false_positive_rejected_updates_room_belief(three_room_site) -> None:
+    bin_ = FakeObject(
+        "bin", "trash can", (8.0, 2.6, 0.3), reported_as=TARGET, p=0.3, confidence=0.5
+    )
+    ex, _robot, events, steps = _setup(three_room_site, [bin_, FE], seed=3)
+    trace = ex.run()
+    assert trace.result.success
+    rejected_steps = [s for s in steps if s.outcome == "rejected"]
+    assert rejected_steps, "the look-alike should have been investigated and rejected"
+    s = rejected_steps[0]
+    assert s.evidence.get("r-hall") == "rejected"
+    before = steps[steps.index(s) - 1].belief if steps.index(s) > 0 else ex.initial_belief
+    assert s.belief.prob("r-hall") < before.prob("r-hall")
+    statuses = [pl["status"] for t, pl in events if t == "detection"]
+    assert "rejected" in statuses and "confirmed" in statuses
+
+
+def test_cancel_is_cooperative(three_room_site) -> None:
+    n = {"ticks": 0}
+
+    def stop() -> bool:
+        return n["ticks"] > 30
+
+    ex, _robot, events, _steps = _setup(three_room_site, [FE], should_stop=stop)
+
+    def count(t: str, pl: dict[str, Any]) -> None:
+        if t == "pose":
+            n["ticks"] += 1
+        events.append((t, pl))
+
+    ex._emit = count
+    trace = ex.run()
+    assert trace.result.status == "cancelled"
+    assert events[-1] == ("state", {"status": "cancelled", "reason": "cancelled"})
+    assert n["ticks"] <= 33
+
+
+def test_lifecycle_events_can_be_left_to_the_host(three_room_site) -> None:
+    ex, _robot, events, _steps = _setup(three_room_site, [FE], emit_lifecycle=False)
+    ex.run()
+    assert not any(t in ("state", "result") for t, _ in events)
+
+
+def test_room_coverage_baseline_also_succeeds(three_room_site) -> None:
+    ex, _robot, _events, _steps = _setup(three_room_site, [FE], method="room_coverage")
+    trace = ex.run()
+    assert trace.result.success
+    assert trace.actions[0]["kind"] == "search"  # coverage starts by searching where it is
+
+
+def test_executor_does_not_import_pybullet() -> None:
+    code = "import sys, mission.executor, mission.controller; print('pybullet' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
