@@ -5,7 +5,9 @@ planner. The robot starts at the start room's anchor node. It asks the planner f
 action, executes it on the location layer and feeds the outcome back (receding horizon):
 
 - `Move(room, goal_node)` walks the DSG shortest path from the current node to `goal_node`,
-  or else to the room's anchor;
+  or else to the room's anchor; a Move to an explicit goal node (the Oracle's) is not
+  diverted by sightings on the way: it goes on until it sees an instance attached to its
+  goal node (on arrival it looks all around);
 - `Search(room)` walks the room's coverage tour (`SceneGraph.search_tour`), first going to
   the room if the robot is not in it.
 
@@ -20,7 +22,10 @@ and the planner replans. The episode fails when the global-action budget or the 
 budget runs out.
 
 Path lengths: the robot's path p is the length walked, plus the final approach (graph
-distance to the object node less `success_radius`, at least 0). The reference l is the same
+distance to the object node less `success_radius`, at least 0). Perception is checked at
+nodes, but what is seen at a node is taken as seen while walking the edge into it (the
+door crossing reveals a room), so the robot may stop anywhere on that edge: the approach
+is measured from whichever end of the edge gives the shorter total. The reference l is the same
 quantity from the start to the nearest instance over the same graph, so an Oracle walking
 straight to the nearest instance scores SPL exactly 1.
 
@@ -237,12 +242,22 @@ def run_episode(
         return best
 
     sightings = look(node, None, False)
+    edge_back: tuple[str, float] | None = None  # the edge walked just before the sighting
     while True:
         if sightings:
             true = [s.object_id for s in sightings if not s.false_positive]
             fakes = [s.object_id for s in sightings if s.false_positive]
             if true:
                 oid, approach, d = nearest_found(node, true)
+                approach_len = max(0.0, d - r)
+                if edge_back is not None:
+                    # seen while walking the edge into `node`: the robot may stop anywhere on it
+                    prev, w = edge_back
+                    oid_b, approach_b, d_b = nearest_found(prev, true)
+                    if max(0.0, d_b - r) < w + approach_len:
+                        oid, approach, approach_len = oid_b, approach_b, max(0.0, d_b - r)
+                        walked -= w
+                        path.pop()
                 for n in approach[1:]:
                     if g.layer(n) == "location":
                         rr = g.room_of_node(n)
@@ -250,7 +265,7 @@ def run_episode(
                             rooms_visited.append(rr)
                             room = rr
                         path.append(n)
-                walked += max(0.0, d - r)
+                walked += approach_len
                 found.append(oid)
                 state = advance_state(
                     state, Move(room), [], params.p_detect, seen_in=world.room_of_object(oid)
@@ -280,6 +295,7 @@ def run_episode(
                 step=state.step,
             )
             sightings = []
+            edge_back = None
             continue
         if moves >= max_actions:
             reason = "action budget"
@@ -296,8 +312,21 @@ def run_episode(
         step_nodes: list[str] = []
         dist0 = walked
         searching = isinstance(action, Search)
+        # A Move to an explicit goal node (the Oracle's) is walked to the end: the planner
+        # chose where to look; on arrival the robot looks all around.
+        committed = isinstance(action, Move) and action.goal_node is not None
+        goal = action.goal_node if isinstance(action, Move) else None
+
+        def at_goal(x: Sighting, goal: str | None = goal) -> bool:
+            n = world.object_node.get(x.object_id)
+            return not x.false_positive and n is not None and g.graph.nodes[n]["parent"] == goal
+
+        sightings = []
+        edge_back = None
         for nxt in seq[1:]:
-            walked += float(g._nav.edges[node, nxt]["weight"])
+            w_edge = float(g._nav.edges[node, nxt]["weight"])
+            edge_back = (node, w_edge)
+            walked += w_edge
             heading = g.position(nxt) - g.position(node)
             node = nxt
             path.append(nxt)
@@ -308,9 +337,19 @@ def run_episode(
                 entered.append(rr)
                 rooms_visited.append(rr)
             in_target_room = searching and rr == action.room
-            sightings = look(nxt, heading, in_target_room)
-            if sightings:
+            seen_here = look(nxt, heading, in_target_room)
+            if committed:
+                sightings += [x for x in seen_here if x not in sightings]
+                if any(at_goal(x) for x in sightings):
+                    break
+            elif seen_here:
+                sightings = seen_here
                 break
+        if committed and not any(at_goal(x) for x in sightings):
+            sightings += [x for x in look(node, None, True) if x not in sightings]
+            edge_back = None
+        if not sightings:
+            edge_back = None
         if searching and not step_nodes and not sightings:
             # a one-node room: the search is a look all around from where the robot stands
             sightings = look(node, None, True)
