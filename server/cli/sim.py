@@ -1,0 +1,159 @@
+"""`seek sim run`: one mission of the simulated robot on a site, headless by default."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import typer
+from rich.console import Console
+
+app = typer.Typer(
+    help="The pybullet simulator: run a whole mission with the simulated robot.",
+    no_args_is_help=True,
+)
+_err = Console(stderr=True, soft_wrap=True)
+
+
+@app.command("run")
+def run(
+    site: str = typer.Option(..., "--site", help="Site file, or 'demo' for the demo office."),
+    target: str = typer.Option(..., "--target", help="Object to find, e.g. 'fire extinguisher'."),
+    start_room: str | None = typer.Option(
+        None, "--start-room", help="Room id to start in (default: the site's first room)."
+    ),
+    method: str = typer.Option(
+        "seek", "--method", help="Global planner: seek, room_coverage, random, oracle, ..."
+    ),
+    prior: str = typer.Option(
+        "rsn", "--prior", help="Room prior: rsn (the trained RSN), uniform or table."
+    ),
+    prior_table: Path | None = typer.Option(
+        None, "--prior-table", help="JSON table for --prior table (object -> room -> [p, q])."
+    ),
+    seed: int = typer.Option(0, "--seed", help="Seed of the camera noise (and Random)."),
+    gui: bool = typer.Option(False, "--gui", help="Open the pybullet GUI (needs a display)."),
+    pace: float = typer.Option(
+        0.0,
+        "--pace",
+        min=0.0,
+        help="Mission time per wall-clock second: 0 = as fast as possible, 1 = real time.",
+    ),
+    max_distance: float = typer.Option(
+        1500.0, "--max-distance", min=1.0, help="Distance budget in metres."
+    ),
+    trace: Path | None = typer.Option(
+        None, "--trace", help="Also write the full trace (every pose, event, step) as JSON."
+    ),
+    json_out: bool = typer.Option(False, "--json", help="Print the result as JSON."),
+) -> None:
+    """Run one mission headless (or with --gui) and print its result.
+
+    The robot starts at the start room's anchor, the planner chooses global actions, the
+    local controller navigates, searches actively and inspects, and the semantic camera
+    decides what is seen. Exit code 0 when the target was found and inspected, 1 when the
+    mission failed, 2 on bad arguments.
+    """
+    import dataclasses
+
+    from mission.executor import MissionParams
+    from mission.planners import PLANNERS, PlannerUnavailable
+    from mission.site import SiteError
+    from server.cli.plan import build_prior
+    from sim.robot import MotionParams
+    from sim.session import SimSettings, run_sim_mission, trace_summary
+    from storage.files import load_site_named
+
+    target = target.strip()
+    if not target or len(target) > 200:
+        _err.print("error: --target must be 1 to 200 characters")
+        raise typer.Exit(2)
+    if method not in PLANNERS:
+        _err.print(f"error: unknown method {method!r}; known: {', '.join(sorted(PLANNERS))}")
+        raise typer.Exit(2)
+    try:
+        s = load_site_named(site)
+    except SiteError as exc:
+        _err.print(f"error: site {site}: {exc}")
+        raise typer.Exit(1) from None
+    rooms = [r.id for r in s.rooms]
+    if start_room is not None and start_room not in rooms:
+        _err.print(f"error: unknown start room {start_room!r}; rooms: {', '.join(rooms)}")
+        raise typer.Exit(2)
+    try:
+        prior_fn = build_prior(prior, prior_table)
+    except Exception as exc:  # RSN checkpoint missing, unreadable table, ...
+        _err.print(f"error: prior {prior!r}: {exc}")
+        raise typer.Exit(1) from None
+    settings = SimSettings(
+        motion=MotionParams(pace=pace if pace > 0 else None),
+        mission=dataclasses.replace(MissionParams(), max_distance_m=max_distance),
+    )
+    try:
+        with _progress(json_out) as on_event:
+            tr = run_sim_mission(
+                s,
+                target,
+                prior_fn,
+                start_room=start_room,
+                method=method,
+                seed=seed,
+                gui=gui,
+                settings=settings,
+                on_event=on_event,
+            )
+    except PlannerUnavailable as exc:
+        _err.print(f"error: {exc}")
+        raise typer.Exit(1) from None
+    summary = trace_summary(tr)
+    summary["site"] = s.name
+    if trace is not None:
+        trace.write_text(json.dumps(tr.to_dict(), indent=1))
+    if json_out:
+        typer.echo(json.dumps(summary, indent=2))
+    else:
+        r = tr.result
+        assert r is not None
+        spl_text = f"{r.spl:.3f}" if r.spl is not None else "n/a"
+        rtf = r.mission_time_s / max(r.wall_time_s, 1e-9)
+        _err.print(
+            f"{r.status}: {r.reason}\n"
+            f"path {r.path_length:.1f} m (shortest {r.shortest_path_length or 0:.1f} m), "
+            f"SPL {spl_text}, {r.steps} global steps, mission time {r.mission_time_s:.1f} s, "
+            f"wall {r.wall_time_s:.2f} s ({rtf:.0f}x real time)\n"
+            f"rooms: {' -> '.join(r.rooms_visited)}"
+        )
+    raise typer.Exit(0 if tr.result is not None and tr.result.success else 1)
+
+
+class _progress:
+    """A rich status line with the robot's room and controller state (not with --json)."""
+
+    def __init__(self, quiet: bool) -> None:
+        self.quiet = quiet
+        self.status = None
+        self.state = "idle"
+        self.ticks = 0
+
+    def __enter__(self):  # type: ignore[no-untyped-def]
+        if self.quiet:
+            return None
+        self.status = _err.status("starting the simulator ...")
+        self.status.__enter__()
+
+        def on_event(kind: str, payload: dict) -> None:  # type: ignore[type-arg]
+            if kind == "controller":
+                self.state = str(payload.get("state"))
+            elif kind == "pose" and self.status is not None:
+                self.ticks += 1
+                if self.ticks % 20:
+                    return
+                self.status.update(
+                    f"t={payload['t']:.1f} s  room {payload['room']}  controller {self.state}"
+                )
+
+        return on_event
+
+    def __exit__(self, *exc: object) -> None:
+        if self.status is not None:
+            self.status.__exit__(None, None, None)
