@@ -89,7 +89,7 @@ def create_app(
     if mission_body is None:
         from server.mission_body import make_sim_mission_body
 
-        mission_body = make_sim_mission_body(store, settings)
+        mission_body = make_sim_mission_body(store, settings, rsn=lambda: state.rsn())
     runner = MissionRunner(
         service,
         bus,
@@ -116,6 +116,15 @@ def create_app(
         marked = runner.recover()
         if marked:
             log.warning("%d missions from a previous run marked interrupted", len(marked))
+        if settings.preload_rsn:
+
+            def warm() -> None:
+                try:
+                    state.rsn()
+                except Exception as exc:  # reported again, as a 503, when it is used
+                    log.warning("RSN not loaded: %s", exc)
+
+            threading.Thread(target=warm, name="seek-rsn-preload", daemon=True).start()
         if settings.site_files:
             from server.sites import load_site_files
 

@@ -72,6 +72,11 @@ class Settings(BaseSettings):
         description="Events of a running mission are written to storage at least this often.",
     )
 
+    preload_rsn: bool = Field(
+        default=False,
+        description="Load the RSN in the background at start so the first mission is quick.",
+    )
+
     @field_validator("cors_origins", "site_files", mode="before")
     @classmethod
     def _split_commas(cls, v: object) -> object:

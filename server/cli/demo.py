@@ -39,6 +39,7 @@ def demo(
         data_dir=data_dir,
         mission_pace=pace,
         site_files=["demo"],
+        preload_rsn=True,
     )
     store = open_store(settings)
     try:

@@ -134,6 +134,7 @@ def serve(
         mission_pace=pace,
         max_concurrent_missions=max_missions,
         cors_origins=cors,
+        preload_rsn=True,
     )
     start_server(settings, with_console=console)
 
