@@ -291,16 +291,21 @@ def markdown_table(on: StudyResult, off: StudyResult | None = None) -> str:
     def mean(xs: Sequence[float]) -> float:
         return sum(xs) / len(xs) if xs else float("nan")
 
-    n = len(on.runs)
-    third = max(1, n // 3)
     for label, res in (("memory", on), ("no memory", off)):
         if res is None:
             continue
         spl = [r.spl for r in res.runs]
-        lines.append(
-            f"SPL {label}: first {third} runs {mean(spl[:third]):.3f}, "
-            f"last {third} runs {mean(spl[-third:]):.3f}, all {mean(spl):.3f}"
-        )
+        lines.append(f"Mean SPL over all runs ({label}): {mean(spl):.3f}")
+    lines.append("")
+    lines.append(
+        "| start room | SPL first run (memory) | SPL last run (memory) | SPL (no memory) |"
+    )
+    lines.append("|---|---:|---:|---:|")
+    for start in dict.fromkeys(r.start_room for r in on.runs):
+        mine = [r.spl for r in on.runs if r.start_room == start]
+        base = [r.spl for r in off.runs if r.start_room == start] if off is not None else []
+        base_txt = f"{mean(base):.3f}" if base else "-"
+        lines.append(f"| {start} | {mine[0]:.3f} | {mine[-1]:.3f} | {base_txt} |")
     return "\n".join(lines) + "\n"
 
 
