@@ -1,0 +1,175 @@
+"""Full missions on the demo office: planner + controller + SimRobot + camera, headless."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from mission.site import Site
+from sim.robot import MotionParams, SimRobot
+from sim.session import SimSettings, run_sim_mission, trace_summary
+from storage.files import load_site_named
+
+TARGET = "fire extinguisher"
+# A small hand-written prior (room label keyword -> P(fire extinguisher)); not the RSN.
+PRIOR_TABLE = {"kitchen": 0.7, "battery": 0.7, "reception": 0.5, "corridor": 0.3, "lab": 0.3}
+
+
+def prior_fn(obj: str, room_label: str) -> tuple[float, float]:
+    label = room_label.lower()
+    for key, p in PRIOR_TABLE.items():
+        if key in label:
+            return p, 0.8
+    return 0.05, 0.8
+
+
+@pytest.fixture(scope="module")
+def demo() -> Site:
+    return load_site_named("demo")
+
+
+def _true_instances(site: Site) -> list[tuple[float, float]]:
+    return [(o.position[0], o.position[1]) for o in site.objects if o.label == TARGET]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("start", ["r-corridor-101", "r-office-116", "r-lab", "r-meeting-102"])
+def test_seek_finds_the_fire_extinguisher(demo: Site, start: str) -> None:
+    tr = run_sim_mission(demo, TARGET, prior_fn, start_room=start, method="seek", seed=1)
+    r = tr.result
+    assert r is not None and r.success, r.reason
+    x, y = tr.poses[-1][1], tr.poses[-1][2]
+    assert min(math.hypot(x - a, y - b) for a, b in _true_instances(demo)) <= 1.0
+    assert r.spl is not None and 0.0 < r.spl <= 1.0
+    assert [t.target for t in tr.transitions][-3:] == ["search", "inspect", "idle"]
+    # Motion is continuous: no pose jumps more than a tick's travel (1 m/s x 0.1 s).
+    for a, b in zip(tr.poses, tr.poses[1:], strict=False):
+        assert math.hypot(b[1] - a[1], b[2] - a[2]) <= 0.1 + 1e-6
+
+
+@pytest.mark.slow
+def test_coverage_baseline_finds_it_too(demo: Site) -> None:
+    tr = run_sim_mission(demo, TARGET, prior_fn, start_room="r-lab", method="room_coverage", seed=2)
+    assert tr.result is not None and tr.result.success, tr.result.reason
+    assert tr.actions[0]["kind"] == "search"
+
+
+@pytest.mark.slow
+def test_headless_mission_runs_at_least_20x_real_time(demo: Site) -> None:
+    tr = run_sim_mission(demo, TARGET, prior_fn, start_room="r-office-116", seed=3)
+    r = tr.result
+    assert r is not None and r.mission_time_s > 10.0
+    assert r.mission_time_s / r.wall_time_s >= 20.0
+
+
+def test_pacing_follows_the_wall_clock(demo: Site) -> None:
+    from mission.robot import Pose2D, Waypoint
+    from sim.world import SimWorld, WorldParams
+
+    world = SimWorld.from_site(demo, WorldParams(robot_model="box"))
+    try:
+        robot = SimRobot(world, Pose2D(2.0, 4.0, 0.0), MotionParams(pace=4.0))
+        t0 = time.monotonic()
+        res = robot.follow_path([Waypoint(4.0, 4.0)])  # 2 s of mission time
+        wall = time.monotonic() - t0
+        assert res.status == "reached"
+        assert res.duration == pytest.approx(2.0, abs=0.15)
+        assert wall >= 0.9 * res.duration / 4.0
+    finally:
+        world.close()
+
+
+@pytest.mark.slow
+def test_trace_summary_is_json(demo: Site) -> None:
+    tr = run_sim_mission(
+        demo, TARGET, prior_fn, start_room="r-corridor-101", seed=4, settings=SimSettings()
+    )
+    s = trace_summary(tr)
+    json.dumps(s)
+    json.dumps(tr.to_dict())
+    assert s["start_room"] == "r-corridor-101" and s["poses"] == len(tr.poses)
+
+
+@pytest.mark.slow
+def test_cli_sim_run_json(tmp_path: Path) -> None:
+    table = tmp_path / "prior.json"
+    table.write_text(json.dumps({TARGET: {"Kitchen": [0.8, 0.8], "Corridor 1.01": [0.3, 0.8]}}))
+    cmd = [
+        sys.executable,
+        "-m",
+        "server.cli.main",
+        "sim",
+        "run",
+        "--site",
+        "demo",
+        "--target",
+        TARGET,
+        "--start-room",
+        "r-corridor-101",
+        "--prior",
+        "table",
+        "--prior-table",
+        str(table),
+        "--json",
+        "--trace",
+        str(tmp_path / "trace.json"),
+    ]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    d = json.loads(out.stdout)  # stdout is only the JSON (pybullet's chatter is silenced)
+    assert d["success"] is True and d["site"] == "demo-office"
+    assert 0 < d["spl"] <= 1 and d["real_time_factor"] > 1
+    trace = json.loads((tmp_path / "trace.json").read_text())
+    assert trace["poses"] and trace["steps"]
+
+
+def test_cli_sim_run_rejects_bad_input(tmp_path: Path) -> None:
+    base = [
+        sys.executable,
+        "-m",
+        "server.cli.main",
+        "sim",
+        "run",
+        "--site",
+        "demo",
+        "--prior",
+        "uniform",
+    ]
+    out = subprocess.run(
+        base + ["--target", "fire extinguisher", "--start-room", "r-nowhere"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert out.returncode == 2 and "unknown start room 'r-nowhere'" in out.stderr
+    out = subprocess.run(base + ["--target", "  "], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and "--target" in out.stderr
+    out = subprocess.run(
+        base + ["--target", "x", "--method", "nope"], capture_output=True, text=True, timeout=60
+    )
+    assert out.returncode == 2 and "unknown method" in out.stderr
+    bad = tmp_path / "bad.json"
+    bad.write_text("{")
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "server.cli.main",
+            "sim",
+            "run",
+            "--site",
+            str(bad),
+            "--target",
+            "x",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert out.returncode == 1 and "not valid JSON" in out.stderr
