@@ -12,6 +12,10 @@ every planner runs in a receding-horizon loop; only SEEK uses the belief.
 - `semantic_utility`: the unsearched room maximising 1 / (dist_sem(y_G, room) * dist(x, room))
   (after Chen et al. 2023), dist_sem an injected text-embedding distance; then search it.
 - `oracle`: knows the nearest instance and goes straight to it (the SPL = 1 reference).
+- `room_visit`: a cheaper coverage variant (ours, not the paper's): move to the nearest
+  room not yet entered, searching only once every room has been entered. Under
+  reveal-on-entry perception this is the fair geometric baseline, since a search there
+  cannot see more than entering did.
 
 `PLANNERS` is a plain dict from name to a factory taking a `PlannerContext`.
 
@@ -163,6 +167,28 @@ class RoomCoveragePlanner:
     def plan(self, problem: PlanningProblem, state: SearchState) -> Plan:
         nxt = _nearest_unsearched(problem, state)
         return _timed(lambda: (_search_or(problem, state, nxt), None))
+
+
+@dataclass
+class RoomVisitPlanner:
+    """Nearest room not yet entered; once all are entered, Room Coverage's searches."""
+
+    name: str = "room_visit"
+
+    def plan(self, problem: PlanningProblem, state: SearchState) -> Plan:
+        def pick() -> tuple[GlobalAction, GlobalPolicy | None]:
+            i = problem.rooms.index(state.room)
+            visited = state.visited | {state.room}
+            fresh = [
+                (float(problem.costs.travel[i, j]), r)
+                for j, r in enumerate(problem.rooms)
+                if r not in visited
+            ]
+            if fresh:
+                return Move(min(fresh)[1]), None
+            return _search_or(problem, state, _nearest_unsearched(problem, state)), None
+
+        return _timed(pick)
 
 
 @dataclass
@@ -322,6 +348,7 @@ def _make_llm(ctx: PlannerContext) -> Planner:
 PLANNERS: dict[str, Callable[[PlannerContext], Planner]] = {
     "seek": _make_seek,
     "room_coverage": lambda ctx: RoomCoveragePlanner(),
+    "room_visit": lambda ctx: RoomVisitPlanner(),
     "random": lambda ctx: RandomPlanner(ctx.seed),
     "semantic_utility": _make_semantic_utility,
     "oracle": _make_oracle,

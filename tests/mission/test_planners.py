@@ -132,3 +132,11 @@ def test_receding_horizon_finds_the_kitchen(setup) -> None:
         s = advance_state(s, a, entered, p_detect=0.9)
     else:
         pytest.fail("SEEK never searched the kitchen")
+
+
+def test_room_visit_enters_before_searching(setup) -> None:
+    _, prob, state = setup
+    p = make_planner("room_visit", PlannerContext())
+    assert p.plan(prob, state).action == Move("r-hall")
+    everywhere = SearchState("r-hall", state.belief, visited=frozenset(prob.rooms))
+    assert p.plan(prob, everywhere).action == Search("r-hall")
