@@ -12,6 +12,7 @@ from rich.console import Console
 
 from server.cli.memory import bench_memory as memory_command
 from server.cli.perf import perf as perf_command
+from server.cli.sim import bench_sim as sim_command
 
 app = typer.Typer(
     help="Benchmarks: SPL of the global planners, buildings to run them on, perf.",
@@ -19,6 +20,7 @@ app = typer.Typer(
 )
 app.command("perf")(perf_command)
 app.command("memory")(memory_command)
+app.command("sim")(sim_command)
 _err = Console(stderr=True)
 
 

@@ -157,3 +157,93 @@ class _progress:
     def __exit__(self, *exc: object) -> None:
         if self.status is not None:
             self.status.__exit__(None, None, None)
+
+
+def bench_sim(
+    site: str = typer.Option("demo", "--site", help="Site file, or 'demo' for the demo office."),
+    target: str = typer.Option("fire extinguisher", "--target", help="Object to find."),
+    start_rooms: str | None = typer.Option(
+        None,
+        "--start-rooms",
+        help="Comma-separated start room ids (default: 7 rooms spread over the demo office).",
+    ),
+    runs: int = typer.Option(3, "--runs", min=1, help="Seeded runs per start room and method."),
+    methods: str = typer.Option("seek,sb2g", "--methods", help="Comma-separated: seek, sb2g."),
+    prior: str = typer.Option("rsn", "--prior", help="Room prior: rsn, uniform or table."),
+    prior_table: Path | None = typer.Option(
+        None, "--prior-table", help="JSON table for --prior table."
+    ),
+    out: Path = typer.Option(
+        Path("bench-sim"), "--out", help="Output folder (runs.jsonl, summary, two PNG plots)."
+    ),
+    json_out: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
+) -> None:
+    """The paper's simulation study on pybullet: SEEK vs an SB2G-like baseline.
+
+    Every method runs from every start room `--runs` times (seeds 0..runs-1 of the camera
+    noise) with the same robot, camera and local controller; SB2G-like is geometric room
+    coverage until a detection, then the same active search. Writes runs.jsonl,
+    summary.json, summary.md, spl_boxplot.png and distance_over_time.png into --out.
+    """
+    from rich.progress import Progress
+
+    from mission.site import SiteError
+    from server.bench.sim_study import (
+        DEFAULT_START_ROOMS,
+        METHODS,
+        StudyRun,
+        run_study,
+        summary_markdown,
+        write_outputs,
+    )
+    from server.cli.plan import build_prior
+    from storage.files import load_site_named
+
+    try:
+        s = load_site_named(site)
+    except SiteError as exc:
+        _err.print(f"error: site {site}: {exc}")
+        raise typer.Exit(1) from None
+    rooms = [r.strip() for r in start_rooms.split(",") if r.strip()] if start_rooms else None
+    if rooms is None:
+        ids = {r.id for r in s.rooms}
+        rooms = [r for r in DEFAULT_START_ROOMS if r in ids] or [r.id for r in s.rooms][:7]
+    known = {r.id for r in s.rooms}
+    bad = [r for r in rooms if r not in known]
+    if bad:
+        _err.print(f"error: unknown start room(s) {', '.join(bad)}")
+        raise typer.Exit(2)
+    ms = [m.strip() for m in methods.split(",") if m.strip()]
+    bad = [m for m in ms if m not in METHODS]
+    if bad or not ms:
+        _err.print(f"error: unknown method(s) {', '.join(bad)}; known: {', '.join(METHODS)}")
+        raise typer.Exit(2)
+    try:
+        prior_fn = build_prior(prior, prior_table)
+    except Exception as exc:
+        _err.print(f"error: prior {prior!r}: {exc}")
+        raise typer.Exit(1) from None
+    total = len(rooms) * len(ms) * runs
+    with Progress(console=_err, transient=True) as bar:
+        task = bar.add_task("missions", total=total)
+
+        def on_run(r: StudyRun) -> None:
+            bar.advance(task)
+
+        done = run_study(
+            s,
+            prior_fn,
+            target=target,
+            start_rooms=rooms,
+            seeds=list(range(runs)),
+            methods=ms,
+            on_run=on_run,
+        )
+    summary = write_outputs(done, out, target)
+    summary["prior"] = prior
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    if json_out:
+        typer.echo(json.dumps(summary, indent=2))
+    else:
+        _err.print(summary_markdown(summary, target))
+        _err.print(f"wrote {out}/runs.jsonl, summary.json, spl_boxplot.png, distance_over_time.png")
