@@ -1,8 +1,9 @@
 """Database fixtures shared by the storage and server tests: SQLite and PostgreSQL runs.
 
 - `db_url`: parametrised over `sqlite` (a file in the test's tmp dir) and `postgresql` (a
-  throwaway database created for the test and dropped after it, on the server at
-  `SEEK_TEST_POSTGRES_URL`, default `postgresql+psycopg://postgres@127.0.0.1:5432/postgres`).
+  schema of its own in a throwaway database that the test run creates and drops, on the
+  server at `SEEK_TEST_POSTGRES_URL`, default
+  `postgresql+psycopg://postgres@127.0.0.1:5432/postgres`).
 - `store`: a migrated `storage.repo.Store` on `db_url`.
 - `sqlite_url` / `postgres_url`: one backend only.
 
@@ -81,22 +82,63 @@ def _require_postgres() -> str:
     return admin
 
 
-@pytest.fixture
-def postgres_url() -> Iterator[str]:
-    """A fresh, empty PostgreSQL database for this test; dropped afterwards."""
+_run_database: dict[str, str] = {}
+
+
+def _drop_database(admin: str, name: str) -> None:
+    import psycopg
+
+    try:
+        with psycopg.connect(_libpq(admin), autocommit=True, connect_timeout=5) as conn:
+            conn.execute(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
+    except Exception:  # the server went away; nothing left to clean
+        pass
+
+
+def postgres_database() -> str:
+    """URL of this test process's throwaway PostgreSQL database, created on first use and
+    dropped when the process exits (one per xdist worker)."""
+    import atexit
+
     import psycopg
     from sqlalchemy.engine import make_url
 
     admin = _require_postgres()
-    name = f"seek_test_{uuid.uuid4().hex[:16]}"
-    with psycopg.connect(_libpq(admin), autocommit=True) as conn:
-        conn.execute(f'CREATE DATABASE "{name}"')
-    url = make_url(admin).set(drivername="postgresql+psycopg", database=name)
+    if admin not in _run_database:
+        name = f"seek_test_{uuid.uuid4().hex[:16]}"
+        with psycopg.connect(_libpq(admin), autocommit=True) as conn:
+            conn.execute(f'CREATE DATABASE "{name}"')
+        atexit.register(_drop_database, admin, name)
+        _run_database[admin] = (
+            make_url(admin)
+            .set(drivername="postgresql+psycopg", database=name)
+            .render_as_string(hide_password=False)
+        )
+    return _run_database[admin]
+
+
+@pytest.fixture
+def postgres_url() -> Iterator[str]:
+    """An empty PostgreSQL schema of its own for this test, inside the run's throwaway database.
+
+    The URL sets `search_path` to the schema, so tables, alembic's version table and every
+    query of the test live there; the schema is dropped after the test. (A database per test
+    would cost a checkpoint per DROP DATABASE, seconds each.)
+    """
+    import psycopg
+    from sqlalchemy.engine import make_url
+
+    database = postgres_database()
+    schema = f"t_{uuid.uuid4().hex[:16]}"
+    with psycopg.connect(_libpq(database), autocommit=True) as conn:
+        conn.execute(f'CREATE SCHEMA "{schema}"')
+    url = make_url(database).update_query_dict({"options": f"-csearch_path={schema}"})
     try:
         yield url.render_as_string(hide_password=False)
     finally:
-        with psycopg.connect(_libpq(admin), autocommit=True) as conn:
-            conn.execute(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
+        with psycopg.connect(_libpq(database), autocommit=True) as conn:
+            conn.execute("SET lock_timeout = '10s'")
+            conn.execute(f'DROP SCHEMA IF EXISTS "{schema}" CASCADE')
 
 
 @pytest.fixture
