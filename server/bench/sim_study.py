@@ -203,7 +203,13 @@ def plot_spl_box(runs: Sequence[StudyRun], path: Path) -> None:
     for k, m in enumerate(methods):
         data = [[r.spl for r in runs if r.method == m and r.start_room == room] for room in rooms]
         pos = [i + (k - (len(methods) - 1) / 2) * width for i in range(len(rooms))]
-        bp = ax.boxplot(data, positions=pos, widths=width * 0.9, patch_artist=True)
+        bp = ax.boxplot(
+            data,
+            positions=pos,
+            widths=width * 0.9,
+            patch_artist=True,
+            medianprops={"color": "black"},
+        )
         for patch in bp["boxes"]:
             patch.set_facecolor(colours[k % len(colours)])
             patch.set_alpha(0.6)
@@ -230,7 +236,8 @@ def plot_distance_over_time(runs: Sequence[StudyRun], path: Path) -> None:
     methods = list(dict.fromkeys(r.method for r in runs))
     colours = ["tab:blue", "tab:orange", "tab:green", "tab:red"]
     fig, ax = plt.subplots(figsize=(7.0, 4.0))
-    for k, m in enumerate(methods):
+    # Later methods first, so the first (SEEK) is drawn on top.
+    for k, m in reversed(list(enumerate(methods))):
         first = True
         for r in runs:
             if r.method != m or not r.distance_over_time:
