@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import os
+import sys
 from pathlib import Path
 
 import typer
@@ -76,6 +78,9 @@ def run(
     except SiteError as exc:
         _err.print(f"error: site {site}: {exc}")
         raise typer.Exit(1) from None
+    if gui and sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
+        _err.print("error: --gui needs a display (DISPLAY is not set); run headless without it")
+        raise typer.Exit(2)
     rooms = [r.id for r in s.rooms]
     if start_room is not None and start_room not in rooms:
         _err.print(f"error: unknown start room {start_room!r}; rooms: {', '.join(rooms)}")

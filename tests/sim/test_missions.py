@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import subprocess
 import sys
 import time
@@ -154,6 +155,11 @@ def test_cli_sim_run_rejects_bad_input(tmp_path: Path) -> None:
         base + ["--target", "x", "--method", "nope"], capture_output=True, text=True, timeout=60
     )
     assert out.returncode == 2 and "unknown method" in out.stderr
+    env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
+    out = subprocess.run(
+        base + ["--target", "x", "--gui"], capture_output=True, text=True, timeout=60, env=env
+    )
+    assert out.returncode == 2 and "--gui needs a display" in out.stderr
     bad = tmp_path / "bad.json"
     bad.write_text("{")
     out = subprocess.run(
