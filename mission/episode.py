@@ -40,6 +40,8 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
 
 from mission.actions import GlobalAction, Move, Search
 from mission.belief import PriorFn, prior_belief, update_false_alarm
@@ -124,6 +126,17 @@ class EpisodeWorld:
             self.by_room.setdefault(o.room, []).append(gt)
         self._room_of = {o.id: o.room for o in self.objects}
         self._problem_cache: dict[str, PlanningProblem] = {}
+        nav = self.graph._nav
+        locs = [n for n in nav.nodes if self.graph.layer(n) == "location"]
+        self._loc_index = {n: i for i, n in enumerate(locs)}
+        rows, cols, vals = [], [], []
+        for u, v, d in nav.edges(data=True):
+            if u in self._loc_index and v in self._loc_index:
+                rows.append(self._loc_index[u])
+                cols.append(self._loc_index[v])
+                vals.append(max(float(d["weight"]), 1e-12))
+        self._csr = csr_matrix((vals, (rows, cols)), shape=(len(locs), len(locs)))
+        self._dist_cache: dict[str, np.ndarray] = {}
         costs = self.graph.room_costs()
         self.coverage_bound = float(costs.search.sum() + len(costs.rooms) * costs.travel.max())
 
@@ -150,13 +163,25 @@ class EpisodeWorld:
         cands = self.instances(target)
         if not cands:
             return None
-        dist = self.graph.distances_from(start_node)
+        dist = self._loc_distances(start_node)
         best: tuple[GroundTruthObject, float] | None = None
         for o in cands:
-            d = dist.get(self.object_node[o.id])
-            if d is not None and (best is None or d < best[1]):
-                best = (o, float(d))
+            node = self.object_node[o.id]
+            attrs = self.graph.graph.nodes[node]
+            d = float(dist[self._loc_index[attrs["parent"]]]) + float(attrs.get("offset", 0.0))
+            if np.isfinite(d) and (best is None or d < best[1]):
+                best = (o, d)
         return best
+
+    def _loc_distances(self, source: str) -> np.ndarray:
+        """Shortest path lengths from a location node to every location node (scipy, cached)."""
+        hit = self._dist_cache.get(source)
+        if hit is None:
+            hit = dijkstra(self._csr, directed=False, indices=self._loc_index[source])
+            if len(self._dist_cache) > 256:
+                self._dist_cache.clear()
+            self._dist_cache[source] = hit
+        return hit
 
     def oracle_goal(self, target: str, start_room: str) -> tuple[str, str] | None:
         """(room, location node) of the nearest instance from the start room's anchor."""
