@@ -252,7 +252,7 @@ def export_memory(store: Store, site_id: int) -> dict[str, Any]:
                         "note": r.note,
                         "created_at": r.created_at,
                         "site_json": r.site_json,
-                        "dsg": snaps.get(r.id),
+                        "dsg": snaps.get(r.id) if r.id is not None else None,
                     }
                     for r in revs
                 ],

@@ -390,7 +390,9 @@ class Store:
 
     def list_sites(self) -> list[SitePublic]:
         with self._read() as s:
-            return [SitePublic.model_validate(x) for x in s.exec(select(Site).order_by(Site.id))]
+            return [
+                SitePublic.model_validate(x) for x in s.exec(select(Site).order_by(col(Site.id)))
+            ]
 
     def get_site(self, site_id: int) -> SitePublic | None:
         with self._read() as s:
@@ -773,7 +775,9 @@ class Store:
 
     def list_robots(self) -> list[RobotPublic]:
         with self._read() as s:
-            return [RobotPublic.model_validate(r) for r in s.exec(select(Robot).order_by(Robot.id))]
+            return [
+                RobotPublic.model_validate(r) for r in s.exec(select(Robot).order_by(col(Robot.id)))
+            ]
 
     def start_deployment(
         self, robot_id: int, site_id: int, note: str | None = None

@@ -25,13 +25,13 @@ import logging
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from mission.actions import Move, Search, action_from_dict
 from mission.belief import PriorFn, RoomBelief, prior_belief
 from mission.episode import EpisodeParams, EpisodeResult, EpisodeWorld, run_episode
 from mission.metrics import brier_score
-from mission.perception import GeometricParams, make_perception
+from mission.perception import GeometricParams, Perception, make_perception
 from mission.planners import PLANNERS, PlannerContext, SearchState, normalize_label
 from mission.site import Site
 from storage.memory import MemoryParams, next_prior, step_evidence
@@ -192,7 +192,7 @@ def run_memory_study(
         site.name, site.model_dump(mode="json", by_alias=True, exclude_none=True)
     )
     world = EpisodeWorld(_id_labelled(site))
-    perception = make_perception(params.perception, params.geometric)
+    perception = cast(Perception, make_perception(params.perception, params.geometric))
     outcome = [truth[r] for r in room_ids]
 
     def current_prior() -> RoomBelief:

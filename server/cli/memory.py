@@ -127,8 +127,9 @@ def bench_memory(
     Each run is a room-level episode whose steps are written to the store; with memory on the
     next run starts from the stored posterior and object nodes. Writes a table and a plot.
     """
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TaskID
 
+    from mission.belief import PriorFn
     from mission.site import SiteError
     from server.bench.memory_study import (
         MemoryStudyParams,
@@ -152,6 +153,7 @@ def bench_memory(
     bad = [s for s in starts if s not in room_ids]
     if not starts or bad:
         raise _fail(f"--start-rooms: unknown room(s) {', '.join(bad) or '(none given)'}", 2)
+    prior_fn: PriorFn
     if prior == "rsn":
         try:
             from storage.rsn_store import load_rsn
@@ -178,6 +180,10 @@ def bench_memory(
                     (out / f"{name}.db{suffix}").unlink(missing_ok=True)
             store = Store.open(url)
             task = bar.add_task(name, total=runs)
+
+            def advance(done: int, _total: int, task: TaskID = task) -> None:
+                bar.update(task, completed=done)
+
             try:
                 results[memory] = run_memory_study(
                     site_obj,
@@ -191,7 +197,7 @@ def bench_memory(
                         seed=seed,
                         memory=memory,
                     ),
-                    progress=lambda done, _total, task=task: bar.update(task, completed=done),
+                    progress=advance,
                 )
             except ValueError as exc:
                 raise _fail(str(exc), 2) from None
