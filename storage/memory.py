@@ -468,3 +468,32 @@ def import_memory(
         )
 
     return store._write(tx)
+
+
+def remembered_graph(store: Store, site_id: int) -> Any:
+    """The site's DSG as the next mission sees it: the current revision's snapshot (built
+    from its site file when none was saved) with every remembered object node added
+    (label, confidence, first/last seen, times seen). Returns a `SceneGraph`."""
+    from mission.scene_graph import SceneGraph
+    from mission.site import site_from_dict
+
+    snap = store.latest_dsg(site_id)
+    if snap is not None:
+        graph = SceneGraph.from_dict(snap.graph)
+    else:
+        rev = store.get_revision(site_id)
+        if rev is None:
+            raise NotFoundError(f"site {site_id} not found")
+        graph = SceneGraph.from_site(site_from_dict(rev.site_json))
+    for o in store.list_objects(site_id):
+        graph.add_object(
+            o.object_id,
+            o.label,
+            (o.x, o.y, o.z),
+            confidence=o.confidence,
+            first_seen=o.first_seen.isoformat(),
+            last_seen=o.last_seen.isoformat(),
+            times_seen=o.times_seen,
+            remembered=True,
+        )
+    return graph

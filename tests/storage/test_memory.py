@@ -252,3 +252,16 @@ def test_bad_site_file_inside_a_memory_document(store: Store, three_room_json: d
     with pytest.raises(SiteError, match="r-void"):
         import_memory(store, doc, name="new")
     assert [s.name for s in store.list_sites()] == ["hq"]
+
+
+def test_remembered_graph_has_the_observed_objects(store: Store, three_room_json: dict) -> None:
+    from storage.memory import remembered_graph
+
+    site = store.create_site("hq", three_room_json)
+    _remember_something(store, site.id)
+    g = remembered_graph(store, site.id)
+    assert g.objects() == ["obj:fe-1"]
+    attrs = g.graph.nodes["obj:fe-1"]
+    assert attrs["label"] == "fire extinguisher" and attrs["confidence"] == 0.9
+    assert attrs["room"] == "r-kitchen" and attrs["times_seen"] == 1
+    assert g.room_of_node("obj:fe-1") == "r-kitchen"
