@@ -10,8 +10,18 @@ Transitions to the goal come from the room belief P(y_G):
 - Move(j) reaches the goal on entry with q_m(j) = p_j * p_visible_j when j has not been
   visited yet in this mission, else the robot is in j. The RSN's p_visible is "how easy it
   is to find y_G when entering a room for the first time" (paper, V.B), so a room already
-  entered reveals nothing more on re-entry (q_m = 0); without this, the stationary MDP
-  would value bouncing between two doorways as a string of fresh independent looks.
+  entered reveals nothing more on re-entry (q_m = 0).
+
+The paper's MDP is stationary: it cannot remember which rooms a plan has already entered.
+Taken literally (`reveal_model="stationary"`), every re-entry of a room is a fresh look, and
+value iteration finds "bounce between two doorways" policies (kitchen -> hall -> kitchen ...)
+that collect the same entry look again and again. Our default, `reveal_model="first-entry"`,
+keeps each look to one use: value iteration solves the MDP without entry reveals (only
+searches find the target; J0), and the policy then takes one Bellman backup that credits
+the entry look of the room a move goes to:
+    J(i) = min( s_i / q_s(i),  min_j c_ij + (1 - q_m(j)) J0(j) ).
+Because the robot replans after every global action (receding horizon), the next room's
+entry look is credited at the next step, so every unvisited room's look is still used once.
 
 Choices where the paper is silent (each a field of `MdpParams`):
 
@@ -28,8 +38,9 @@ Choices where the paper is silent (each a field of `MdpParams`):
 
 With the belief fixed, repeating Search(i) until success costs s_i / q_s(i) in
 expectation; we use that closed form for the search branch so value iteration only has to
-propagate the move structure:  J(i) = min( s_i / q_s(i),  min_j c_ij + (1 - q_m(j)) J(j) ).
-This is the same fixed point as iterating the search self-loop, reached in far fewer sweeps.
+propagate the move structure:  J(i) = min( s_i / q_s(i),  min_j c_ij + stay_j J(j) ), with
+stay_j = 1 - q_m(j) ("stationary") or 1 ("first-entry", before the final backup). This is
+the same fixed point as iterating the search self-loop, reached in far fewer sweeps.
 """
 
 from __future__ import annotations
@@ -37,6 +48,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 
@@ -54,6 +66,7 @@ class MdpParams:
     discount: float = 1.0
     p_floor: float = 1e-3
     tolerance: float = 1e-6
+    reveal_model: Literal["first-entry", "stationary"] = "first-entry"
     max_iterations: int = 10_000
     max_policy_iterations: int = 20
     polish_after: int = 200
@@ -63,6 +76,10 @@ class MdpParams:
             raise ValueError(f"p_detect must be in (0, 1], got {self.p_detect}")
         if not 0.0 < self.discount <= 1.0:
             raise ValueError(f"discount must be in (0, 1], got {self.discount}")
+        if self.reveal_model not in ("first-entry", "stationary"):
+            raise ValueError(
+                f"reveal_model must be first-entry or stationary, got {self.reveal_model!r}"
+            )
         if not 0.0 < self.p_floor < 1.0:
             raise ValueError(f"p_floor must be in (0, 1), got {self.p_floor}")
 
@@ -130,7 +147,9 @@ def value_iteration(
     travel = np.array(costs.travel, dtype=float)
     np.fill_diagonal(travel, np.inf)
     travel[~np.isfinite(travel)] = np.inf
-    stay = gamma * (1.0 - q_m)
+    stay_reveal = gamma * (1.0 - q_m)
+    # "first-entry": iterate the MDP without entry reveals, then credit one (see docstring).
+    stay = stay_reveal if params.reveal_model == "stationary" else np.full(n, gamma)
     J = j_search.copy()
     residual = math.inf
     it = 0
@@ -160,6 +179,9 @@ def value_iteration(
             break
     move_q = travel + (stay * J)[None, :]
     residual = float(np.max(np.abs(np.minimum(j_search, move_q.min(axis=1)) - J)))
+    if params.reveal_model == "first-entry" and params.move_reveals:
+        move_q = travel + (stay_reveal * J)[None, :]
+        J = np.minimum(j_search, move_q.min(axis=1))
     best_move = move_q.argmin(axis=1)
     actions: dict[str, GlobalAction] = {}
     values: dict[str, float] = {}

@@ -122,9 +122,11 @@ class GeometricParams:
         single look misses now and then (occlusion, motion blur).
     close_range=1.2 m: the robot next to an object always sees it (nodes are 1 m apart,
         so every object has a node within this distance and the final approach is sure).
-    search_range=2.0 m: while walking a coverage tour the robot turns its cameras all
-        around; every object within this of a tour node is seen (tour nodes are 1 m apart,
-        so a search finds whatever is in the room, as the issue asks).
+    search_range=2.5 m: while walking a coverage tour the robot turns its cameras all
+        around; every object within this of a tour node is seen. Tour viewpoints cover
+        every location node within `DsgParams.search_radius` (1.5 m) and objects lie within
+        ~0.8 m of a node, so a search finds whatever is in the room, as the issue asks; a
+        0.1 m mug is detectable out to ~2.7 m, so 2.5 m is within what the camera resolves.
     false_positive_rate=0.0: per-look probability that a look-alike of the target (see
         `confusable`) in view is reported as the target; 0 by default so that runs are
         comparable with the paper, e.g. 0.05 for a noisy detector.
@@ -136,7 +138,7 @@ class GeometricParams:
     fov_deg: float = 120.0
     p_max: float = 0.85
     close_range: float = 1.2
-    search_range: float = 2.0
+    search_range: float = 2.5
     false_positive_rate: float = 0.0
     confusable: tuple[tuple[str, str], ...] = DEFAULT_CONFUSABLE
 

@@ -51,11 +51,18 @@ class DsgParams:
     spacing: grid step in metres between location nodes (the paper samples uniformly).
     wall_margin: free-area inset from the room outline, so nodes are not on walls.
     two_opt_rounds: improvement passes of 2-opt on each room's coverage tour.
+    search_radius: a search tour stops at viewpoints chosen so that every location node of
+        the room lies within this distance of one (greedy set cover). 1.5 m (a 3 x 3 block
+        of the 1 m grid per viewpoint) keeps every object within ~2.3 m of a viewpoint
+        (objects lie within ~0.8 m of their nearest node), inside the 2.5 m at which a
+        searching robot turning its cameras around sees even a mug
+        (`mission.perception.GeometricParams.search_range`); 0 visits every node.
     """
 
     spacing: float = 1.0
     wall_margin: float = 0.3
     two_opt_rounds: int = 3
+    search_radius: float = 1.5
 
     def __post_init__(self) -> None:
         if not (self.spacing > 0 and math.isfinite(self.spacing)):
@@ -327,18 +334,19 @@ class SceneGraph:
         return self._costs
 
     def search_tour(self, room_id: str, start: str | None = None) -> list[str]:
-        """An open coverage tour over the room's location nodes, expanded to a walkable path.
+        """An open coverage tour of the room, expanded to a walkable path of location nodes.
 
-        Visiting order: nearest neighbour from `start` (default the anchor), improved by
-        2-opt on in-room shortest path distances; consecutive stops are joined by their
-        shortest paths, so the result is a node path the robot can follow.
+        Stops: `start` (default the anchor) plus viewpoints chosen greedily until every
+        location node of the room is within `DsgParams.search_radius` of a stop. Visiting
+        order: nearest neighbour from `start`, improved by 2-opt on in-room shortest path
+        distances; consecutive stops are joined by their shortest paths, so the result is a
+        node path the robot can follow.
         """
         key = (room_id, start)
         if key in self._tour_cache:
             return list(self._tour_cache[key])
-        nodes = self._room_locs[room_id]
         start = start or self.anchor(room_id)
-        stops = [start] + [n for n in nodes if n != start]
+        stops = [start] + self._viewpoints(room_id, start)
         if len(stops) == 1:
             self._tour_cache[key] = [start]
             return [start]
@@ -366,6 +374,25 @@ class SceneGraph:
                 path.extend(self.shortest_path(stops[i], stops[j])[1:])
         self._tour_cache[key] = path
         return list(path)
+
+    def _viewpoints(self, room_id: str, start: str) -> list[str]:
+        """Greedy set cover: nodes whose `search_radius` discs cover the room's nodes."""
+        nodes = self._room_locs[room_id]
+        others = [n for n in nodes if n != start]
+        r = self.params.search_radius
+        if r <= 0 or not others:
+            return others
+        xy = np.array([self.position(n)[:2] for n in nodes])
+        d2 = ((xy[:, None, :] - xy[None, :, :]) ** 2).sum(-1)
+        covers = d2 <= (r + 1e-9) ** 2
+        uncovered = ~covers[nodes.index(start)] if start in nodes else np.ones(len(nodes), bool)
+        chosen: list[str] = []
+        while uncovered.any():
+            gain = (covers & uncovered[None, :]).sum(axis=1)
+            k = int(np.argmax(gain))
+            chosen.append(nodes[k])
+            uncovered &= ~covers[k]
+        return [n for n in chosen if n != start]
 
     # -- updates ------------------------------------------------------------------
     def add_object(self, obj_id: str, label: str, position: Sequence[float], **attrs: Any) -> str:

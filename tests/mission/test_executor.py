@@ -18,7 +18,7 @@ from mission.scene_graph import SceneGraph
 from tests.mission.fake_robot import FakeObject, FakeRobot
 
 TARGET = "fire extinguisher"
-PRIOR = {"kitchen": 0.8, "corridor 2.01": 0.2, "office": 0.1}
+PRIOR = {"kitchen": 0.8, "corridor 2.01": 0.02, "office": 0.1}
 
 
 def prior_fn(obj: str, room_label: str) -> tuple[float, float]:

@@ -24,15 +24,30 @@ def belief(costs: RoomCosts, p: list[float], v: list[float] | None = None) -> Ro
 
 
 def bellman_residual(costs: RoomCosts, b: RoomBelief, J: np.ndarray, prm: MdpParams) -> float:
+    """Distance of J from the fixed point the policy claims, written out by brute force.
+
+    stationary: J = min(search + (1 - q_s) J_i, c_ij + (1 - q_m(j)) J_j), the paper's MDP.
+    first-entry: J0 = the same without entry reveals (min over rooms of travel + s / q_s),
+    and J = min(s_i / q_s(i), c_ij + (1 - q_m(j)) J0_j).
+    """
     p = np.clip(np.asarray(b.p), prm.p_floor, 1)
     qs = p * prm.p_detect
     qm = p * np.asarray(b.p_visible)
     n = len(costs.rooms)
     out = np.empty(n)
+    if prm.reveal_model == "stationary":
+        for i in range(n):
+            # Search self-loop written out: J = s + (1 - q) J  <=>  J = s / q
+            cand = [costs.search[i] + (1 - qs[i]) * J[i]]
+            cand += [costs.travel[i, j] + (1 - qm[j]) * J[j] for j in range(n) if j != i]
+            out[i] = min(cand)
+        return float(np.max(np.abs(out - J)))
+    j0 = np.array(
+        [min(costs.travel[i, j] + costs.search[j] / qs[j] for j in range(n)) for i in range(n)]
+    )
     for i in range(n):
-        # Search self-loop written out: J = s + (1 - q) J  <=>  J = s / q
-        cand = [costs.search[i] + (1 - qs[i]) * J[i]]
-        cand += [costs.travel[i, j] + (1 - qm[j]) * J[j] for j in range(n) if j != i]
+        cand = [costs.search[i] / qs[i]]
+        cand += [costs.travel[i, j] + (1 - qm[j]) * j0[j] for j in range(n) if j != i]
         out[i] = min(cand)
     return float(np.max(np.abs(out - J)))
 
@@ -76,6 +91,17 @@ def test_non_myopic_prefers_cluster_over_single_best() -> None:
     assert pol.actions["r0"] == Move("r2")
 
 
+def test_first_entry_does_not_bounce_between_doorways() -> None:
+    """The literal stationary MDP values re-entering a room as a fresh look; ours does not."""
+    c = line_costs([0.0, 2.0], [40.0, 40.0])
+    b = belief(c, [0.6, 0.6], [0.9, 0.9])
+    literal = value_iteration(c, b, MdpParams(reveal_model="stationary"))
+    assert literal.actions == {"r0": Move("r1"), "r1": Move("r0")}  # the bounce
+    ours = value_iteration(c, b)
+    assert ours.actions["r0"] == Move("r1")  # r1's entry look is worth the walk once
+    assert ours.values["r0"] > literal.values["r0"]  # no free repeated looks
+
+
 def test_visited_rooms_reveal_nothing_more() -> None:
     c = line_costs([0.0, 1.0], [30.0, 30.0])
     b = belief(c, [0.6, 0.6], [0.9, 0.9])
@@ -99,7 +125,7 @@ def test_converges_to_bellman_fixed_point(n: int, data: st.DataObject) -> None:
     v = data.draw(st.lists(st.floats(0, 1), min_size=n, max_size=n))
     c = line_costs(xs, search)
     b = belief(c, p, v)
-    prm = MdpParams()
+    prm = MdpParams(reveal_model=data.draw(st.sampled_from(["first-entry", "stationary"])))
     pol = value_iteration(c, b, prm)
     J = np.array([pol.values[r] for r in c.rooms])
     assert np.all(np.isfinite(J)) and np.all(J > 0)

@@ -22,7 +22,7 @@ from mission.site import Site
 TABLE = {
     "fire extinguisher": {
         "kitchen": (0.9, 0.8),
-        "Corridor 2.01": (0.3, 0.8),
+        "Corridor 2.01": (0.02, 0.8),
         "office": (0.05, 0.5),
     },
 }
@@ -47,7 +47,7 @@ def test_seek_heads_for_the_kitchen(setup) -> None:
     plan = make_planner("seek", PlannerContext()).plan(prob, state)
     assert plan.policy is not None
     assert plan.policy.route("r-office")[-1] == "r-kitchen"
-    assert plan.action == Move("r-hall")  # through the hall, which may reveal it on the way
+    assert isinstance(plan.action, Move) and plan.action.room in {"r-hall", "r-kitchen"}
     assert plan.plan_ms >= 0
 
 

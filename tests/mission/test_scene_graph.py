@@ -109,12 +109,24 @@ def test_room_costs_table(graph: SceneGraph) -> None:
 def test_search_tour_covers_the_room(graph: SceneGraph) -> None:
     tour = graph.search_tour("r-kitchen")
     assert tour[0] == graph.anchor("r-kitchen")
-    assert set(tour) >= set(graph.locations("r-kitchen"))
     for u, v in zip(tour, tour[1:], strict=False):
         assert graph._nav.has_edge(u, v)
-    # The tour is not much worse than one spacing step per node (grid room, 2-opt).
+    # Every location node is within search_radius of a node the tour passes.
+    r = graph.params.search_radius
+    stops = np.array([graph.position(n) for n in tour])
+    for n in graph.locations("r-kitchen"):
+        assert np.min(np.linalg.norm(stops - graph.position(n), axis=1)) <= r + 1e-9
+    # Sparser than visiting every node of the 1 m grid, but still a real walk.
     n = len(graph.locations("r-kitchen"))
-    assert graph.path_length(tour) <= 1.5 * (n - 1) * graph.params.spacing
+    assert 0 < graph.path_length(tour) < (n - 1) * graph.params.spacing
+
+
+def test_search_radius_zero_visits_every_node(three_room_site: Site) -> None:
+    g = SceneGraph.from_site(three_room_site, DsgParams(search_radius=0.0))
+    tour = g.search_tour("r-kitchen")
+    assert set(tour) == set(g.locations("r-kitchen"))
+    n = len(g.locations("r-kitchen"))
+    assert g.path_length(tour) <= 1.5 * (n - 1) * g.params.spacing
 
 
 def test_room_of_pose(graph: SceneGraph) -> None:
