@@ -130,8 +130,9 @@ class MissionRunner:
 
     # ----- public API (request threads) -----
 
-    def submit(self, mission_id: str) -> None:
-        """Queue a stored `queued` mission for execution (its `queued` event already stored)."""
+    def submit(self, mission_id: str, stored: list[dict[str, Any]] | None = None) -> None:
+        """Queue a stored `queued` mission for execution; `stored` are its events in storage
+        (read from storage when not given)."""
         with self._lock:
             if self._closed:
                 raise RuntimeError("the mission runner is shut down")
@@ -139,7 +140,9 @@ class MissionRunner:
                 return
             slot = _Slot(mission_id)
             self._slots[mission_id] = slot
-        self._bus.open(mission_id, self._store.events_after(mission_id, 0))
+        if stored is None:
+            stored = self._store.events_after(mission_id, 0)
+        self._bus.open(mission_id, stored)
         slot.future = self._pool.submit(self._run, slot)
 
     def cancel(self, mission_id: str, wait_s: float = 2.0) -> bool:

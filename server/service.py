@@ -44,6 +44,7 @@ class MissionService:
     def __init__(self, store: Store) -> None:
         self.store = store
         self._request_cache: dict[str, dict[str, Any]] = {}
+        self._site_cache: dict[tuple[int, int], Any] = {}
         self._lock = threading.Lock()
 
     # ----- creating and reading -----
@@ -58,8 +59,12 @@ class MissionService:
         start_room: str | None,
         request: dict[str, Any],
         idempotency_key: str | None,
-    ) -> tuple[MissionPublic, bool]:
-        """Store a queued mission and its `queued` event; `(mission, False)` for a replay."""
+    ) -> tuple[MissionPublic, bool, list[Event]]:
+        """Store a queued mission and its `queued` event.
+
+        Returns `(mission, created, events)`: `created` False for an Idempotency-Key replay;
+        `events` the stored events of a new mission (its `queued` event).
+        """
         mission, created = self.store.create_mission(
             MissionCreate(
                 site_id=site_id,
@@ -70,11 +75,38 @@ class MissionService:
                 idempotency_key=idempotency_key,
             )
         )
+        events: list[Event] = []
         if created:
-            self.store.append_event(
+            ev = self.store.append_event(
                 mission.id, "state", {"status": "queued", "request": request}, t=time.time()
             )
-        return mission, created
+            events.append(event_dict(ev))
+            with self._lock:
+                self._request_cache[mission.id] = dict(request)
+        return mission, created, events
+
+    def site_of(self, site_id: int) -> tuple[int, Any] | None:
+        """`(revision number, Site)` of the site's current revision; parsed sites are cached
+        per (site, revision), as revisions never change."""
+        from mission.site import site_from_dict
+
+        rec = self.store.get_site(site_id)
+        if rec is None:
+            return None
+        key = (site_id, rec.current_revision)
+        with self._lock:
+            hit = self._site_cache.get(key)
+        if hit is not None:
+            return rec.current_revision, hit
+        rev = self.store.get_revision(site_id, rec.current_revision)
+        if rev is None:
+            return None
+        site = site_from_dict(rev.site_json)
+        with self._lock:
+            if len(self._site_cache) > 256:
+                self._site_cache.clear()
+            self._site_cache[key] = site
+        return rec.current_revision, site
 
     def get(self, mission_id: str) -> MissionPublic | None:
         if not mission_id or len(mission_id) > 64:

@@ -58,13 +58,12 @@ def create_mission(
     response: Response,
     idempotency_key: IdempotencyKey = None,
 ) -> Any:
-    from mission.site import site_from_dict
     from storage.repo import ConflictError, NotFoundError
 
-    rev = state.store.get_revision(body.site_id) if body.site_id <= 2**31 - 1 else None
-    if rev is None:
+    found = state.store_adapter.site_of(body.site_id)
+    if found is None:
         raise HTTPException(404, f"no site {body.site_id}")
-    site = site_from_dict(rev.site_json)
+    revision, site = found
     start_room: str | None = None
     start: dict[str, Any] | None = None
     if body.start is not None and hasattr(body.start, "room"):
@@ -93,9 +92,9 @@ def create_mission(
                 ],
             )
         start = {"pose": pose.model_dump()}
-    request = {"start": start, "robot": body.robot, "seed": body.seed, "revision": rev.number}
+    request = {"start": start, "robot": body.robot, "seed": body.seed, "revision": revision}
     try:
-        mission, created = state.store_adapter.create(
+        mission, created, stored = state.store_adapter.create(
             site_id=body.site_id,
             query=body.target,
             target=body.target,
@@ -110,11 +109,11 @@ def create_mission(
         raise HTTPException(404, str(exc)) from None
     if created:
         try:
-            state.runner.submit(mission.id)
+            state.runner.submit(mission.id, stored)
         except RuntimeError as exc:
             raise HTTPException(503, str(exc)) from None
-    else:
-        response.status_code = 200
+        return _out(state, mission)
+    response.status_code = 200
     return _out(state, _get(state, mission.id))
 
 

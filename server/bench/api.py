@@ -1,0 +1,203 @@
+"""API latency under load: `POST /api/missions` and `GET /api/missions/{id}` with N clients.
+
+    python -m server.bench.api [--clients 50] [--requests 20] [--pace 1] [--db URL] [--json]
+
+Starts `seek serve` in a subprocess (its own process, so the load generator does not share
+its interpreter), on a fresh SQLite database (or `--db`) with the three-room test site,
+then runs `--clients` concurrent asyncio clients; each does `--requests` rounds of
+POST a mission + GET it. The missions really run (simulated robot, up to
+`--max-missions` at once, the rest queued), so the API is measured while missions execute.
+Prints median / p90 / p99 / max per endpoint, throughput and how many missions ran at once.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import os
+import signal
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import httpx
+
+THREE_ROOMS: dict[str, Any] = {
+    "schema": "seek.site/v1",
+    "name": "bench three rooms",
+    "floors": [{"id": "F1", "elevation": 0.0, "height": 2.8}],
+    "rooms": [
+        {"id": "r-kitchen", "label": "kitchen", "floor": "F1",
+         "polygon": [[0, 0], [6, 0], [6, 4], [0, 4]]},
+        {"id": "r-hall", "label": "Corridor 2.01", "floor": "F1",
+         "center": [8.0, 2.0, 1.4], "size": [4.0, 2.0, 2.8]},
+        {"id": "r-office", "label": "office", "floor": "F1",
+         "polygon": [[10, 0], [14, 0], [14, 4], [10, 4]]},
+    ],
+    "connections": [
+        {"rooms": ["r-kitchen", "r-hall"], "position": [6.0, 2.0], "width": 0.9},
+        {"rooms": ["r-hall", "r-office"], "position": [10.0, 2.0], "width": 0.9},
+    ],
+    "objects": [
+        {"id": "fe-1", "label": "fire extinguisher", "room": "r-kitchen",
+         "position": [5.6, 0.3, 0.4], "size": [0.2, 0.2, 0.6]},
+    ],
+}  # fmt: skip
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _percentile(xs: list[float], q: float) -> float:
+    ys = sorted(xs)
+    return ys[min(len(ys) - 1, int(round(q * (len(ys) - 1))))]
+
+
+def _summary(xs: list[float]) -> dict[str, float]:
+    return {
+        "n": len(xs),
+        "median_ms": round(statistics.median(xs) * 1000, 2),
+        "p90_ms": round(_percentile(xs, 0.90) * 1000, 2),
+        "p99_ms": round(_percentile(xs, 0.99) * 1000, 2),
+        "max_ms": round(max(xs) * 1000, 2),
+    }
+
+
+def start_server(
+    db: str, port: int, site: Path, token: str, data: Path, pace: float, max_missions: int
+) -> subprocess.Popen[bytes]:
+    env = {**os.environ, "SEEK_ADMIN_TOKEN": token, "SEEK_DATA_DIR": str(data),
+           "HF_HUB_OFFLINE": "1"}  # fmt: skip
+    cmd = [sys.executable, "-m", "server.cli.main", "serve", "--db", db, "--port", str(port),
+           "--site", str(site), "--pace", str(pace),
+           "--max-missions", str(max_missions)]  # fmt: skip
+    log_file = open(data / "server.log", "wb")  # noqa: SIM115 - the child keeps it
+    proc = subprocess.Popen(cmd, env=env, stdout=log_file, stderr=subprocess.STDOUT)
+    deadline = time.monotonic() + 90
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            raise RuntimeError("seek serve exited during start-up")
+        try:
+            if httpx.get(f"http://127.0.0.1:{port}/health", timeout=1).status_code == 200:
+                return proc
+        except httpx.HTTPError:
+            pass
+        time.sleep(0.2)
+    proc.kill()
+    raise RuntimeError("seek serve did not answer /health within 90 s")
+
+
+async def load(base: str, token: str, site_id: int, clients: int, rounds: int) -> dict[str, Any]:
+    post_lat: list[float] = []
+    get_lat: list[float] = []
+    errors: dict[str, int] = {}
+    most_executing = 0
+    limits = httpx.Limits(max_connections=clients, max_keepalive_connections=clients)
+    headers = {"Authorization": f"Bearer {token}"}
+    async with httpx.AsyncClient(
+        base_url=base, headers=headers, limits=limits, timeout=60
+    ) as client:
+        # The RSN loads in the background at start; wait for it via the belief route.
+        await client.get(f"/api/sites/{site_id}/belief", params={"target": "fire extinguisher"})
+
+        async def worker(k: int) -> None:
+            for i in range(rounds):
+                body = {"site_id": site_id, "target": "fire extinguisher",
+                        "start": {"room": "r-office"}, "seed": k * rounds + i}  # fmt: skip
+                t = time.perf_counter()
+                try:
+                    r = await client.post("/api/missions", json=body)
+                except httpx.HTTPError as exc:
+                    key = f"POST {type(exc).__name__}"
+                    errors[key] = errors.get(key, 0) + 1
+                    continue
+                post_lat.append(time.perf_counter() - t)
+                if r.status_code != 201:
+                    errors[f"POST {r.status_code}"] = errors.get(f"POST {r.status_code}", 0) + 1
+                    continue
+                mid = r.json()["id"]
+                t = time.perf_counter()
+                try:
+                    g = await client.get(f"/api/missions/{mid}")
+                except httpx.HTTPError as exc:
+                    key = f"GET {type(exc).__name__}"
+                    errors[key] = errors.get(key, 0) + 1
+                    continue
+                get_lat.append(time.perf_counter() - t)
+                if g.status_code != 200:
+                    errors[f"GET {g.status_code}"] = errors.get(f"GET {g.status_code}", 0) + 1
+
+        async def watch(stop: asyncio.Event) -> None:
+            nonlocal most_executing
+            while not stop.is_set():
+                h = (await client.get("/health")).json()
+                most_executing = max(most_executing, int(h["missions_executing"]))
+                await asyncio.sleep(0.25)
+
+        stop = asyncio.Event()
+        watcher = asyncio.create_task(watch(stop))
+        t0 = time.perf_counter()
+        await asyncio.gather(*(worker(k) for k in range(clients)))
+        wall = time.perf_counter() - t0
+        stop.set()
+        await watcher
+    return {
+        "clients": clients,
+        "rounds_per_client": rounds,
+        "wall_s": round(wall, 2),
+        "requests_per_s": round((len(post_lat) + len(get_lat)) / wall, 1),
+        "post_missions": _summary(post_lat),
+        "get_mission": _summary(get_lat),
+        "errors": errors,
+        "most_missions_executing": most_executing,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--clients", type=int, default=50, help="Concurrent clients (default 50).")
+    ap.add_argument("--requests", type=int, default=20, help="POST+GET rounds per client.")
+    ap.add_argument("--pace", type=float, default=1.0, help="Mission real-time factor.")
+    ap.add_argument("--max-missions", type=int, default=8, help="Missions executed at once.")
+    ap.add_argument("--db", default=None, help="Database URL (default: a fresh SQLite file).")
+    ap.add_argument("--json", action="store_true", help="Print the result as JSON only.")
+    args = ap.parse_args(argv)
+    if args.clients < 1 or args.requests < 1:
+        ap.error("--clients and --requests must be >= 1")
+    tmp = Path(tempfile.mkdtemp(prefix="seek-bench-api-"))
+    site = tmp / "site.json"
+    site.write_text(json.dumps(THREE_ROOMS))
+    db = args.db or f"sqlite:///{tmp / 'bench.db'}"
+    token = "seek_bench_" + os.urandom(16).hex()
+    port = _free_port()
+    proc = start_server(db, port, site, token, tmp, args.pace, args.max_missions)
+    try:
+        base = f"http://127.0.0.1:{port}"
+        sites = httpx.get(f"{base}/api/sites", headers={"Authorization": f"Bearer {token}"})
+        site_id = int(sites.json()[0]["id"])
+        result = asyncio.run(load(base, token, site_id, args.clients, args.requests))
+        result.update({"database": db.split(":", 1)[0], "pace": args.pace, "cpus": os.cpu_count()})
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print(json.dumps(result, indent=2))
+    return 0 if not result["errors"] else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
