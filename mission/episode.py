@@ -128,6 +128,7 @@ class EpisodeWorld:
         self._problem_cache: dict[str, PlanningProblem] = {}
         nav = self.graph._nav
         locs = [n for n in nav.nodes if self.graph.layer(n) == "location"]
+        self._locs = locs
         self._loc_index = {n: i for i, n in enumerate(locs)}
         rows, cols, vals = [], [], []
         for u, v, d in nav.edges(data=True):
@@ -136,7 +137,7 @@ class EpisodeWorld:
                 cols.append(self._loc_index[v])
                 vals.append(max(float(d["weight"]), 1e-12))
         self._csr = csr_matrix((vals, (rows, cols)), shape=(len(locs), len(locs)))
-        self._dist_cache: dict[str, np.ndarray] = {}
+        self._dist_cache: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         costs = self.graph.room_costs()
         self.coverage_bound = float(costs.search.sum() + len(costs.rooms) * costs.travel.max())
 
@@ -173,15 +174,53 @@ class EpisodeWorld:
                 best = (o, d)
         return best
 
-    def _loc_distances(self, source: str) -> np.ndarray:
-        """Shortest path lengths from a location node to every location node (scipy, cached)."""
+    def _dijkstra(self, source: str) -> tuple[np.ndarray, np.ndarray]:
+        """Distances and predecessors from a location node over the location layer (cached)."""
         hit = self._dist_cache.get(source)
         if hit is None:
-            hit = dijkstra(self._csr, directed=False, indices=self._loc_index[source])
-            if len(self._dist_cache) > 256:
+            dist, pred = dijkstra(
+                self._csr,
+                directed=False,
+                indices=self._loc_index[source],
+                return_predecessors=True,
+            )
+            if len(self._dist_cache) > 512:
                 self._dist_cache.clear()
+            hit = (dist, pred)
             self._dist_cache[source] = hit
         return hit
+
+    def _loc_distances(self, source: str) -> np.ndarray:
+        return self._dijkstra(source)[0]
+
+    def path(self, a: str, b: str) -> list[str]:
+        """A shortest path between two location nodes (same lengths as `SceneGraph`)."""
+        if a == b:
+            return [a]
+        dist, pred = self._dijkstra(a)
+        j = self._loc_index[b]
+        if not np.isfinite(dist[j]):
+            raise EpisodeError(f"no path from {a} to {b}")
+        out = [b]
+        while j != self._loc_index[a]:
+            j = int(pred[j])
+            out.append(self._locs[j])
+        out.reverse()
+        return out
+
+    def path_to_object(self, a: str, object_id: str) -> tuple[list[str], float]:
+        """Shortest path from a location node to an object node, and its length."""
+        node = self.object_node[object_id]
+        attrs = self.graph.graph.nodes[node]
+        parent = str(attrs["parent"])
+        d = float(self._loc_distances(a)[self._loc_index[parent]]) + float(attrs.get("offset", 0.0))
+        return ([*self.path(a, parent), node], d)
+
+    def distance_to_object(self, a: str, object_id: str) -> float:
+        node = self.object_node[object_id]
+        attrs = self.graph.graph.nodes[node]
+        idx = self._loc_index[str(attrs["parent"])]
+        return float(self._loc_distances(a)[idx]) + float(attrs.get("offset", 0.0))
 
     def oracle_goal(self, target: str, start_room: str) -> tuple[str, str] | None:
         """(room, location node) of the nearest instance from the start room's anchor."""
@@ -257,14 +296,9 @@ def run_episode(
         ]
 
     def nearest_found(at: str, ids: list[str]) -> tuple[str, list[str], float]:
-        best: tuple[str, list[str], float] | None = None
-        for oid in ids:
-            p = g.shortest_path(at, world.object_node[oid])
-            d = g.path_length(p)
-            if best is None or d < best[2]:
-                best = (oid, p, d)
-        assert best is not None
-        return best
+        oid = min(ids, key=lambda i: world.distance_to_object(at, i))
+        p, d = world.path_to_object(at, oid)
+        return (oid, p, d)
 
     sightings = look(node, None, False)
     edge_back: tuple[str, float] | None = None  # the edge walked just before the sighting
@@ -332,7 +366,7 @@ def run_episode(
         plan_total += plan.plan_ms
         moves += 1
         action = plan.action
-        seq = _action_nodes(g, action, node)
+        seq = _action_nodes(world, action, node)
         entered: list[str] = []
         step_nodes: list[str] = []
         dist0 = walked
@@ -431,14 +465,15 @@ def run_episode(
     )
 
 
-def _action_nodes(g: SceneGraph, action: GlobalAction, node: str) -> list[str]:
+def _action_nodes(world: EpisodeWorld, action: GlobalAction, node: str) -> list[str]:
     """The node sequence an action walks, starting at the current node."""
+    g = world.graph
     if isinstance(action, Move):
         goal = action.goal_node or g.anchor(action.room)
-        return g.shortest_path(node, goal)
+        return world.path(node, goal)
     room = action.room
     if g.room_of_node(node) != room:
-        to_room = g.shortest_path(node, g.anchor(room))
+        to_room = world.path(node, g.anchor(room))
         return to_room + g.search_tour(room)[1:]
     return g.search_tour(room, start=None if node == g.anchor(room) else node)
 
