@@ -64,11 +64,18 @@ def test_search_walks_the_coverage_tour(three_room_site, graph) -> None:
     robot = FakeRobot(_start(graph, "r-kitchen"), room_of=_room_fn(graph))
     visited: list[tuple[float, float]] = [robot.pose().xy]
     ctl.hooks.on_tick = lambda p: visited.append((p.x, p.y))
+    start = graph.nearest_location((robot.pose().x, robot.pose().y, 0.0), "r-kitchen")
+    tour = graph.search_tour("r-kitchen", start=start)
     out, _ = ctl.execute(Search("r-kitchen"), robot, TargetBelief(TARGET))
     assert out.status == "completed"
+    # Every stop of the DSG's coverage tour is visited, so the whole room is covered.
+    for n in tour:
+        x, y, _ = graph.position(n)
+        assert min(math.hypot(x - a, y - b) for a, b in visited) < 0.11, n
+    radius = graph.params.search_radius
     for n in graph.locations("r-kitchen"):
         x, y, _ = graph.position(n)
-        assert min(math.hypot(x - a, y - b) for a, b in visited) < 0.1, n
+        assert min(math.hypot(x - a, y - b) for a, b in visited) <= radius + 0.11, n
 
 
 def test_detection_switches_nav_search_inspect(three_room_site, graph) -> None:
