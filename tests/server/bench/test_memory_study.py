@@ -86,3 +86,39 @@ def test_seek_bench_memory_on_the_demo_office(tmp_path: Path) -> None:
         app, ["bench", "memory", "--out", str(tmp_path), "--start-rooms", "r-nowhere"]
     )
     assert bad.exit_code == 2 and "r-nowhere" in bad.output
+
+
+@pytest.mark.parametrize("start", ["r-lab", "r-reception", "r-office-104"])
+def test_step_records_replay_to_the_episode_belief(start: str) -> None:
+    """The evidence written per step replays (naive Bayes) to the episode's own belief."""
+    from mission.belief import prior_belief
+    from mission.episode import EpisodeParams, EpisodeWorld, run_episode
+    from mission.perception import make_perception
+    from mission.planners import PLANNERS, PlannerContext
+    from mission.rsn.posterior import Evidence, apply_evidence
+    from server.bench.memory_study import _id_labelled, _records
+    from server.bench.runner import make_prior_fn
+    from storage.files import load_site_named
+
+    site = load_site_named("demo")
+    prior_fn = make_prior_fn("table", "geometric")
+    rooms = [r.id for r in site.rooms]
+    rsn = prior_belief("coffee mug", rooms, [r.label for r in site.rooms], prior_fn)
+    world = EpisodeWorld(_id_labelled(site))
+    result = run_episode(
+        world,
+        start,
+        "coffee mug",
+        PLANNERS["seek"](PlannerContext(seed=0)),
+        lambda _o, room: (rsn.prob(room), rsn.visible(room)),
+        make_perception("geometric"),
+        EpisodeParams(),
+        seed=0,
+    )
+    assert result.success and result.steps
+    records = _records(world, result, start, rsn, EpisodeParams().p_detect)
+    evidence = [e for r in records for e in r.evidence]
+    replay = apply_evidence(rsn, [Evidence(e.room_id, e.kind, e.p_detect or 0.0) for e in evidence])
+    final = dict(result.steps[-1].belief)
+    final[world.room_of_object(result.found_object or "")] = 1.0
+    assert replay.as_dict() == pytest.approx(final)
