@@ -418,6 +418,8 @@ class SimWorld:
             self._closed = True
             with contextlib.suppress(Exception):
                 self.client.disconnect()
+            # BulletClient.__del__ would disconnect again (noisily at interpreter exit).
+            self.client._client = -1
 
     def __enter__(self) -> SimWorld:
         return self

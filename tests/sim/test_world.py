@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from mission.passages import passages
 from mission.robot import Pose2D, Waypoint
@@ -140,3 +142,66 @@ def test_class_colours_are_stable() -> None:
     assert class_colour("Fire Extinguisher") == class_colour("fire extinguisher")
     assert class_colour("widget") == class_colour("widget")
     assert all(0.0 <= c <= 1.0 for c in class_colour("something else"))
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    w1=st.floats(2.0, 8.0),
+    w2=st.floats(2.0, 8.0),
+    h=st.floats(2.0, 6.0),
+    frac=st.floats(0.2, 0.8),
+    width=st.floats(0.6, 1.5),
+)
+def test_door_is_cut_from_both_rooms_walls(
+    w1: float, w2: float, h: float, frac: float, width: float
+) -> None:
+    y = h * frac
+    if y - width / 2 < 0.05 or y + width / 2 > h - 0.05:
+        return  # the door would not fit on the shared wall
+    d = {
+        "schema": "seek.site/v1",
+        "name": "two",
+        "rooms": [
+            {"id": "a", "label": "a", "polygon": [[0, 0], [w1, 0], [w1, h], [0, h]]},
+            {"id": "b", "label": "b", "polygon": [[w1, 0], [w1 + w2, 0], [w1 + w2, h], [w1, h]]},
+        ],
+        "connections": [{"rooms": ["a", "b"], "position": [w1, y], "width": width}],
+    }
+    walls = wall_pieces(site_from_dict(d))
+    total = sum(w.length for w in walls)
+    assert total == pytest.approx(2 * (w1 + h) + 2 * (w2 + h) - 2 * width, abs=1e-6)
+    for w in walls:
+        if abs(w.x0 - w1) < 1e-9 and abs(w.x1 - w1) < 1e-9:
+            lo, hi = sorted((w.y0, w.y1))
+            assert hi <= y - width / 2 + 1e-9 or lo >= y + width / 2 - 1e-9
+
+
+_WORLD: list[SimWorld] = []
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _close_shared_world():
+    yield
+    for w in _WORLD:
+        w.close()
+    _WORLD.clear()
+
+
+def _shared_world() -> SimWorld:
+    if not _WORLD:
+        _WORLD.append(
+            SimWorld.from_site(site_from_dict(three_room_dict()), WorldParams(robot_model="box"))
+        )
+    return _WORLD[0]
+
+
+@settings(max_examples=25, deadline=None)
+@given(pts=st.lists(st.tuples(st.floats(-2.0, 16.0), st.floats(-2.0, 6.0)), min_size=1, max_size=4))
+def test_robot_never_ends_inside_a_wall(pts: list[tuple[float, float]]) -> None:
+    world = _shared_world()
+    robot = SimRobot(world, Pose2D(1.0, 2.0, 0.0), MotionParams(blocked_after_s=0.3))
+    for x, y in pts:
+        res = robot.follow_path([Waypoint(x, y)])
+        assert res.status in ("reached", "blocked")
+        assert not world.robot_collides(robot.pose())
+        assert world.room_of(robot.pose().x, robot.pose().y) is not None
