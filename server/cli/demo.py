@@ -9,9 +9,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
-from rich.console import Console
-
-_err = Console(stderr=True)
 
 
 def demo(
@@ -48,9 +45,9 @@ def demo(
         store.close()
     api = f"http://{settings.host}:{settings.port}"
     console_url = f"http://{settings.host}:{settings.console_port}"
-    _err.print(
+    typer.echo(
         f"SEEK demo\n  API:     {api}  (OpenAPI {api}/docs)\n  console: {console_url}\n"
         f"  operator token: {token}",
-        highlight=False,
+        err=True,
     )
     start_server(settings, with_console=True, console_token=token, banner=False)

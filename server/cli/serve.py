@@ -158,11 +158,10 @@ def start_server(
 
     def started() -> None:
         if new_admin is not None:
-            _err.print(
-                "[bold]admin token (shown once, store it now):[/bold] ", new_admin, highlight=False
-            )
+            # Plain echo: a rich console would wrap the token on narrow terminals.
+            typer.echo(f"admin token (shown once, store it now): {new_admin}", err=True)
         if banner:
-            _err.print(f"API: {api_url}  (OpenAPI: {api_url}/docs)", highlight=False)
+            typer.echo(f"API: {api_url}  (OpenAPI: {api_url}/docs)", err=True)
         if with_console:
             try:
                 from console.app import run_console
@@ -173,7 +172,7 @@ def start_server(
             handle["console"] = run_console(
                 api_url, token, port=settings.console_port, host=settings.host
             )
-            _err.print(f"console: {handle['console'].url}", highlight=False)
+            typer.echo(f"console: {handle['console'].url}", err=True)
 
     try:
         run_uvicorn(app, settings, on_started=started)
