@@ -1,6 +1,6 @@
 """A mission writer for the crash test: records global steps forever until it is killed.
 
-Usage: python crash_worker.py DB_URL SITE_ID MISSION_ID ROOMS(comma separated)
+Usage: python crash_worker.py DB_URL SITE_ID MISSION_ID ROOMS(comma separated) [FIRST_STEP]
 Each step writes one `searched` miss for every room, two events and an object sighting in
 one `record_step` transaction, then prints `step N` (after the commit) on stdout.
 """
@@ -16,10 +16,10 @@ P_PRIOR, P_VISIBLE, P_DETECT = 0.6, 0.3, 0.5
 
 
 def main() -> None:
-    url, site_id, mission_id, rooms_arg = sys.argv[1:5]
+    url, _site_id, mission_id, rooms_arg = sys.argv[1:5]
     rooms = rooms_arg.split(",")
     store = Store.open(url, migrate=False)
-    step = 0
+    step = int(sys.argv[5]) if len(sys.argv) > 5 else 0
     while True:
         record = StepRecord(
             step=step,

@@ -36,54 +36,66 @@ def test_sigkill_mid_run_loses_at_most_the_step_in_flight(
     )
     store.set_status(mission.id, "running")
     rooms = ["r-kitchen", "r-hall", "r-office"]
-    proc = subprocess.Popen(
-        [sys.executable, str(WORKER), db_url, str(site.id), mission.id, ",".join(rooms)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env={**os.environ, "PYTHONUNBUFFERED": "1"},
-    )
-    last_printed = -1
-    try:
-        assert proc.stdout is not None
-        deadline = time.monotonic() + 60
-        while last_printed < 8 and time.monotonic() < deadline:
-            line = proc.stdout.readline()
-            if not line:
-                break
-            last_printed = int(line.split()[1])
-        assert last_printed >= 8, (
-            f"worker did not get going: {proc.stderr.read() if proc.stderr else ''}"
+    completed = 0
+    events: list[Any] = []
+    for round_ in range(3):  # three kills, each at a different moment of a later step
+        proc = subprocess.Popen(
+            [sys.executable, str(WORKER), db_url, str(site.id), mission.id, ",".join(rooms)]
+            + [str(completed)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env={**os.environ, "PYTHONUNBUFFERED": "1"},
         )
-        time.sleep(0.013)  # land the kill somewhere inside a later step
-        proc.send_signal(signal.SIGKILL)
-        proc.wait(timeout=10)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+        last_printed = completed - 1
+        try:
+            assert proc.stdout is not None
+            deadline = time.monotonic() + 60
+            while last_printed < completed + 4 and time.monotonic() < deadline:
+                line = proc.stdout.readline()
+                if not line:
+                    break
+                last_printed = int(line.split()[1])
+            assert last_printed >= completed + 4, (
+                f"worker did not get going: {proc.stderr.read() if proc.stderr else ''}"
+            )
+            time.sleep(0.004 + 0.007 * round_)  # land the kill inside a later step
+            proc.send_signal(signal.SIGKILL)
             proc.wait(timeout=10)
-    assert proc.returncode == -signal.SIGKILL
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait(timeout=10)
+            if proc.stdout is not None:
+                proc.stdout.close()
+            if proc.stderr is not None:
+                proc.stderr.close()
+        assert proc.returncode == -signal.SIGKILL
 
-    # A fresh store, as a restarted server would open it.
+        # A fresh store, as a restarted server would open it.
+        fresh = Store.open(db_url)
+        try:
+            steps = [s.step for s in fresh.list_steps(mission.id)]
+            completed = len(steps)
+            assert steps == list(range(completed)), "steps must be contiguous from 0"
+            assert completed >= last_printed + 1, "a step the worker saw committed is missing"
+            m = fresh.get_mission(mission.id)
+            assert m is not None and m.steps_completed == completed and m.status == "running"
+            post = fresh.get_posterior(site.id, "coffee mug")
+            assert set(post) == set(rooms)
+            expected = _sequential(0.6, 0.5, completed)
+            for room, row in post.items():
+                assert row.n_searched == completed, f"{room}: half-written posterior"
+                assert row.version == completed
+                assert row.p == pytest.approx(expected)
+            events = fresh.events_after(mission.id)
+            assert [e.seq for e in events] == list(range(1, 2 + 2 * completed))
+            assert len(fresh.list_objects(site.id, "chair")) == completed
+        finally:
+            fresh.close()
+
     fresh = Store.open(db_url)
     try:
-        steps = [s.step for s in fresh.list_steps(mission.id)]
-        completed = len(steps)
-        assert steps == list(range(completed)), "steps must be contiguous from 0"
-        assert completed >= last_printed + 1, "a step the worker saw committed is missing"
-        m = fresh.get_mission(mission.id)
-        assert m is not None and m.steps_completed == completed and m.status == "running"
-        post = fresh.get_posterior(site.id, "coffee mug")
-        assert set(post) == set(rooms)
-        expected = _sequential(0.6, 0.5, completed)
-        for room, row in post.items():
-            assert row.n_searched == completed, f"{room}: half-written posterior"
-            assert row.version == completed
-            assert row.p == pytest.approx(expected)
-        events = fresh.events_after(mission.id)
-        assert [e.seq for e in events] == list(range(1, 2 + 2 * completed))
-        assert len(fresh.list_objects(site.id, "chair")) == completed
-
         assert fresh.mark_interrupted() == [mission.id]
         m = fresh.get_mission(mission.id)
         assert m is not None and m.status == "interrupted"
