@@ -12,6 +12,7 @@ from rich.console import Console
 
 from server.cli.memory import bench_memory as memory_command
 from server.cli.perf import perf as perf_command
+from server.cli.placement import bench_placement as placement_command
 from server.cli.sim import bench_sim as sim_command
 
 app = typer.Typer(
@@ -21,7 +22,8 @@ app = typer.Typer(
 app.command("perf")(perf_command)
 app.command("memory")(memory_command)
 app.command("sim")(sim_command)
-_err = Console(stderr=True)
+app.command("placement")(placement_command)
+_err = Console(stderr=True, soft_wrap=True)
 
 
 def _semantic_distance(rsn: Any) -> Any:
