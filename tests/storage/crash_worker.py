@@ -1,6 +1,7 @@
 """A mission writer for the crash test: records global steps forever until it is killed.
 
-Usage: python crash_worker.py DB_URL SITE_ID MISSION_ID ROOMS(comma separated) [FIRST_STEP]
+Usage: python crash_worker.py DB_URL SITE_ID MISSION_ID ROOMS(comma separated) [FIRST_STEP [STEPS]]
+With STEPS it stops after that many steps (the two-process writer test).
 Each step writes one `searched` miss for every room, two events and an object sighting in
 one `record_step` transaction, then prints `step N` (after the commit) on stdout.
 """
@@ -20,7 +21,8 @@ def main() -> None:
     rooms = rooms_arg.split(",")
     store = Store.open(url, migrate=False)
     step = int(sys.argv[5]) if len(sys.argv) > 5 else 0
-    while True:
+    stop = step + int(sys.argv[6]) if len(sys.argv) > 6 else None
+    while stop is None or step < stop:
         record = StepRecord(
             step=step,
             action={"kind": "search", "room": rooms[step % len(rooms)]},

@@ -158,3 +158,37 @@ def test_two_writers_on_one_site_lose_no_update(
     assert post["r-office"].p == pytest.approx(_sequential(0.9, 0.2, 2 * n))
     for mid in missions:
         assert [e.seq for e in store.events_after(mid)] == list(range(1, 2 + 2 * n))
+
+
+@pytest.mark.slow
+def test_two_writer_processes_on_one_site(
+    store: Store, db_url: str, three_room_json: dict[str, Any]
+) -> None:
+    """Two processes (as two servers would) write steps for two missions on the same rooms."""
+    site = store.create_site("hq", three_room_json)
+    rooms = ["r-kitchen", "r-hall", "r-office"]
+    n = 30
+    missions = []
+    for _ in range(2):
+        m, _ = store.create_mission(MissionCreate(site_id=site.id, query="q", target="coffee mug"))
+        store.set_status(m.id, "running")
+        missions.append(m.id)
+    procs = [
+        subprocess.Popen(
+            [sys.executable, str(WORKER), db_url, str(site.id), mid, ",".join(rooms), "0", str(n)],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for mid in missions
+    ]
+    for p in procs:
+        _, err = p.communicate(timeout=120)
+        assert p.returncode == 0, err
+    post = store.get_posterior(site.id, "coffee mug")
+    for room in rooms:
+        assert post[room].n_searched == 2 * n
+        assert post[room].p == pytest.approx(_sequential(0.6, 0.5, 2 * n))
+    for mid in missions:
+        assert len(store.list_steps(mid)) == n
+        assert [e.seq for e in store.events_after(mid)] == list(range(1, 2 + 2 * n))
