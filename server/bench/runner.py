@@ -23,6 +23,7 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
+import math
 import os
 import statistics
 from collections.abc import Callable, Iterable, Sequence
@@ -391,18 +392,22 @@ def run_bench(
     by_site: dict[str, list[Episode]] = {}
     for key, e in episodes:
         by_site.setdefault(key, []).append(e)
+    workers = config.workers or os.cpu_count() or 1
+    # big chunks keep a site on few workers (each builds its DSG once), small enough to
+    # spread the work: about four chunks per worker
+    size = max(config.chunk_size, math.ceil(len(episodes) / (4 * workers)))
     chunks: list[Chunk] = []
     for key, eps in by_site.items():
         site_json = sites[key][1].to_json(indent=None)
         sub_prior = {
             k: v for k, v in prior.items() if k[1] in {r.label for r in sites[key][1].rooms}
         }
-        for i in range(0, len(eps), config.chunk_size):
+        for i in range(0, len(eps), size):
             chunks.append(
                 Chunk(
                     key,
                     site_json,
-                    tuple(eps[i : i + config.chunk_size]),
+                    tuple(eps[i : i + size]),
                     methods,
                     config.perception,
                     config.geometric,
@@ -413,7 +418,6 @@ def run_bench(
             )
     total = len(episodes)
     results: dict[int, list[dict[str, Any] | Problem]] = {}
-    workers = config.workers or os.cpu_count() or 1
     done = 0
     if workers <= 1 or len(chunks) <= 1:
         for i, c in enumerate(chunks):
