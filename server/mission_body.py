@@ -131,14 +131,19 @@ def make_sim_mission_body(store: Any, settings: Settings, rsn: Callable[[], Any]
                 ctx.on_plan_seconds(float(step.plan_ms) / 1000.0)
             ctx.on_step(step_record(step, target, prior, p_detect, room_of))
 
+        from mission.planners import PlannerContext
+
+        seed = int(req.get("seed") or 0)
+        context = PlannerContext(seed=seed, semantic_distance=network.semantic_distance)
         trace = run_sim_mission(
             site,
             target,
             network.prior_fn,
             start_room=start_room,
             method=str(m.get("method") or "seek"),
-            seed=int(req.get("seed") or 0),
+            seed=seed,
             settings=s,
+            planner_context=context,
             graph=graph,
             on_event=ctx.publish,
             on_step=on_step,

@@ -239,3 +239,14 @@ def test_seek_serve_killed_mid_mission_restarts_with_it_interrupted(tmp_path: Pa
     finally:
         proc.send_signal(signal.SIGTERM)
         proc.wait(timeout=30)
+
+
+def test_every_planner_method_runs_through_the_server(live: Any) -> None:
+    srv = live(mission_pace=0.0)
+    site_id = srv.add_site()
+    methods = ["seek", "room_coverage", "random", "semantic_utility"]
+    ids = {m: _post(srv, site_id, method=m)["id"] for m in methods}
+    for method, mid in ids.items():
+        final = srv.wait_status(mid, {"succeeded", "failed", "cancelled"}, timeout=180)
+        assert final["status"] == "succeeded", (method, final["reason"])
+        assert final["method"] == method
