@@ -61,10 +61,16 @@ class SentenceTransformerEncoder:
         import torch
         from sentence_transformers import SentenceTransformer
 
-        torch.set_num_threads(max(1, min(2, os.cpu_count() or 1)))
+        # One short text at a time: a single thread is fastest and does not fight the
+        # planner and server for the cores.
+        torch.set_num_threads(1)
         self._model = SentenceTransformer(str(model_dir), device="cpu", local_files_only=True)
         self._name = name or Path(model_dir).name
-        dim = self._model.get_sentence_embedding_dimension()
+        getdim = (
+            getattr(self._model, "get_embedding_dimension", None)
+            or self._model.get_sentence_embedding_dimension
+        )
+        dim = getdim()
         self._dim = int(dim) if dim is not None else int(self.encode(["x"]).shape[1])
         self._n_params = int(sum(p.numel() for p in self._model.parameters()))
 

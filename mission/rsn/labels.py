@@ -18,6 +18,7 @@ records which one is used.
 
 from __future__ import annotations
 
+import difflib
 import re
 from dataclasses import dataclass
 from typing import Literal, Protocol
@@ -31,8 +32,24 @@ MapperName = Literal["similarity", "learned"]
 _NUMBERISH = re.compile(r"^[#(]*[a-z]{0,2}\d[\w.\-/]*[)]*$")
 
 
+def _vocabulary() -> frozenset[str]:
+    return frozenset(w for syn in ROOM_TYPE_SYNONYMS.values() for p in syn for w in p.split())
+
+
+_VOCAB = _vocabulary()
+
+
+def _correct(word: str) -> str:
+    """Fix a likely typo ("staricase") against the prototype words; long words only."""
+    if len(word) < 6 or word in _VOCAB:
+        return word
+    match = difflib.get_close_matches(word, _VOCAB, n=1, cutoff=0.85)
+    return match[0] if match else word
+
+
 def normalize_label(label: str) -> str:
-    """Lower case, `_`/`-` to spaces, room numbers ("3.12", "B2", "#4") and punctuation dropped.
+    """Lower case, `_`/`-` to spaces, room numbers ("3.12", "B2", "#4") and punctuation
+    dropped, typos of the prototype words fixed ("staricase" -> "staircase").
 
     Returns "room" when nothing is left (a label that is only a number).
     """
@@ -41,9 +58,11 @@ def normalize_label(label: str) -> str:
     for w in text.split():
         if _NUMBERISH.match(w):
             continue
+        if w.startswith("(") and w.endswith(")") and len(w) <= 4:
+            continue  # "(W)", "(M)", "(N)": wing / sex / side marks
         w = w.strip(".,;:()[]#'\"")
         if w and not w.isdigit():
-            words.append(w)
+            words.append(_correct(w))
     return " ".join(words) if words else "room"
 
 
@@ -63,8 +82,10 @@ def _top_k_softmax(scores: np.ndarray, temperature: float, top_k: int) -> np.nda
     z = z - z.max(axis=1, keepdims=True)
     w = np.exp(z)
     if top_k < scores.shape[1]:
-        cut = np.sort(w, axis=1)[:, -top_k][:, None]
-        w = np.where(w >= cut, w, 0.0)
+        keep = np.argsort(-w, axis=1, kind="stable")[:, :top_k]
+        mask = np.zeros_like(w, dtype=bool)
+        np.put_along_axis(mask, keep, True, axis=1)
+        w = np.where(mask, w, 0.0)
     return (w / w.sum(axis=1, keepdims=True)).astype(np.float32)
 
 
@@ -107,11 +128,31 @@ class LearnedLabelMapper:
     w: np.ndarray  # (dim, 27)
     b: np.ndarray  # (27,)
     top_k: int = 3
+    temperature: float = 1.0
     name: str = "learned"
 
     def weights(self, label_embeddings: np.ndarray) -> np.ndarray:
         logits = label_embeddings @ self.w + self.b
-        return _top_k_softmax(logits, 1.0, self.top_k)
+        return _top_k_softmax(logits, self.temperature, self.top_k)
+
+
+def exact_prototype_weights(normalized_labels: list[str]) -> dict[int, np.ndarray]:
+    """Rows for labels that are exactly a prototype phrase: that type with weight one.
+
+    Shared by both mappers (a plan that says "kitchen" means kitchen); keyed by row index.
+    """
+    lookup: dict[str, int] = {}
+    for t in ROOM_TYPES:
+        for s in ROOM_TYPE_SYNONYMS[t]:
+            lookup.setdefault(normalize_label(s), ROOM_TYPE_INDEX[t])
+    out: dict[int, np.ndarray] = {}
+    for i, lbl in enumerate(normalized_labels):
+        t = lookup.get(lbl)
+        if t is not None:
+            row = np.zeros(N_ROOM_TYPES, dtype=np.float32)
+            row[t] = 1.0
+            out[i] = row
+    return out
 
 
 def train_label_head(
@@ -121,7 +162,22 @@ def train_label_head(
     steps: int = 3000,
     lr: float = 2.0,
 ) -> LearnedLabelMapper:
-    """Full-batch gradient descent on softmax cross-entropy (deterministic, numpy only)."""
+    """Full-batch gradient descent on softmax cross-entropy (deterministic, numpy only).
+
+    The matrices are small: BLAS threads only add overhead (40x on a busy 2-core machine),
+    so they are limited to one while this runs when threadpoolctl is installed.
+    """
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - optional speed-up
+        return _train_label_head(prototypes, prototype_type, l2, steps, lr)
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _train_label_head(prototypes, prototype_type, l2, steps, lr)
+
+
+def _train_label_head(
+    prototypes: np.ndarray, prototype_type: np.ndarray, l2: float, steps: int, lr: float
+) -> LearnedLabelMapper:
     n, d = prototypes.shape
     w = np.zeros((d, N_ROOM_TYPES), dtype=np.float64)
     b = np.zeros(N_ROOM_TYPES, dtype=np.float64)

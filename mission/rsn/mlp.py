@@ -56,7 +56,22 @@ class MlpWeights:
 
 
 def train_mlp(x: np.ndarray, y: np.ndarray, params: TrainParams = TrainParams()) -> MlpWeights:
-    """Fit the MLP to targets `y` (n, out) in [0, 1] with MSE loss; seeded, deterministic."""
+    """Fit the MLP to targets `y` (n, out) in [0, 1] with MSE loss; seeded, deterministic.
+
+    Runs on one thread: on these small matrices more threads only add overhead (13x slower
+    with two threads on a busy 2-core machine), and one thread keeps results bit-identical.
+    """
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        return _train(x, y, params)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _train(x: np.ndarray, y: np.ndarray, params: TrainParams) -> MlpWeights:
     import torch
 
     torch.manual_seed(params.seed)

@@ -21,7 +21,7 @@ import numpy as np
 
 from mission.rsn.dataset import MAX_OBJECT_CHARS, normalize_object
 from mission.rsn.encoder import TextEncoder
-from mission.rsn.labels import LabelMapper, normalize_label
+from mission.rsn.labels import LabelMapper, exact_prototype_weights, normalize_label
 from mission.rsn.mlp import MlpWeights
 from mission.rsn.room_types import N_ROOM_TYPES, ROOM_TYPES
 
@@ -129,6 +129,10 @@ class RelationalSemanticNetwork:
                 self._put(self._emb, t, v)
         return np.stack([self._emb[t] for t in texts]) if texts else np.zeros((0, self.encoder.dim))
 
+    def clear_label_cache(self) -> None:
+        """Forget the label mappings (a benchmark of a site never seen before)."""
+        self._labels.clear()
+
     # ---- room types ---------------------------------------------------------------------
     def type_probabilities(self, object_label: str) -> np.ndarray:
         """(28,) = P(object | each of the 27 room types) then P(seen on entry)."""
@@ -145,6 +149,8 @@ class RelationalSemanticNetwork:
         todo = [k for k in dict.fromkeys(keys) if k not in self._labels]
         if todo:
             w = self.mapper.weights(self.embed(todo))
+            for i, row in exact_prototype_weights(todo).items():
+                w[i] = row
             for k, row in zip(todo, w, strict=True):
                 self._labels[k] = row
         if not keys:

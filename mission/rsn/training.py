@@ -21,6 +21,7 @@ from mission.rsn.labels import (
     LearnedLabelMapper,
     MapperName,
     SimilarityLabelMapper,
+    exact_prototype_weights,
     normalize_label,
     prototype_phrases,
     train_label_head,
@@ -164,6 +165,9 @@ def label_mapping_report(
     rows: list[LabelMappingRow] = []
     for name in ("similarity", "learned"):
         w = fitted.mapper(name).weights(emb)  # type: ignore[arg-type]
+        norm = [normalize_label(lbl) for lbl, _ in labels]
+        for i, row in exact_prototype_weights(norm).items():
+            w[i] = row
         top = w.argmax(axis=1)
         ok = [ROOM_TYPES[t] in acc for t, (_, acc) in zip(top, labels, strict=True)]
         wrong = tuple(

@@ -15,6 +15,7 @@ from server.cli import console as console_cli
 from server.cli import db as db_cli
 from server.cli import memory as memory_cli
 from server.cli import plan as plan_cli
+from server.cli import rsn as rsn_cli
 from server.cli import sim as sim_cli
 from server.cli import site as site_cli
 from server.cli import token as token_cli
@@ -30,6 +31,7 @@ app = typer.Typer(
 app.add_typer(site_cli.app, name="site")
 site_cli.app.command("export")(memory_cli.export)
 site_cli.app.command("import-memory")(memory_cli.import_memory)
+app.add_typer(rsn_cli.app, name="rsn")
 app.add_typer(db_cli.app, name="db")
 app.add_typer(sim_cli.app, name="sim")
 app.command("plan")(plan_cli.plan)

@@ -1,0 +1,475 @@
+"""`seek rsn`: predict, train, eval, distill and bench the Relational Semantic Network."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+app = typer.Typer(
+    help="Relational Semantic Network: where objects usually are (paper V.B, Appendix C).",
+    no_args_is_help=True,
+)
+_out = Console(soft_wrap=True)
+_err = Console(stderr=True, soft_wrap=True)
+
+PAPER_TABLE = (
+    ("bge-small (paper)", "33 M", 0.051),
+    ("CLIP text encoder (paper)", "65 M", 0.052),
+    ("bge-base (paper)", "109 M", 0.045),
+    ("bert-base-uncased (paper)", "110 M", 0.043),
+)
+
+
+def _fail(msg: str, code: int = 1) -> None:
+    _err.print(f"[red]error:[/red] {msg}")
+    raise typer.Exit(code)
+
+
+def _load(checkpoint: Path | None, source: str) -> Any:
+    if source == "llm":
+        from mission.rsn.open_vocab import OpenVocabularyRsn
+        from server.llm import ChatClient, LlmError, llm_config
+
+        try:
+            cfg = llm_config()
+        except LlmError as exc:
+            _fail(str(exc), 2)
+        if cfg is None:
+            _fail("--source llm needs an endpoint: set SEEK_LLM_URL and SEEK_LLM_MODEL", 2)
+        assert cfg is not None
+        return OpenVocabularyRsn(ChatClient(cfg))
+    if source != "rsn":
+        _fail(f"unknown --source {source!r}; choose rsn or llm", 2)
+    from storage.rsn_store import RsnUnavailable, load_rsn
+
+    try:
+        return load_rsn(checkpoint)
+    except RsnUnavailable as exc:
+        _fail(str(exc), 2)
+
+
+def _parse_query(line: str, where: str) -> tuple[str, list[str]]:
+    try:
+        obj = json.loads(line)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{where}: not JSON ({exc})") from exc
+    if not isinstance(obj, dict):
+        raise ValueError(f"{where}: expected an object with 'object' and 'rooms'")
+    name, rooms = obj.get("object"), obj.get("rooms")
+    if not isinstance(name, str):
+        raise ValueError(f"{where}: 'object' must be text")
+    if not isinstance(rooms, list) or not all(isinstance(r, str) for r in rooms):
+        raise ValueError(f"{where}: 'rooms' must be a list of room labels (text)")
+    return name, rooms
+
+
+@app.command()
+def predict(
+    object_: str | None = typer.Option(None, "--object", help="Object name, e.g. 'coffee mug'."),
+    rooms: str | None = typer.Option(
+        None, "--rooms", help="Comma-separated room labels, e.g. 'kitchen,Corridor 2.01'."
+    ),
+    input_: Path | None = typer.Option(
+        None,
+        "--input",
+        help='JSON lines of {"object": ..., "rooms": [...]}; one model load for all.',
+    ),
+    output: Path | None = typer.Option(
+        None, "--output", help="Where to write the JSON-lines answers (default: stdout)."
+    ),
+    json_out: bool = typer.Option(False, "--json", help="Print JSON instead of a table."),
+    checkpoint: Path | None = typer.Option(
+        None, "--checkpoint", help="RSN checkpoint (default: the shipped one)."
+    ),
+    source: str = typer.Option(
+        "rsn", "--source", help="rsn (MLP, offline) or llm (open-vocabulary, needs SEEK_LLM_URL)."
+    ),
+) -> None:
+    """P(room so labelled holds the object) per label, and P(seen on entering without search)."""
+    from mission.rsn.network import RsnInputError
+
+    if input_ is not None:
+        if object_ is not None or rooms is not None:
+            _fail("give either --input or --object/--rooms, not both", 2)
+        if not input_.is_file():
+            _fail(f"--input {input_}: no such file", 2)
+        queries: list[tuple[str, list[str]]] = []
+        try:
+            for n, line in enumerate(input_.read_text(encoding="utf-8").splitlines(), 1):
+                if line.strip():
+                    queries.append(_parse_query(line, f"{input_}:{n}"))
+        except (ValueError, UnicodeDecodeError) as exc:
+            _fail(str(exc), 2)
+        model = _load(checkpoint, source)
+        lines = []
+        for n, (name, labels) in enumerate(queries, 1):
+            try:
+                lines.append(json.dumps(model.predict(name, labels).to_dict()))
+            except RsnInputError as exc:
+                _fail(f"query {n}: {exc}", 2)
+        text = "".join(line + "\n" for line in lines)
+        if output is None:
+            sys.stdout.write(text)
+        else:
+            tmp = output.with_name(output.name + ".tmp")
+            tmp.write_text(text, encoding="utf-8")
+            os.replace(tmp, output)
+            _err.print(f"{len(lines)} predictions written to {output}")
+        return
+    if object_ is None or rooms is None:
+        _fail("give --object and --rooms (or --input FILE)", 2)
+    assert object_ is not None and rooms is not None
+    labels = [r.strip() for r in rooms.split(",") if r.strip()]
+    if not labels:
+        _fail("--rooms holds no room label", 2)
+    model = _load(checkpoint, source)
+    try:
+        pred = model.predict(object_, labels)
+    except RsnInputError as exc:
+        _fail(str(exc), 2)
+    if json_out:
+        _out.print_json(json.dumps(pred.to_dict()))
+        return
+    table = Table(title=f"P({pred.object} in room)")
+    table.add_column("room label")
+    table.add_column("p", justify="right")
+    table.add_column("room types")
+    for lbl, p in pred.rooms.items():
+        types = ", ".join(f"{t} {w:.2f}" for t, w in pred.room_types.get(lbl, {}).items())
+        table.add_row(lbl, f"{p:.3f}", types)
+    _out.print(table)
+    _out.print(f"p_visible (seen on entry without a careful search): {pred.p_visible:.3f}")
+    if pred.out_of_vocabulary:
+        near = ", ".join(f"{n} ({s:.2f})" for n, s in pred.nearest)
+        _out.print(f"[yellow]not in the training set[/yellow]; nearest training objects: {near}")
+
+
+@app.command()
+def train(
+    seed: int = typer.Option(0, "--seed", help="Random seed (same seed, same weights)."),
+    epochs: int = typer.Option(800, "--epochs", min=1, help="Full-batch training epochs."),
+    out: Path | None = typer.Option(
+        None, "--out", help="Checkpoint to write (default: the shipped mission/rsn/data one)."
+    ),
+    train_set: str = typer.Option("train", "--train", help="Training set: 'train' or a .jsonl."),
+    heldout_set: str = typer.Option(
+        "heldout", "--heldout", help="Held-out set for the mapper choice: 'heldout' or a .jsonl."
+    ),
+) -> None:
+    """Train the MLP on the distilled set with all-MiniLM-L6-v2 and write the checkpoint."""
+    from mission.rsn.dataset import DatasetError
+    from mission.rsn.mlp import TrainParams
+    from mission.rsn.training import evaluate, fit, label_mapping_report
+    from storage.rsn_store import (
+        ENCODER_NAME,
+        Checkpoint,
+        RsnUnavailable,
+        default_checkpoint,
+        load_dataset,
+        load_encoder,
+        save_checkpoint,
+    )
+
+    try:
+        tr, ho = load_dataset(train_set), load_dataset(heldout_set)
+    except (FileNotFoundError, DatasetError) as exc:
+        _fail(str(exc), 2)
+    t0 = time.perf_counter()
+    try:
+        enc = load_encoder()
+    except RsnUnavailable as exc:
+        _fail(str(exc), 2)
+    with _err.status(f"training on {len(tr)} objects ({epochs} epochs, seed {seed})"):
+        fitted = fit(enc, tr, TrainParams(epochs=epochs, seed=seed))
+        row = evaluate(ENCODER_NAME, enc, fitted.mlp, ho)
+        mapping = label_mapping_report(enc, fitted, ho)
+    best = min(mapping, key=lambda r: r.mse_end_to_end)
+    path = out or default_checkpoint()
+    info = {
+        "seed": seed,
+        "epochs": epochs,
+        "train_objects": len(tr),
+        "heldout_mse": row.mse,
+        "mlp_params": row.mlp_params,
+        "label_mapping": [m.as_dict() for m in mapping],
+        "train_seconds": round(time.perf_counter() - t0, 2),
+    }
+    save_checkpoint(
+        path,
+        Checkpoint(
+            encoder=ENCODER_NAME,
+            mlp=fitted.mlp,
+            train_objects=fitted.train_objects,
+            train_embeddings=fitted.train_embeddings,
+            prototypes=fitted.prototypes,
+            prototype_type=fitted.prototype_type,
+            label_head=fitted.label_head,
+            mapper="learned" if best.mapper == "learned" else "similarity",
+            info=info,
+        ),
+    )
+    _out.print(
+        f"wrote {path} ({path.stat().st_size // 1024} KiB): held-out MSE {row.mse:.4f}, "
+        f"{row.mlp_params} MLP parameters, label mapper '{best.mapper}' "
+        f"(top-1 {best.top1_accuracy:.2f}), {info['train_seconds']} s"
+    )
+
+
+@app.command("eval")
+def eval_(
+    checkpoint: Path | None = typer.Option(
+        None, "--checkpoint", help="RSN checkpoint (default: the shipped one)."
+    ),
+    seed: int = typer.Option(0, "--seed", help="Seed for encoders trained here."),
+    json_out: bool = typer.Option(False, "--json", help="Print JSON instead of tables."),
+) -> None:
+    """Appendix C table: held-out MSE and parameters per offline encoder, plus baselines."""
+    from mission.rsn.encoder import CharTrigramEncoder
+    from mission.rsn.mlp import TrainParams
+    from mission.rsn.training import evaluate, fit, label_mapping_report, mean_baseline
+    from storage.rsn_store import (
+        ENCODER_NAME,
+        RsnUnavailable,
+        default_checkpoint,
+        load_checkpoint,
+        load_dataset,
+        load_encoder,
+    )
+
+    tr, ho = load_dataset("train"), load_dataset("heldout")
+    rows = []
+    mapping = []
+    try:
+        ckpt = load_checkpoint(checkpoint or default_checkpoint())
+        enc = load_encoder()
+    except RsnUnavailable as exc:
+        _fail(str(exc), 2)
+    rows.append(evaluate(f"{ENCODER_NAME} (checkpoint)", enc, ckpt.mlp, ho))
+    with _err.status("training the encoder-free comparison (char trigrams)"):
+        tri = CharTrigramEncoder()
+        rows.append(evaluate(tri.name, tri, fit(tri, tr, TrainParams(seed=seed)).mlp, ho))
+        from mission.rsn.training import FitResult
+
+        fitted = FitResult(
+            mlp=ckpt.mlp,
+            train_objects=ckpt.train_objects,
+            train_embeddings=ckpt.train_embeddings,
+            prototypes=ckpt.prototypes,
+            prototype_type=ckpt.prototype_type,
+            label_head=ckpt.label_head,
+            params=TrainParams(),
+        )
+        mapping = label_mapping_report(enc, fitted, ho)
+    rows.append(mean_baseline(tr, ho))
+    if json_out:
+        _out.print_json(
+            json.dumps(
+                {
+                    "heldout_objects": len(ho),
+                    "train_objects": len(tr),
+                    "rows": [r.as_dict() for r in rows],
+                    "paper": [{"model": m, "params": p, "mse": e} for m, p, e in PAPER_TABLE],
+                    "label_mapping": [m.as_dict() for m in mapping],
+                    "mapper_in_use": ckpt.mapper,
+                }
+            )
+        )
+        return
+    t = Table(title=f"RSN prediction error on {len(ho)} held-out objects (Appendix C)")
+    for c in (
+        "model",
+        "encoder params",
+        "MLP params",
+        "MSE (28 outputs)",
+        "MSE rooms",
+        "MSE p_visible",
+    ):
+        t.add_column(c, justify="right" if c != "model" else "left")
+    for r in rows:
+        t.add_row(
+            r.model,
+            f"{r.encoder_params / 1e6:.1f} M" if r.encoder_params else "0",
+            f"{r.mlp_params / 1e3:.0f} k" if r.mlp_params else "0",
+            f"{r.mse:.4f}",
+            f"{r.mse_rooms:.4f}",
+            f"{r.mse_visible:.4f}",
+        )
+    for m, p, e in PAPER_TABLE:
+        t.add_row(m, p, "", f"{e:.3f}", "", "")
+    _out.print(t)
+    lt = Table(title="Room-label mapping on held-out labels x held-out objects")
+    for c in ("mapper", "top-1 accuracy", "MSE mapping only", "MSE end to end", "in use"):
+        lt.add_column(c)
+    for m in mapping:
+        lt.add_row(
+            m.mapper,
+            f"{m.top1_accuracy:.3f}",
+            f"{m.mse_mapping_only:.4f}",
+            f"{m.mse_end_to_end:.4f}",
+            "yes" if m.mapper == ckpt.mapper else "",
+        )
+    _out.print(lt)
+
+
+@app.command()
+def distill(
+    objects: str | None = typer.Option(None, "--objects", help="Comma-separated object names."),
+    objects_file: Path | None = typer.Option(
+        None, "--objects-file", help="File with one object name per line."
+    ),
+    out: Path = typer.Option(..., "--out", help="JSON-lines data set to write or extend."),
+    batch_size: int = typer.Option(5, "--batch-size", min=1, max=50, help="Objects per query."),
+    retries: int = typer.Option(2, "--retries", min=0, max=10, help="Retries per bad answer."),
+) -> None:
+    """Ask an OpenAI-compatible endpoint (SEEK_LLM_URL/MODEL/API_KEY) for new data, in batches."""
+    from mission.rsn.dataset import DatasetError, normalize_object, parse_jsonl, to_jsonl
+    from mission.rsn.distill import distill_messages, parse_distill_answer
+    from server.llm import ChatClient, LlmError, llm_config
+
+    names: list[str] = []
+    if objects:
+        names += [o.strip() for o in objects.split(",") if o.strip()]
+    if objects_file is not None:
+        if not objects_file.is_file():
+            _fail(f"--objects-file {objects_file}: no such file", 2)
+        names += [ln.strip() for ln in objects_file.read_text().splitlines() if ln.strip()]
+    if not names:
+        _fail("no objects: give --objects or --objects-file", 2)
+    bad_names = [n for n in names if len(n) > 200]
+    if bad_names:
+        _fail(f"object names over 200 characters: {bad_names[:3]}", 2)
+    try:
+        cfg = llm_config()
+    except LlmError as exc:
+        _fail(str(exc), 2)
+    if cfg is None:
+        _fail("no endpoint: set SEEK_LLM_URL and SEEK_LLM_MODEL (and SEEK_LLM_API_KEY)", 2)
+    assert cfg is not None
+    existing = []
+    if out.is_file():
+        try:
+            existing = parse_jsonl(out.read_text(encoding="utf-8"), str(out))
+        except DatasetError as exc:
+            _fail(f"{out} exists and is not a valid data set: {exc}", 2)
+    have = {normalize_object(r.name) for r in existing}
+    todo = list(dict.fromkeys(n for n in names if normalize_object(n) not in have))
+    new, failed = [], []
+    from rich.progress import Progress
+
+    with ChatClient(cfg) as chat, Progress(console=_err, transient=True) as prog:
+        task = prog.add_task("distilling", total=len(todo))
+        for i in range(0, len(todo), batch_size):
+            batch = todo[i : i + batch_size]
+            messages = distill_messages(batch)
+            for attempt in range(retries + 1):
+                try:
+                    answer = chat(messages)
+                    new += parse_distill_answer(answer, batch)
+                    break
+                except DatasetError as exc:
+                    _err.print(f"batch {batch}: bad answer ({exc}), attempt {attempt + 1}")
+                    messages = [
+                        *distill_messages(batch),
+                        {"role": "assistant", "content": answer},
+                        {"role": "user", "content": f"Invalid answer: {exc}. Answer again."},
+                    ]
+                except LlmError as exc:
+                    _err.print(f"batch {batch}: endpoint error ({exc})")
+                    break
+            else:
+                failed += batch
+                prog.advance(task, len(batch))
+                continue
+            if len(new) < i + len(batch) - len(failed):
+                failed += batch
+            prog.advance(task, len(batch))
+    tmp = out.with_name(out.name + ".tmp")
+    tmp.write_text(to_jsonl([*existing, *new]), encoding="utf-8")
+    os.replace(tmp, out)
+    _out.print(
+        f"{len(new)} new objects written to {out} ({len(existing)} kept, "
+        f"{len(names) - len(todo)} already present)"
+    )
+    if failed:
+        _err.print(f"[red]no valid answer for[/red] {failed}")
+        raise typer.Exit(1)
+
+
+def _rss_mb() -> float:
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    return float("nan")
+
+
+@app.command()
+def bench(
+    site: str = typer.Option("demo", "--site", help="Site whose room labels are queried."),
+    n: int = typer.Option(200, "--n", min=10, help="Timed predictions of new objects."),
+    json_out: bool = typer.Option(False, "--json", help="Print JSON."),
+) -> None:
+    """Model load time, resident memory and warm prediction latency for a new object."""
+    import numpy as np
+
+    from storage.files import load_site_named
+
+    labels = [r.label for r in load_site_named(site).rooms]
+    rss0 = _rss_mb()
+    t0 = time.perf_counter()
+    from storage.rsn_store import load_rsn
+
+    rsn = load_rsn()
+    load_s = time.perf_counter() - t0
+    rss1 = _rss_mb()
+    for w in ("warm-up object", "another warm-up", "third one"):
+        rsn.predict(w, labels)
+    # New objects: never asked before in this process (and not training names).
+    adjectives = ("red", "spare", "broken", "portable", "old", "small", "metal", "blue")
+    nouns = ("valve", "sensor", "cable", "tablet", "crate", "panel", "bottle", "tool", "sign")
+    fresh = [f"{a} {b} #{k}" for k in range(n) for a, b in [(adjectives[k % 8], nouns[k % 9])]]
+    lat = []
+    for obj in fresh[:n]:
+        t = time.perf_counter()
+        rsn.predict(obj, labels)
+        lat.append((time.perf_counter() - t) * 1000.0)
+    lat_new_labels = []
+    for k, obj in enumerate(fresh[: min(n, 50)]):
+        rsn.clear_label_cache()  # a site never seen before
+        t = time.perf_counter()
+        rsn.predict(obj + " x", [f"{lbl} {k}x" for lbl in labels])
+        lat_new_labels.append((time.perf_counter() - t) * 1000.0)
+    a, b = np.asarray(lat), np.asarray(lat_new_labels)
+    res = {
+        "site": site,
+        "rooms": len(labels),
+        "load_s": round(load_s, 3),
+        "rss_mb_before_load": round(rss0, 1),
+        "rss_mb_after_load": round(rss1, 1),
+        "rss_mb_after_bench": round(_rss_mb(), 1),
+        "predict_ms_new_object": {
+            "p50": round(float(np.percentile(a, 50)), 2),
+            "p95": round(float(np.percentile(a, 95)), 2),
+            "max": round(float(a.max()), 2),
+        },
+        "predict_ms_new_object_new_site": {
+            "p50": round(float(np.percentile(b, 50)), 2),
+            "p95": round(float(np.percentile(b, 95)), 2),
+            "max": round(float(b.max()), 2),
+        },
+        "targets": {"predict_ms": 20, "load_s": 10, "rss_mb": 600},
+    }
+    if json_out:
+        _out.print_json(json.dumps(res))
+        return
+    _out.print(f"load {res['load_s']} s; resident memory {res['rss_mb_after_bench']} MB")
+    _out.print(f"new object, {len(labels)} rooms: {res['predict_ms_new_object']} ms")
+    _out.print(f"new object and new labels: {res['predict_ms_new_object_new_site']} ms")
