@@ -147,10 +147,10 @@ def exact_prototype_weights(normalized_labels: list[str]) -> dict[int, np.ndarra
             lookup.setdefault(normalize_label(s), ROOM_TYPE_INDEX[t])
     out: dict[int, np.ndarray] = {}
     for i, lbl in enumerate(normalized_labels):
-        t = lookup.get(lbl)
-        if t is not None:
+        hit = lookup.get(lbl)
+        if hit is not None:
             row = np.zeros(N_ROOM_TYPES, dtype=np.float32)
-            row[t] = 1.0
+            row[hit] = 1.0
             out[i] = row
     return out
 
