@@ -510,5 +510,8 @@ class ApiTokenPublic(ApiTokenBase):
 
 
 def normalize_class(label: str) -> str:
-    """The posterior's key for an object label: lower case, single spaces, trimmed."""
-    return " ".join(label.strip().lower().split())
+    """The posterior's key for an object label: the planner's `normalize_label` (case, spacing,
+    `_` and `-` do not change the class), so store and planner agree on what a class is."""
+    from mission.planners import normalize_label
+
+    return normalize_label(label)

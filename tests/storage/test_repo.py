@@ -322,3 +322,13 @@ def test_deleting_a_site_deletes_its_memory(store: Store, three_room_json: dict)
     store.record_step(mid, StepRecord(step=0, evidence=[_ev("r-hall", "seen")]))
     store.delete_site(site.id)
     assert store.get_mission(mid) is None and store.get_posterior(site.id, "coffee mug") == {}
+
+
+def test_object_classes_are_keyed_like_the_planner_keys_them(
+    store: Store, three_room_json: dict
+) -> None:
+    site = store.create_site("hq", three_room_json)
+    store.apply_evidence(site.id, [PosteriorEvidence("Coffee_Mug", "r-hall", "seen", 0.3, 0.3)])
+    store.apply_evidence(site.id, [PosteriorEvidence("coffee-mug ", "r-hall", "seen", 0.3, 0.3)])
+    post = store.get_posterior(site.id, "COFFEE  MUG")
+    assert post["r-hall"].n_seen == 2 and post["r-hall"].object_class == "coffee mug"
