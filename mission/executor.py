@@ -222,25 +222,10 @@ class MissionTrace:
 
 def policy_payload(policy: GlobalPolicy | None, action: GlobalAction, room: str) -> dict[str, Any]:
     """The `policy` event payload: actions and values per room, and the route from `room`
-    (the rooms the policy leads through, until a search or a room already on the route)."""
+    (`GlobalPolicy.route`: the rooms the policy leads through, up to its first search)."""
     if policy is None:
         return {"actions": {room: action.to_dict()}, "values": {}, "route": [action.room]}
-    route: list[str] = []
-    r = room
-    seen: set[str] = set()
-    while r not in seen:
-        seen.add(r)
-        a = policy.actions.get(r)
-        if a is None:
-            break
-        if isinstance(a, Search):
-            if not route or route[-1] != r:
-                route.append(r)
-            break
-        if a.room in seen:
-            break
-        route.append(a.room)
-        r = a.room
+    route = policy.route(room)
     return {
         "actions": {k: v.to_dict() for k, v in policy.actions.items()},
         "values": {k: float(v) for k, v in policy.values.items()},

@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from mission.belief import PriorFn
+from mission.mdp import MdpParams
 from mission.site import Site
 
 log = logging.getLogger(__name__)
@@ -91,9 +92,14 @@ def run_study(
     start_rooms: Sequence[str] = DEFAULT_START_ROOMS,
     seeds: Sequence[int] = (0, 1, 2),
     methods: Sequence[str] = ("seek", "sb2g"),
+    mdp: MdpParams | None = None,
     on_run: Callable[[StudyRun], None] | None = None,
 ) -> list[StudyRun]:
-    """Every method from every start room with every seed; returns the runs in order."""
+    """Every method from every start room with every seed; returns the runs in order.
+
+    `mdp` sets SEEK's MDP parameters (default `MdpParams()`).
+    """
+    from mission.planners import PlannerContext
     from mission.scene_graph import SceneGraph
     from sim.session import run_sim_mission
 
@@ -117,6 +123,7 @@ def run_study(
                     method=METHODS[method],
                     seed=seed,
                     graph=graph,
+                    planner_context=PlannerContext(seed=seed, mdp=mdp or MdpParams()),
                 )
                 r = tr.result
                 assert r is not None

@@ -178,6 +178,11 @@ def bench_sim(
     prior_table: Path | None = typer.Option(
         None, "--prior-table", help="JSON table for --prior table."
     ),
+    reveal_model: str = typer.Option(
+        "first-entry",
+        "--reveal-model",
+        help="SEEK's MDP entry-reveal model: first-entry (default) or stationary (the paper's).",
+    ),
     out: Path = typer.Option(
         Path("bench-sim"), "--out", help="Output folder (runs.jsonl, summary, two PNG plots)."
     ),
@@ -223,11 +228,17 @@ def bench_sim(
     if bad or not ms:
         _err.print(f"error: unknown method(s) {', '.join(bad)}; known: {', '.join(METHODS)}")
         raise typer.Exit(2)
+    if reveal_model not in ("first-entry", "stationary"):
+        _err.print(f"error: --reveal-model must be first-entry or stationary, not {reveal_model!r}")
+        raise typer.Exit(2)
     try:
         prior_fn = build_prior(prior, prior_table)
     except Exception as exc:
         _err.print(f"error: prior {prior!r}: {exc}")
         raise typer.Exit(1) from None
+    from mission.mdp import MdpParams
+
+    mdp = MdpParams(reveal_model=reveal_model)  # type: ignore[arg-type]
     total = len(rooms) * len(ms) * runs
     with Progress(console=_err, transient=True) as bar:
         task = bar.add_task("missions", total=total)
@@ -242,10 +253,12 @@ def bench_sim(
             start_rooms=rooms,
             seeds=list(range(runs)),
             methods=ms,
+            mdp=mdp,
             on_run=on_run,
         )
     summary = write_outputs(done, out, target)
     summary["prior"] = prior
+    summary["reveal_model"] = reveal_model
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     if json_out:
         typer.echo(json.dumps(summary, indent=2))
