@@ -119,6 +119,7 @@ def _records(
     found = result.found_object
     found_room = world.room_of_object(found) if found else None
     found_recorded = False
+    target = normalize_label(rsn.target)
     for i, st in enumerate(result.steps):
         action = action_from_dict(st.action)
         seen_in = None
@@ -139,6 +140,11 @@ def _records(
         if seen_in is not None and found is not None:
             objects.append(_sighting(world, found))
             found_recorded = True
+        # Every other true instance seen in the step becomes an object node as well (no
+        # posterior evidence: the episode's belief used only the first sighting).
+        for oid in st.sightings:
+            if oid != found and _label(world, oid) == target:
+                objects.append(_sighting(world, oid))
         records.append(
             StepRecord(step=i, action=st.action, room_id=room, evidence=evidence, objects=objects)
         )
@@ -162,6 +168,10 @@ def _records(
             )
         )
     return records
+
+
+def _label(world: EpisodeWorld, object_id: str) -> str:
+    return next(o.label for o in world.objects if o.id == object_id)
 
 
 def _sighting(world: EpisodeWorld, object_id: str) -> ObjectSighting:
