@@ -11,6 +11,7 @@ import typer
 from rich.console import Console
 
 from server.cli.memory import bench_memory as memory_command
+from server.cli.paper import bench_paper as paper_command
 from server.cli.perf import perf as perf_command
 from server.cli.placement import bench_placement as placement_command
 from server.cli.sim import bench_sim as sim_command
@@ -23,6 +24,7 @@ app.command("perf")(perf_command)
 app.command("memory")(memory_command)
 app.command("sim")(sim_command)
 app.command("placement")(placement_command)
+app.command("paper")(paper_command)
 _err = Console(stderr=True, soft_wrap=True)
 
 

@@ -1,0 +1,56 @@
+"""`seek bench paper`: every table and figure of the paper's evaluation, and RESULTS.md."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.console import Console
+
+
+def bench_paper(
+    out: Path = typer.Option(..., "--out", help="Folder for every part's tables and plots."),
+    quick: bool = typer.Option(
+        False, "--quick", help="Reduced sizes (minutes): what CI runs so the pipeline cannot rot."
+    ),
+    results: Path | None = typer.Option(
+        None, "--results", help="Also write this RESULTS.md (e.g. docs/RESULTS.md) + figures."
+    ),
+    parts: str = typer.Option(
+        "table1,placement,rsn,memory,sim", "--parts", help="Comma-separated parts to run."
+    ),
+    episodes: int | None = typer.Option(
+        None, "--episodes", min=1, help="Episodes per method per building set (default 50)."
+    ),
+    seed: int = typer.Option(0, "--seed", help="Seed of every sampled episode and generator."),
+) -> None:
+    """Reproduce Table I, Appendix B and C, Fig. 6 and the Gazebo study in one run.
+
+    Table I runs on the demo office, the 20 ProcTHOR houses of shared/data, and generated
+    houses and offices, under reveal-on-entry and geometric perception. The LLM planner
+    runs only when SEEK_LLM_URL names an endpoint (otherwise its row says "not run").
+    """
+    from server.bench.paper import PARTS, PaperParams, run_paper
+    from server.bench.results_page import publish
+
+    err = Console(stderr=True, soft_wrap=True)
+    chosen = tuple(x.strip() for x in parts.split(",") if x.strip())
+    bad = [x for x in chosen if x not in PARTS]
+    if bad or not chosen:
+        err.print(f"error: unknown parts {bad}; known: {', '.join(PARTS)}")
+        raise typer.Exit(2)
+    p = (
+        PaperParams.quick(seed=seed, parts=chosen)
+        if quick
+        else PaperParams(seed=seed, parts=chosen)
+    )
+    if episodes is not None:
+        from dataclasses import replace
+
+        p = replace(p, episodes=episodes)
+    with err.status("seek bench paper") as status:
+        report = run_paper(p, out, progress=lambda msg: (status.update(msg), err.print(msg)))
+    err.print(f"wrote {out / 'paper.json'} ({report['timings_s']['total']} s)")
+    if results is not None:
+        for path in publish(report, out, results):
+            err.print(f"wrote {path}")
