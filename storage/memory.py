@@ -219,7 +219,10 @@ class MemoryDocument(_Strict):
 
 def export_memory(store: Store, site_id: int) -> dict[str, Any]:
     """The site's memory as a JSON-safe `seek.memory/v1` dict."""
-    with Session(store.engine) as s, s.begin():
+    engine = store.engine
+    if store.dialect == "postgresql":  # one snapshot for every table read below
+        engine = engine.execution_options(isolation_level="REPEATABLE READ")
+    with Session(engine) as s, s.begin():
         site = s.get(Site, site_id)
         if site is None:
             raise NotFoundError(f"site {site_id} not found")

@@ -638,7 +638,8 @@ class Store:
     ) -> MissionEventPublic:
         """Append one event; its `seq` is the mission's previous seq + 1."""
         return self.append_events(
-            mission_id, [MissionEventCreate(type=type, payload=payload, t=t or time.time())]
+            mission_id,
+            [MissionEventCreate(type=type, payload=payload, t=time.time() if t is None else t)],
         )[0]
 
     def append_events(
