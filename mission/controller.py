@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import networkx as nx
-from shapely.geometry import Point
+from shapely.geometry import LineString, Point
 from shapely.geometry.base import BaseGeometry
 
 from mission.actions import GlobalAction, Move, Search
@@ -348,8 +348,6 @@ class LocalController:
         return self._follow(robot, path, yaw, watch=watch_cid)
 
     def _straight_ok(self, room: str, a: tuple[float, float], b: tuple[float, float]) -> bool:
-        from shapely.geometry import LineString
-
         return bool(self.graph.footprint(room).buffer(-0.2).covers(LineString([a, b])))
 
     def _move(
@@ -418,8 +416,10 @@ class LocalController:
         here = self.graph.room_of(_xyz(pose))
 
         def p_detect(p: Pose2D, position: tuple[float, float, float]) -> float:
-            # No evidence of absence through walls: only candidates in the robot's room.
-            if self.graph.room_of((position[0], position[1], p.z)) != here:
+            # No evidence of absence through walls: only candidates in the robot's room, or
+            # in a neighbouring room seen straight through the door between the two.
+            there = self.graph.room_of((position[0], position[1], p.z))
+            if there != here and not self.through_door(p.xy, position[:2], here, there):
                 return 0.0
             return self.sensor.p_detect(p, position)
 
@@ -467,6 +467,25 @@ class LocalController:
                 out.append(Waypoint(x, y, z))
             prev_room, prev_xy = room, (x, y)
         return out
+
+    def through_door(
+        self, a: Sequence[float], b: Sequence[float], room_a: str, room_b: str
+    ) -> bool:
+        """Whether the sight line a -> b passes through the door between the two rooms
+        (its middle 80 %, so grazing a door jamb does not count)."""
+        door = passage_between(self.passages, room_a, room_b)
+        if door is None or door.portal:
+            return False
+        ring = self.graph.footprint(room_a).exterior
+        s = ring.project(Point(door.x, door.y))
+        p0 = ring.interpolate(max(0.0, s - 0.05))
+        p1 = ring.interpolate(min(ring.length, s + 0.05))
+        tx, ty = p1.x - p0.x, p1.y - p0.y
+        norm = math.hypot(tx, ty) or 1.0
+        h = 0.4 * door.width
+        ux, uy = tx / norm * h, ty / norm * h
+        opening = LineString([(door.x - ux, door.y - uy), (door.x + ux, door.y + uy)])
+        return bool(opening.intersects(LineString([tuple(a[:2]), tuple(b[:2])])))
 
     def _door_waypoints(self, door: Passage, a: str, b: str, z: float) -> list[Waypoint]:
         off = self.params.door_offset_m

@@ -165,3 +165,13 @@ def test_viewpoint_prefers_informative_nearby_poses(three_room_site, graph) -> N
     from shapely.geometry import Point
 
     assert ctl.free_area("r-kitchen").covers(Point(v))
+
+
+def test_sight_lines_through_doors(three_room_site, graph) -> None:
+    ctl = _controller(three_room_site, graph)
+    # Kitchen -> hall straight through the door at (6, 2): a sight line.
+    assert ctl.through_door((4.0, 2.0), (8.0, 2.1), "r-kitchen", "r-hall")
+    # Kitchen corner -> hall: the line crosses the wall x = 6 away from the door.
+    assert not ctl.through_door((5.0, 0.3), (7.0, 1.0), "r-kitchen", "r-hall")
+    # Rooms without a door between them.
+    assert not ctl.through_door((4.0, 2.0), (12.0, 2.0), "r-kitchen", "r-office")
