@@ -96,6 +96,8 @@ class BenchConfig:
     workers: int | None = None
     geometric: GeometricParams = field(default_factory=GeometricParams)
     chunk_size: int = 25
+    executor: Literal["process", "ray"] = "process"
+    ray_address: str | None = None
 
 
 # ---- loading ---------------------------------------------------------------------------
@@ -419,7 +421,19 @@ def run_bench(
     total = len(episodes)
     results: dict[int, list[dict[str, Any] | Problem]] = {}
     done = 0
-    if workers <= 1 or len(chunks) <= 1:
+    if config.executor == "ray":
+        from server.bench.ray_executor import run_chunks_on_ray
+
+        def chunk_done(i: int) -> None:
+            nonlocal done
+            done += len(chunks[i].episodes)
+            if progress:
+                progress(done, total)
+
+        results = run_chunks_on_ray(
+            chunks, run_chunk, config.ray_address, config.workers, progress=chunk_done
+        )
+    elif workers <= 1 or len(chunks) <= 1:
         for i, c in enumerate(chunks):
             results[i] = run_chunk(c)
             done += len(c.episodes)

@@ -87,6 +87,14 @@ def run(
         max=1.0,
         help="Geometric perception: per-look rate at which a look-alike is reported as the target.",
     ),
+    executor: str = typer.Option(
+        "process",
+        "--executor",
+        help="process (local process pool, the default) or ray (the 'cluster' extra).",
+    ),
+    address: str | None = typer.Option(
+        None, "--address", help="Ray cluster address (with --executor ray; default: local Ray)."
+    ),
 ) -> None:
     """Run every method on every episode and write Contract-2 results (SPL, Table I layout).
 
@@ -122,6 +130,12 @@ def run(
         raise typer.Exit(2)
     if prior not in ("rsn", "table", "uniform"):
         _err.print(f"error: --prior must be rsn, table or uniform, got {prior!r}")
+        raise typer.Exit(2)
+    if executor not in ("process", "ray"):
+        _err.print(f"error: --executor must be process or ray, got {executor!r}")
+        raise typer.Exit(2)
+    if address and executor != "ray":
+        _err.print("error: --address only applies to --executor ray")
         raise typer.Exit(2)
     try:
         files = site_files(sites)
@@ -179,6 +193,8 @@ def run(
         seed=seed,
         workers=workers or None,
         geometric=GeometricParams(false_positive_rate=false_positive_rate),
+        executor=executor,  # type: ignore[arg-type]
+        ray_address=address,
     )
     t0 = time.perf_counter()
     with Progress(
@@ -189,15 +205,21 @@ def run(
         console=_err,
     ) as bar:
         task = bar.add_task("episodes", total=len(pairs))
-        result = run_bench(
-            loaded,
-            pairs,
-            config,
-            prior_fn,
-            sem,
-            progress=lambda done, total: bar.update(task, completed=done),
-            problems=problems,
-        )
+        from server.bench.ray_executor import RayUnavailable
+
+        try:
+            result = run_bench(
+                loaded,
+                pairs,
+                config,
+                prior_fn,
+                sem,
+                progress=lambda done, total: bar.update(task, completed=done),
+                problems=problems,
+            )
+        except RayUnavailable as exc:
+            _err.print(f"error: {exc}")
+            raise typer.Exit(1) from None
     elapsed = time.perf_counter() - t0
     result.summary["elapsed_s"] = round(elapsed, 3)
     for path in write_outputs(result, out, [e for _, e in pairs]):
