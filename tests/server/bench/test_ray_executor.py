@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import pytest
+import ray  # the dev extra includes `cluster`, so CI always runs this
 
 from mission.generate import GeneratorParams, generate_site, table_prior
 from server.bench.runner import BenchConfig, run_bench, sample_episodes
-
-ray = pytest.importorskip("ray", reason="the 'cluster' extra (ray) is not installed")
 
 
 def _bench(executor: str) -> list[dict]:
