@@ -13,7 +13,7 @@ import threading
 import time
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
 from fastapi import FastAPI, Request
@@ -96,7 +96,7 @@ def create_app(
         mission_body,
         max_workers=settings.max_concurrent_missions,
         pace=settings.mission_pace,
-        step_sink=_step_sink(store),
+        step_sink=service.record_step,
         on_plan_seconds=metrics.planning_seconds.observe,
     )
     runner_ref["r"] = runner
@@ -177,21 +177,3 @@ def create_app(
     for module in (health, metrics_routes, sites, rsn, missions, events):
         app.include_router(module.router)
     return app
-
-
-def _step_sink(store: Any) -> Any:
-    """Writes one global step with its events in one transaction (`Store.record_step`)."""
-    from storage.models import MissionEventCreate
-    from storage.repo import StepRecord
-
-    def sink(mission_id: str, step: Any, events: list[dict[str, Any]]) -> None:
-        evs = tuple(
-            MissionEventCreate(type=e["type"], t=e["t"], payload=e["payload"]) for e in events
-        )
-        if not isinstance(step, StepRecord):
-            raise TypeError(f"on_step needs a storage.repo.StepRecord, got {type(step).__name__}")
-        if step.events:
-            raise ValueError("a step's events go through the event bus (publish), not the record")
-        store.record_step(mission_id, replace(step, events=evs))
-
-    return sink

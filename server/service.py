@@ -11,6 +11,7 @@ kept in the payload of its first event, `state` `queued`, under `request`.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import threading
 import time
@@ -45,6 +46,12 @@ class MissionService:
         self.store = store
         self._request_cache: dict[str, dict[str, Any]] = {}
         self._site_cache: dict[tuple[int, int], Any] = {}
+        # SQLite has one writer at a time; queueing writers on a Python lock instead of in
+        # SQLite's busy handler (which sleeps up to 100 ms between retries) keeps the tail
+        # latency of writes low when many threads write at once. PostgreSQL needs none.
+        self.write_lock: Any = (
+            threading.Lock() if store.dialect == "sqlite" else contextlib.nullcontext()
+        )
         self._lock = threading.Lock()
 
     # ----- creating and reading -----
@@ -65,21 +72,23 @@ class MissionService:
         Returns `(mission, created, events)`: `created` False for an Idempotency-Key replay;
         `events` the stored events of a new mission (its `queued` event).
         """
-        mission, created = self.store.create_mission(
-            MissionCreate(
-                site_id=site_id,
-                query=query,
-                target=target,
-                method=method,
-                start_room=start_room,
-                idempotency_key=idempotency_key,
+        with self.write_lock:
+            mission, created = self.store.create_mission(
+                MissionCreate(
+                    site_id=site_id,
+                    query=query,
+                    target=target,
+                    method=method,
+                    start_room=start_room,
+                    idempotency_key=idempotency_key,
+                )
             )
-        )
         events: list[Event] = []
         if created:
-            ev = self.store.append_event(
-                mission.id, "state", {"status": "queued", "request": request}, t=time.time()
-            )
+            with self.write_lock:
+                ev = self.store.append_event(
+                    mission.id, "state", {"status": "queued", "request": request}, t=time.time()
+                )
             events.append(event_dict(ev))
             with self._lock:
                 self._request_cache[mission.id] = dict(request)
@@ -182,10 +191,9 @@ class MissionService:
         return rec
 
     def persist_events(self, mission_id: str, events: list[Event]) -> None:
-        stored = self.store.append_events(
-            mission_id,
-            [MissionEventCreate(type=e["type"], t=e["t"], payload=e["payload"]) for e in events],
-        )
+        rows = [MissionEventCreate(type=e["type"], t=e["t"], payload=e["payload"]) for e in events]
+        with self.write_lock:
+            stored = self.store.append_events(mission_id, rows)
         for want, got in zip(events, stored, strict=True):
             if want["seq"] != got.seq:
                 log.error(
@@ -199,7 +207,8 @@ class MissionService:
         return self.events_after(mission_id, m.last_seq - n)
 
     def set_running(self, mission_id: str) -> list[Event]:
-        m = self.store.set_status(mission_id, "running", t=time.time())
+        with self.write_lock:
+            m = self.store.set_status(mission_id, "running", t=time.time())
         return self._last_events(mission_id, m, 1)
 
     def finish(
@@ -209,9 +218,28 @@ class MissionService:
         before = self.store.get_mission(mission_id)
         if before is None:
             raise NotFoundError(f"mission {mission_id!r} not found")
-        self.store.set_status(mission_id, status, reason=reason, t=time.time())
-        self.store.set_result(mission_id, result, t=time.time())
+        with self.write_lock:
+            self.store.set_status(mission_id, status, reason=reason, t=time.time())
+        with self.write_lock:
+            self.store.set_result(mission_id, result, t=time.time())
         return self.events_after(mission_id, before.last_seq)
+
+    def record_step(self, mission_id: str, step: Any, events: list[Event]) -> None:
+        """One global step and the events published since the last write, in one
+        transaction (`Store.record_step`); `step` is a `storage.repo.StepRecord`."""
+        from dataclasses import replace
+
+        from storage.repo import StepRecord
+
+        if not isinstance(step, StepRecord):
+            raise TypeError(f"on_step needs a storage.repo.StepRecord, got {type(step).__name__}")
+        if step.events:
+            raise ValueError("a step's events go through the event bus (publish), not the record")
+        rows = tuple(
+            MissionEventCreate(type=e["type"], t=e["t"], payload=e["payload"]) for e in events
+        )
+        with self.write_lock:
+            self.store.record_step(mission_id, replace(step, events=rows))
 
     def recover_unfinished(self) -> list[str]:
         """Missions a previous server left `running` or `queued` become `interrupted`, each

@@ -66,7 +66,7 @@ class Settings(BaseSettings):
         default=15.0, gt=0.0, description="Comment line sent on idle SSE streams."
     )
     event_flush_seconds: float = Field(
-        default=0.2,
+        default=0.5,
         gt=0.0,
         le=5.0,
         description="Events of a running mission are written to storage at least this often.",

@@ -72,6 +72,15 @@ def _summary(xs: list[float]) -> dict[str, float]:
     }
 
 
+def _cpu_seconds(pid: int) -> float | None:
+    """User + system CPU time of a process (Linux /proc), None elsewhere."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return None
+
+
 def start_server(
     db: str, port: int, site: Path, token: str, data: Path, pace: float, max_missions: int
 ) -> subprocess.Popen[bytes]:
@@ -101,7 +110,11 @@ async def load(base: str, token: str, site_id: int, clients: int, rounds: int) -
     get_lat: list[float] = []
     errors: dict[str, int] = {}
     most_executing = 0
-    limits = httpx.Limits(max_connections=clients, max_keepalive_connections=clients)
+    # Idle connections are dropped before uvicorn's 5 s keep-alive timeout closes them, so a
+    # request never races the server closing its connection.
+    limits = httpx.Limits(
+        max_connections=clients + 1, max_keepalive_connections=clients + 1, keepalive_expiry=2.0
+    )
     headers = {"Authorization": f"Bearer {token}"}
     async with httpx.AsyncClient(
         base_url=base, headers=headers, limits=limits, timeout=60
@@ -184,8 +197,19 @@ def main(argv: list[str] | None = None) -> int:
         base = f"http://127.0.0.1:{port}"
         sites = httpx.get(f"{base}/api/sites", headers={"Authorization": f"Bearer {token}"})
         site_id = int(sites.json()[0]["id"])
+        cpu0 = _cpu_seconds(proc.pid)
         result = asyncio.run(load(base, token, site_id, args.clients, args.requests))
-        result.update({"database": db.split(":", 1)[0], "pace": args.pace, "cpus": os.cpu_count()})
+        cpu1 = _cpu_seconds(proc.pid)
+        result.update(
+            {
+                "database": db.split(":", 1)[0],
+                "pace": args.pace,
+                "cpus": os.cpu_count(),
+                "load_average_1m": round(os.getloadavg()[0], 2),
+                # CPU the server process used during the run (API and the missions it ran)
+                "server_cpu_s": None if cpu0 is None or cpu1 is None else round(cpu1 - cpu0, 2),
+            }
+        )
     finally:
         proc.send_signal(signal.SIGTERM)
         try:
