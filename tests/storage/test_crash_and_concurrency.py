@@ -14,6 +14,7 @@ from typing import Any
 import pytest
 
 from mission.belief import miss_update
+from storage.db import make_engine
 from storage.models import MissionCreate, MissionEventCreate
 from storage.repo import P_FLOOR, PosteriorEvidence, StepRecord, Store
 
@@ -192,3 +193,65 @@ def test_two_writer_processes_on_one_site(
     for mid in missions:
         assert len(store.list_steps(mid)) == n
         assert [e.seq for e in store.events_after(mid)] == list(range(1, 2 + 2 * n))
+
+
+@pytest.mark.slow
+def test_sigkill_of_a_process_running_whole_missions(db_url: str, tmp_path: Path) -> None:
+    """`seek bench memory` runs real missions (episode -> record_step -> result) into the
+    store; it is SIGKILLed after a few missions, and the store must still be consistent."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "server.cli.main", "bench", "memory", "--out", str(tmp_path)]
+        + ["--runs", "200", "--prior", "table", "--no-baseline", "--db", db_url],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    poll = Store(make_engine(db_url))
+    try:
+        deadline = time.monotonic() + 120
+        done = 0
+        while time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.2)
+            try:
+                done = len(poll.list_missions(status="succeeded", limit=1000))
+            except Exception:  # the tables are not there yet (migration in flight)
+                continue
+            if done >= 3:
+                break
+        assert done >= 3, "the bench did not get going"
+        time.sleep(0.05)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=10)
+        poll.close()
+    assert proc.returncode == -signal.SIGKILL
+
+    fresh = Store.open(db_url)
+    try:
+        missions = fresh.list_missions(limit=1000)
+        by_status: dict[str, list[Any]] = {}
+        for m in missions:
+            by_status.setdefault(m.status, []).append(m)
+        assert set(by_status) <= {"succeeded", "failed", "running", "queued"}
+        in_flight = by_status.get("running", []) + by_status.get("queued", [])
+        assert len(in_flight) <= 1, "only the mission in flight may be unfinished"
+        for m in missions:
+            steps = [s.step for s in fresh.list_steps(m.id)]
+            assert steps == list(range(len(steps))) and m.steps_completed == len(steps)
+            events = fresh.events_after(m.id)
+            assert [e.seq for e in events] == list(range(1, m.last_seq + 1))
+            if m.status == "queued":
+                assert not steps
+            elif m.status != "running":
+                assert m.result is not None and m.spl is not None and steps
+                assert events[-1].type == "state" and events[-2].type == "result"
+        site_id = missions[0].site_id
+        seen = sum(p.n_seen for p in fresh.get_posterior(site_id, "coffee mug").values())
+        finished = len(by_status.get("succeeded", []))
+        assert finished <= seen <= finished + len(by_status.get("running", []))
+        interrupted = fresh.mark_interrupted()
+        assert interrupted == [m.id for m in by_status.get("running", [])]
+    finally:
+        fresh.close()
