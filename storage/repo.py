@@ -26,6 +26,8 @@ Missions
         Contract-4 `state` event in the same transaction: do not append it yourself)
     set_result(id, result, *, status=None, t=None) -> MissionPublic  (stores the `result`
         payload, SPL, path length; appends the `result` event; optional final status)
+    finish(id, status, result, *, reason=None, t=None) -> list[MissionEventPublic]  (ONE
+        transaction: final status + `state` event, then result + `result` event)
     append_event(id, type, payload, *, t=None) -> MissionEventPublic  (seq = last + 1)
     append_events(id, events) -> list[MissionEventPublic]
     events_after(id, after_seq=0, *, limit=None) -> list[MissionEventPublic]  (ordered by seq)
@@ -630,6 +632,43 @@ class Store:
             s.add(m)
             s.flush()
             return MissionPublic.model_validate(m)
+
+        return self._write(tx)
+
+    def finish(
+        self,
+        mission_id: str,
+        status: str,
+        result: dict[str, Any],
+        *,
+        reason: str | None = None,
+        t: float | None = None,
+    ) -> list[MissionEventPublic]:
+        """End a mission in ONE transaction: the final `status` (its `state` event), then the
+        `result` payload and its `result` event, the stream's last. Returns both events."""
+        if status not in FINAL_STATUSES:
+            raise ValueError(f"finish needs a final status ({'|'.join(sorted(FINAL_STATUSES))})")
+        for key in ("success", "path_length"):
+            if key not in result:
+                raise ValueError(f"result payload lacks {key!r}")
+
+        def tx(s: Session) -> list[MissionEventPublic]:
+            m = self._lock_mission(s, mission_id)
+            if m.status in FINAL_STATUSES:
+                raise ConflictError(f"mission {mission_id!r} is {m.status} already")
+            _transition(m, status, reason)
+            payload: dict[str, Any] = {"status": status}
+            if reason is not None:
+                payload["reason"] = reason
+            out = [_add_event(s, m, "state", payload, t)]
+            m.result = dict(result)
+            m.success = bool(result["success"])
+            spl = result.get("spl")
+            m.spl = None if spl is None else float(spl)
+            m.path_length = float(result["path_length"])
+            out.append(_add_event(s, m, "result", dict(result), t))
+            s.add(m)
+            return out
 
         return self._write(tx)
 

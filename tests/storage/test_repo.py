@@ -332,3 +332,29 @@ def test_object_classes_are_keyed_like_the_planner_keys_them(
     store.apply_evidence(site.id, [PosteriorEvidence("coffee-mug ", "r-hall", "seen", 0.3, 0.3)])
     post = store.get_posterior(site.id, "COFFEE  MUG")
     assert post["r-hall"].n_seen == 2 and post["r-hall"].object_class == "coffee mug"
+
+
+def test_finish_writes_state_then_result_in_one_transaction(
+    store: Store, three_room_json: dict
+) -> None:
+    site = store.create_site("hq", three_room_json)
+    mid = _mission(store, site.id)
+    store.set_status(mid, "running")
+    result = {"success": False, "path_length": 3.0, "spl": 0.0, "reason": "budget"}
+    with pytest.raises(ValueError, match="final status"):
+        store.finish(mid, "running", result)
+    with pytest.raises(ValueError, match="success"):
+        store.finish(mid, "failed", {"path_length": 1.0})
+    assert store.get_mission(mid).status == "running"  # type: ignore[union-attr]
+    evs = store.finish(mid, "failed", result, reason="budget")
+    assert [(e.type, e.seq) for e in evs] == [("state", 2), ("result", 3)]
+    m = store.get_mission(mid)
+    assert m is not None and (m.status, m.reason, m.spl, m.success) == (
+        "failed",
+        "budget",
+        0.0,
+        False,
+    )
+    with pytest.raises(ConflictError, match="failed already"):
+        store.finish(mid, "succeeded", result)
+    assert store.get_mission(mid).last_seq == 3  # type: ignore[union-attr]
