@@ -121,7 +121,11 @@ class EpisodeWorld:
         for o in site.objects:
             gt = GroundTruthObject(o.id, normalize_label(o.label), o.room, o.position, o.size)
             self.objects.append(gt)
-            self.object_node[o.id] = self.graph.add_object(f"gt:{o.id}", o.label, o.position)
+            # attach at floor height of the site's room: `SceneGraph.room_of` picks the floor
+            # by nearest elevation, which would put a ceiling object on the floor above
+            floor_z = site.floor_of(site.room(o.room)).elevation
+            p_floor = (o.position[0], o.position[1], floor_z)
+            self.object_node[o.id] = self.graph.add_object(f"gt:{o.id}", o.label, p_floor)
             # the object belongs to the room the site says; perception is per room
             self.by_room.setdefault(o.room, []).append(gt)
         self._room_of = {o.id: o.room for o in self.objects}

@@ -5,10 +5,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from mission.actions import GlobalAction, Move, Search
 from mission.episode import EpisodeError, EpisodeParams, EpisodeWorld, planner_context, run_episode
-from mission.generate import table_prior
+from mission.generate import GeneratorParams, generate_site, table_prior
 from mission.perception import Geometric, GeometricParams, RevealOnEntry
 from mission.planners import Plan, PlanningProblem, SearchState, make_planner
 from mission.site import Site, site_from_dict
@@ -245,3 +247,40 @@ def test_false_positive_is_visited_and_rejected() -> None:
     assert clean.steps[0].sightings == []
     assert noisy.path_length >= noisy.shortest_path_length
     assert "r-hall" in noisy.rooms_visited
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    kind=st.sampled_from(["house", "office"]),
+    n=st.integers(5, 12),
+    seed=st.integers(0, 1000),
+    pick=st.integers(0, 10_000),
+    geometric=st.booleans(),
+)
+def test_accounting_invariants_on_generated_buildings(
+    kind: str, n: int, seed: int, pick: int, geometric: bool
+) -> None:
+    """Every method: p >= l (no path shorter than the reference); the Oracle: p == l."""
+    site = generate_site(GeneratorParams(kind=kind, n_rooms=n, seed=seed))  # type: ignore[arg-type]
+    w = EpisodeWorld(site)
+    labels = sorted({o.label for o in site.objects})
+    target = labels[pick % len(labels)]
+    starts = [
+        r.id
+        for r in site.rooms
+        if not any(o.room == r.id and o.label == target for o in site.objects)
+    ]
+    if not starts:
+        return
+    start = starts[pick % len(starts)]
+    perception = Geometric() if geometric else RevealOnEntry()
+    for method in ("seek", "room_coverage", "random", "oracle"):
+        ctx = planner_context(w, start, target, seed=pick)
+        res = run_episode(
+            w, start, target, make_planner(method, ctx), table_prior(), perception, seed=pick
+        )  # type: ignore[arg-type]
+        assert res.success, (method, res.reason)
+        assert res.path_length >= res.shortest_path_length - 1e-9, method
+        assert res.rooms_visited[0] == start
+        if method == "oracle":
+            assert res.spl == 1.0
