@@ -78,3 +78,22 @@ def test_foreign_keys_are_enforced(db_url: str) -> None:
             )
     finally:
         engine.dispose()
+
+
+def test_migrations_go_down_and_up_again(db_url: str) -> None:
+    from alembic import command
+    from sqlalchemy import inspect
+
+    db.upgrade(db_url)
+    engine = db.make_engine(db_url)
+    try:
+        with engine.begin() as conn:
+            cfg = db.alembic_config(db_url)
+            cfg.attributes["connection"] = conn
+            command.downgrade(cfg, "base")
+        assert set(inspect(engine).get_table_names()) <= {"alembic_version"}
+        assert db.current_revision(engine) is None
+        db.upgrade(db_url)
+        assert "mission_event" in inspect(engine).get_table_names()
+    finally:
+        engine.dispose()
