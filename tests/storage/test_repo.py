@@ -5,6 +5,8 @@ from __future__ import annotations
 from typing import Any
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from mission.belief import RoomBelief, update_entered, update_searched
 from mission.site import SiteError
@@ -358,3 +360,27 @@ def test_finish_writes_state_then_result_in_one_transaction(
     with pytest.raises(ConflictError, match="failed already"):
         store.finish(mid, "succeeded", result)
     assert store.get_mission(mid).last_seq == 3  # type: ignore[union-attr]
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    p0=st.floats(0.0, 1.0),
+    misses=st.lists(
+        st.tuples(st.sampled_from(["entered", "searched"]), st.floats(0.0, 1.0)), max_size=8
+    ),
+    data=st.data(),
+)
+def test_misses_commute_so_interleaved_robots_agree(p0: float, misses: list, data: Any) -> None:
+    """Two robots' misses may reach the store in any order: the stored p is the same."""
+    from storage.repo import apply_evidence_value
+
+    evs = [PosteriorEvidence("mug", "r", k, p0, 0.4, d) for k, d in misses]  # type: ignore[arg-type]
+    order = data.draw(st.permutations(evs))
+
+    def run(seq: list[PosteriorEvidence]) -> float:
+        p = p0
+        for e in seq:
+            p = apply_evidence_value(p, 0.4, e)
+        return p
+
+    assert run(list(order)) == pytest.approx(run(evs), abs=1e-12)
