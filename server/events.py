@@ -71,6 +71,9 @@ class _Log:
     closed: bool = False
     waiters: set[_Waiter] = field(default_factory=set)
     lock: threading.Lock = field(default_factory=threading.Lock)
+    """Guards the lists; held only for in-memory work, never during a database write."""
+    persist_lock: threading.Lock = field(default_factory=threading.Lock)
+    """Serialises writes of this mission's events to storage."""
 
 
 class EventBus:
@@ -130,32 +133,31 @@ class EventBus:
             self.flush(mission_id)
         return ev
 
-    def take_unflushed(self, mission_id: str) -> list[Event]:
-        """Hand the not-yet-persisted events to a caller that writes them itself.
+    def flush(self, mission_id: str, writer: Callable[[list[Event]], None] | None = None) -> None:
+        """Write the mission's pending events to storage (in the calling thread).
 
-        Used for `record_step`, which stores a global step and its events in one transaction.
-        The caller must write them; they are considered persisted from now on.
+        `writer(batch)` replaces the bus's own persist function for this batch: the runner
+        uses it to store a global step and its events in one `record_step` transaction (it
+        is called even with an empty batch). The log lock is never held during the write,
+        so subscribers on the event loop never wait for the database.
         """
         lg = self._get(mission_id)
+        with lg.persist_lock:
+            self._flush_persisting(lg, writer)
+
+    def _flush_persisting(
+        self, lg: _Log, writer: Callable[[list[Event]], None] | None = None
+    ) -> None:
+        """Flush; the caller holds `lg.persist_lock` (batches reach storage in seq order)."""
         with lg.lock:
             batch = lg.events[lg.unflushed_from :]
-            lg.unflushed_from = len(lg.events)
-            lg.last_flush = time.monotonic()
-        return batch
-
-    def flush(self, mission_id: str) -> None:
-        """Write the mission's pending events to storage (in the calling thread)."""
-        lg = self._get(mission_id)
-        with lg.lock:
-            self._flush_locked(lg)
-
-    def _flush_locked(self, lg: _Log) -> None:
-        batch = lg.events[lg.unflushed_from :]
-        if batch:
-            # Persist under the log lock so batches reach storage in seq order.
+        if writer is not None:
+            writer(batch)
+        elif batch:
             self._persist(lg.mission_id, batch)
+        with lg.lock:
             lg.unflushed_from += len(batch)
-        lg.last_flush = time.monotonic()
+            lg.last_flush = time.monotonic()
 
     def add_persisted(self, mission_id: str, event: Event) -> None:
         """Add an event storage wrote itself (e.g. the `state` event of a status change).
@@ -164,19 +166,20 @@ class EventBus:
         then be the next one. A `result` event closes the log.
         """
         lg = self._get(mission_id)
-        with lg.lock:
-            self._flush_locked(lg)
-            expected = int(lg.events[-1]["seq"]) + 1 if lg.events else FIRST_SEQ
-            if int(event["seq"]) != expected:
-                log.error(
-                    "mission %s: stored event seq %s, expected %s (another writer?)",
-                    mission_id,
-                    event["seq"],
-                    expected,
-                )
-            lg.events.append(event)
-            lg.unflushed_from = len(lg.events)
-            waiters = list(lg.waiters)
+        with lg.persist_lock:
+            self._flush_persisting(lg)
+            with lg.lock:
+                expected = int(lg.events[-1]["seq"]) + 1 if lg.events else FIRST_SEQ
+                if int(event["seq"]) != expected:
+                    log.error(
+                        "mission %s: stored event seq %s, expected %s (another writer?)",
+                        mission_id,
+                        event["seq"],
+                        expected,
+                    )
+                lg.events.append(event)
+                lg.unflushed_from = len(lg.events)
+                waiters = list(lg.waiters)
         self.published_total += 1
         for w in waiters:
             w.notify()

@@ -254,7 +254,8 @@ class MissionRunner:
             if self._step_sink is None:
                 self._bus.flush(mid)
                 return
-            self._step_sink(mid, step, self._bus.take_unflushed(mid))
+            sink = self._step_sink
+            self._bus.flush(mid, writer=lambda batch: sink(mid, step, batch))
 
         ctx = MissionContext(
             mid, record, self._pace, publish, on_step, slot.stop, self._on_plan_seconds

@@ -137,7 +137,7 @@ async def mission_events_ws(websocket: WebSocket, mission_id: str, after: int = 
         "token"
     )
     try:
-        authenticate(websocket, token, "viewer")
+        await run_in_threadpool(authenticate, websocket, token, "viewer")
         if after < 0:
             raise HTTPException(422, "after must be >= 0")
         if len(mission_id) > 64 or not await run_in_threadpool(_exists, state, mission_id):

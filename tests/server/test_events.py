@@ -139,7 +139,7 @@ def test_many_subscribers_get_identical_streams_and_queue_drains() -> None:
     assert store.batches == 1 and len(store.rows["m1"]) == 201
 
 
-def test_take_unflushed_hands_over_pending_events_once() -> None:
+def test_flush_with_a_writer_hands_over_pending_events_once() -> None:
     store = _Log()
     bus = _bus(store, flush=10.0)
     bus.open(
@@ -147,10 +147,44 @@ def test_take_unflushed_hands_over_pending_events_once() -> None:
     )
     bus.publish("m1", "pose", {"x": 0})
     bus.publish("m1", "pose", {"x": 1})
-    batch = bus.take_unflushed("m1")
-    assert [e["seq"] for e in batch] == [2, 3]
-    assert bus.take_unflushed("m1") == []
+    batches: list[list[dict[str, Any]]] = []
+    bus.flush("m1", writer=batches.append)
+    bus.flush("m1", writer=batches.append)
+    assert [[e["seq"] for e in b] for b in batches] == [[2, 3], []]
     store.persist("m1", [{"type": "state", "mission_id": "m1", "seq": 1, "t": 0, "payload": {}}])
-    store.persist("m1", batch)
+    store.persist("m1", batches[0])
     bus.publish("m1", "result", {})
     assert [e["seq"] for e in store.rows["m1"]] == [1, 2, 3, 4]
+
+
+def test_subscribers_never_wait_for_a_slow_database() -> None:
+    """A flush blocked in storage must not block the event loop (a subscriber joining)."""
+    store = _Log()
+    gate = threading.Event()
+
+    def slow_persist(mission_id: str, events: list[dict[str, Any]]) -> None:
+        gate.wait(5)
+        store.persist(mission_id, events)
+
+    bus = EventBus(slow_persist, store.read, store.is_final, flush_seconds=10.0)
+    bus.open("m1")
+    bus.publish("m1", "pose", {"x": 0})
+    flusher = threading.Thread(target=bus.flush, args=("m1",))
+    flusher.start()
+    time.sleep(0.05)  # the flush is now stuck in storage
+
+    async def join() -> list[dict[str, Any]]:
+        it = bus.subscribe("m1").__aiter__()
+        first = await asyncio.wait_for(it.__anext__(), 1.0)
+        assert bus.snapshot("m1") is not None
+        bus.publish("m1", "pose", {"x": 1})
+        second = await asyncio.wait_for(it.__anext__(), 1.0)
+        await it.aclose()
+        return [first, second]
+
+    t0 = time.monotonic()
+    got = asyncio.run(join())
+    assert time.monotonic() - t0 < 1.0
+    assert [e["seq"] for e in got] == [1, 2]
+    gate.set()
+    flusher.join()
