@@ -35,6 +35,7 @@ from typing import Literal
 import networkx as nx
 from shapely.geometry import LineString, Point
 from shapely.geometry.base import BaseGeometry
+from shapely.prepared import PreparedGeometry, prep
 
 from mission.actions import GlobalAction, Move, Search
 from mission.passages import Passage, passage_between
@@ -177,6 +178,11 @@ class LocalController:
         self._action_dict: dict[str, object] | None = None
         self._distance = 0.0
         self._robot: Robot | None = None
+        self._room_hint: str | None = None
+        self._point_rooms: dict[tuple[int, int, int], str] = {}
+        self._prepared: dict[str, PreparedGeometry] = {}
+        self._room_z: dict[str, float] = {}
+        self._room_box: dict[str, tuple[float, float, float, float, bool]] = {}
         self.belief = TargetBelief(target)
 
     # ------------------------------------------------------------------ public
@@ -189,7 +195,7 @@ class LocalController:
         self._distance = 0.0
         self._robot = robot
         self._action_dict = action.to_dict()
-        self._room = self.graph.room_of(_xyz(robot.pose()))
+        self._room = self.room_at(robot.pose())
         self.belief = belief
         self._switch("navigate", robot.pose(), f"global action {action.kind} {action.room}")
         try:
@@ -222,7 +228,7 @@ class LocalController:
     def _navigate(self, action: GlobalAction, robot: Robot) -> ActionOutcome:
         """rho_nav, with the switch to rho_search when a candidate appears."""
         pose = robot.pose()
-        here = self.graph.room_of(_xyz(pose))
+        here = self.room_at(pose)
         start = self.graph.nearest_location(_xyz(pose), here)
         if isinstance(action, Search) and action.room == here:
             nodes = self.graph.search_tour(action.room, start=start)
@@ -334,9 +340,9 @@ class LocalController:
         self, robot: Robot, goal: tuple[float, float], face: Sequence[float], watch_cid: str | None
     ) -> MotionResult:
         pose = robot.pose()
-        here = self.graph.room_of(_xyz(pose))
+        here = self.room_at(pose)
         z = pose.z
-        goal_room = self.graph.room_of((goal[0], goal[1], z))
+        goal_room = self.room_of_point(goal[0], goal[1], z)
         if goal_room == here and self._straight_ok(here, pose.xy, goal):
             path = [Waypoint(goal[0], goal[1], z)]
         else:
@@ -367,7 +373,7 @@ class LocalController:
         if res.status == "blocked" and not self.hooks.should_stop():
             # One recovery: back to the nearest location node, then the rest of the path.
             pose = robot.pose()
-            here = self.graph.room_of(_xyz(pose))
+            here = self.room_at(pose)
             loc = self.graph.position(self.graph.nearest_location(_xyz(pose), here))
             back = self._move([Waypoint(float(loc[0]), float(loc[1]), pose.z)], None, tick)
             if back.status == "reached":
@@ -389,7 +395,7 @@ class LocalController:
 
         def tick(pose: Pose2D) -> bool:
             self.hooks.on_tick(pose)
-            room = self.graph.room_of(_xyz(pose))
+            room = self.room_at(pose)
             if room != self._room:
                 self._room = room
                 self._entered.append(room)
@@ -413,12 +419,12 @@ class LocalController:
         self._last_obs_t = pose.t
         dets = self._bot().observe()
         self.hooks.on_detections(pose, dets)
-        here = self.graph.room_of(_xyz(pose))
+        here = self.room_at(pose)
 
         def p_detect(p: Pose2D, position: tuple[float, float, float]) -> float:
             # No evidence of absence through walls: only candidates in the robot's room, or
             # in a neighbouring room seen straight through the door between the two.
-            there = self.graph.room_of((position[0], position[1], p.z))
+            there = self.room_of_point(position[0], position[1], p.z)
             if there != here and not self.through_door(p.xy, position[:2], here, there):
                 return 0.0
             return self.sensor.p_detect(p, position)
@@ -439,6 +445,44 @@ class LocalController:
         return best.id if best is not None else None
 
     # ------------------------------------------------------------------ geometry
+    def room_at(self, pose: Pose2D) -> str:
+        """The robot's room, cached: while the robot stays inside the room it was last in,
+        that room (no flicker on shared walls, and no full lookup at every tick)."""
+        r = self._room_hint
+        if r is not None and self._in_room(r, pose.x, pose.y, pose.z):
+            return r
+        r = self.graph.room_of(_xyz(pose))
+        self._room_hint = r
+        return r
+
+    def room_of_point(self, x: float, y: float, z: float) -> str:
+        """`SceneGraph.room_of` memoised on a 5 cm grid (candidate positions repeat)."""
+        key = (round(x * 20), round(y * 20), round(z * 20))
+        hit = self._point_rooms.get(key)
+        if hit is None:
+            hit = self.graph.room_of((x, y, z))
+            if len(self._point_rooms) > 50_000:
+                self._point_rooms.clear()
+            self._point_rooms[key] = hit
+        return hit
+
+    def _in_room(self, room: str, x: float, y: float, z: float) -> bool:
+        prepared = self._prepared.get(room)
+        if prepared is None:
+            fp = self.graph.footprint(room)
+            prepared = prep(fp)
+            self._prepared[room] = prepared
+            self._room_z[room] = float(self.graph.position(f"room:{room}")[2])
+            minx, miny, maxx, maxy = fp.bounds
+            box_area = (maxx - minx) * (maxy - miny)
+            self._room_box[room] = (minx, miny, maxx, maxy, abs(fp.area - box_area) < 1e-9)
+        if abs(self._room_z[room] - z) > 0.5:
+            return False
+        minx, miny, maxx, maxy, is_box = self._room_box[room]
+        if not (minx <= x <= maxx and miny <= y <= maxy):
+            return False
+        return is_box or bool(prepared.covers(Point(x, y)))
+
     def free_area(self, room: str) -> BaseGeometry:
         """The part of a room the robot can stand in (footprint shrunk by the clearance)."""
         if room not in self._free:
@@ -450,7 +494,7 @@ class LocalController:
     def waypoints(self, nodes: Sequence[str], start: Pose2D) -> list[Waypoint]:
         """Turn a DSG node path into waypoints, passing each door through its middle."""
         out: list[Waypoint] = []
-        prev_room = self.graph.room_of(_xyz(start))
+        prev_room = self.room_at(start)
         prev_xy = start.xy
         for n in nodes:
             pos = self.graph.position(n)
@@ -514,7 +558,7 @@ class LocalController:
         candidate's room.
         """
         p = self.params
-        room = self.graph.room_of((c.mean[0], c.mean[1], pose.z))
+        room = self.room_of_point(c.mean[0], c.mean[1], pose.z)
         free = self.free_area(room)
         prob = min(max(c.p, 1e-6), 1 - 1e-6)
         entropy = -(prob * math.log(prob) + (1 - prob) * math.log(1 - prob))
@@ -545,7 +589,7 @@ class LocalController:
         """The free point nearest the object within the inspection radius (nearest the robot
         among equally near ones), or None when there is none."""
         p = self.params
-        room = self.graph.room_of((target[0], target[1], pose.z))
+        room = self.room_of_point(target[0], target[1], pose.z)
         free = self.free_area(room)
         for d in p.inspect_standoffs_m:
             pts = []

@@ -288,7 +288,7 @@ class MissionExecutor:
 
     # ------------------------------------------------------------------ hooks
     def _on_tick(self, pose: Pose2D) -> None:
-        room = self.graph.room_of((pose.x, pose.y, pose.z))
+        room = self.controller.room_at(pose)
         if room != self._pose_room:
             self._pose_room = room
             if not self._rooms_visited or self._rooms_visited[-1] != room:
@@ -343,15 +343,15 @@ class MissionExecutor:
     # ------------------------------------------------------------------ main loop
     def run(self) -> MissionTrace:
         """Execute the mission to its end and return the trace (also in `self.trace`)."""
-        wall0 = time.perf_counter()
         robot = self.robot
         pose0 = robot.pose()
-        start_room = self.graph.room_of((pose0.x, pose0.y, pose0.z))
+        start_room = self.controller.room_at(pose0)
         start_node = self.graph.nearest_location((pose0.x, pose0.y, pose0.z), start_room)
         self.trace.start_room = start_room
         self._rooms_visited = [start_room]
         self._pose_room = start_room
-        shortest = self._shortest(start_node)
+        shortest = self._shortest(start_node)  # evaluation only: not in the wall time
+        wall0 = time.perf_counter()
         if self.emit_lifecycle:
             self._emit("state", {"status": "running"})
         state = SearchState(room=start_room, belief=self.initial_belief, node=start_node)
@@ -441,12 +441,12 @@ class MissionExecutor:
         """Room evidence of one global step, through the shared `advance_state`."""
         p = self.params
         pose = self.robot.pose()
-        here = self.graph.room_of((pose.x, pose.y, pose.z))
+        here = self.controller.room_at(pose)
         entered = list(outcome.rooms_entered)
         seen_in = None
         if outcome.status == "found" and outcome.confirmed is not None:
             c = outcome.confirmed
-            seen_in = self.graph.room_of((c.mean[0], c.mean[1], pose.z))
+            seen_in = self.controller.room_of_point(c.mean[0], c.mean[1], pose.z)
         completed = outcome.status in ("completed", "found")
         # An interrupted search is no search: count only the rooms the robot entered.
         effective: GlobalAction = action if completed else Move(here)
@@ -462,7 +462,7 @@ class MissionExecutor:
             evidence[effective.room] = "searched"
         b = new.belief
         for c in outcome.rejected:
-            room = self.graph.room_of((c.mean[0], c.mean[1], pose.z))
+            room = self.controller.room_of_point(c.mean[0], c.mean[1], pose.z)
             b = update_false_alarm(b, room, p.p_detect_search)
             evidence[room] = "rejected"
         if seen_in is not None:

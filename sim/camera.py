@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mission.robot import Detection, Pose2D, wrap_angle
+from mission.robot import Detection, Pose2D
 from sim.world import SimWorld
 
 DEFAULT_CONFUSIONS: tuple[tuple[str, str, float], ...] = (
@@ -128,7 +128,8 @@ class SemanticCamera:
         eye = self._eye(pose)
         d = self._pos - eye
         r = np.linalg.norm(d[:, :2], axis=1)
-        bearing = np.array([wrap_angle(math.atan2(dy, dx) - pose.yaw) for dx, dy in d[:, :2]])
+        bearing = np.arctan2(d[:, 1], d[:, 0]) - pose.yaw
+        bearing = (bearing + np.pi) % (2 * np.pi) - np.pi
         half_fov = math.radians(p.fov_deg) / 2
         cand = np.nonzero(
             (r >= p.min_range_m) & (r <= p.max_range_m) & (np.abs(bearing) <= half_fov)

@@ -256,6 +256,7 @@ class SimWorld:
     robot_body: int = -1
     robot_visual: int = -1
     _visual_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    _placed: tuple[float, float, float, float] | None = None
     _closed: bool = False
 
     @classmethod
@@ -368,6 +369,10 @@ class SimWorld:
     # ------------------------------------------------------------------ robot placement
     def place_robot(self, pose: Pose2D) -> None:
         """Put the robot (collision cylinder and visual model) at `pose`."""
+        key = (pose.x, pose.y, pose.z, pose.yaw)
+        if key == self._placed:
+            return
+        self._placed = key
         c = self.client
         q = _quat_yaw(pose.yaw)
         c.resetBasePositionAndOrientation(
