@@ -346,10 +346,20 @@ def plot(on: StudyResult, off: StudyResult | None, path: Path) -> None:
     plt.close(fig)
 
 
-def write_outputs(on: StudyResult, off: StudyResult | None, out: Path) -> list[Path]:
+def write_outputs(
+    on: StudyResult,
+    off: StudyResult | None,
+    out: Path,
+    provenance: dict[str, Any] | None = None,
+) -> list[Path]:
+    """memory.json (every run; `provenance` says which prior / checkpoint), memory.md, .png."""
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / "memory.json", out / "memory.md", out / "memory.png"]
-    doc = {"memory": on.to_dict(), "no_memory": off.to_dict() if off is not None else None}
+    doc = {
+        "provenance": provenance or {},
+        "memory": on.to_dict(),
+        "no_memory": off.to_dict() if off is not None else None,
+    }
     paths[0].write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
     paths[1].write_text(markdown_table(on, off), encoding="utf-8")
     plot(on, off, paths[2])

@@ -204,6 +204,15 @@ def bench_memory(
             finally:
                 store.close()
     on, off = results[True], results.get(False)
-    for path in write_outputs(on, off, out):
+    provenance: dict[str, str] = {"prior": prior, "perception": perception, "site": site}
+    if prior == "rsn":
+        import hashlib
+
+        from storage.rsn_store import default_checkpoint
+
+        ckpt = default_checkpoint()
+        provenance["rsn_checkpoint"] = str(ckpt)
+        provenance["rsn_checkpoint_sha256"] = hashlib.sha256(ckpt.read_bytes()).hexdigest()
+    for path in write_outputs(on, off, out, provenance):
         _err.print(f"wrote {path}")
     typer.echo(markdown_table(on, off))
