@@ -48,6 +48,7 @@ METHOD_TITLES = {
     "semantic_utility": "Semantic Utility",
     "llm": "LLM Planner",
     "room_coverage": "*Room Coverage*",
+    "room_visit": "*Room Visit*",
     "random": "*Random*",
     "oracle": "Oracle (reference)",
 }
