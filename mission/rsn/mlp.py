@@ -19,11 +19,12 @@ class TrainParams:
     """Training hyper-parameters; the defaults produced the shipped checkpoint."""
 
     hidden: tuple[int, ...] = HIDDEN
-    epochs: int = 800
+    epochs: int = 1500
     lr: float = 2e-3
     weight_decay: float = 1e-4
     dropout: float = 0.1
     noise_std: float = 0.02
+    visible_weight: float = 1.0
     seed: int = 0
 
 
@@ -87,6 +88,10 @@ def _train(x: np.ndarray, y: np.ndarray, params: TrainParams) -> MlpWeights:
             if params.dropout > 0:
                 mods.append(torch.nn.Dropout(params.dropout))
     net = torch.nn.Sequential(*mods)
+    # Squared error per output; p_visible (the last column) can weigh more than one room type.
+    w_out = torch.ones(yt.shape[1])
+    w_out[-1] = params.visible_weight
+    w_out = w_out * (yt.shape[1] / w_out.sum())
     opt = torch.optim.Adam(net.parameters(), lr=params.lr, weight_decay=params.weight_decay)
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(params.seed)
@@ -97,7 +102,7 @@ def _train(x: np.ndarray, y: np.ndarray, params: TrainParams) -> MlpWeights:
                 noise = torch.randn(xt.shape, generator=gen) * params.noise_std
                 xin = torch.nn.functional.normalize(xt + noise, dim=1)
             opt.zero_grad()
-            loss = torch.nn.functional.mse_loss(torch.sigmoid(net(xin)), yt)
+            loss = (((torch.sigmoid(net(xin)) - yt) ** 2) * w_out).mean()
             loss.backward()
             opt.step()
     net.eval()

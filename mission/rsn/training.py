@@ -128,6 +128,29 @@ def mean_baseline(train: Sequence[ObjectRecord], heldout: Sequence[ObjectRecord]
     )
 
 
+def knn_baseline(
+    encoder: TextEncoder,
+    train: Sequence[ObjectRecord],
+    heldout: Sequence[ObjectRecord],
+    k: int = 3,
+) -> EvalRow:
+    """Similarity-weighted mean of the k nearest training objects (no MLP): a strong baseline."""
+    x, xh = encode_objects(encoder, train), encode_objects(encoder, heldout)
+    y, yh = targets(train), targets(heldout)
+    sims = xh @ x.T
+    idx = np.argsort(-sims, axis=1)[:, :k]
+    w = np.maximum(np.take_along_axis(sims, idx, axis=1), 0.0) + 1e-6
+    pred = (y[idx] * w[..., None]).sum(axis=1) / w.sum(axis=1, keepdims=True)
+    return EvalRow(
+        model=f"{k}-NN on {encoder.name} embeddings (no MLP)",
+        encoder_params=encoder.n_params,
+        mlp_params=0,
+        mse=mse(pred, yh),
+        mse_rooms=mse(pred[:, :N_ROOM_TYPES], yh[:, :N_ROOM_TYPES]),
+        mse_visible=mse(pred[:, N_ROOM_TYPES], yh[:, N_ROOM_TYPES]),
+    )
+
+
 @dataclass(frozen=True)
 class LabelMappingRow:
     mapper: str

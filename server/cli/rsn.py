@@ -17,7 +17,7 @@ app = typer.Typer(
     help="Relational Semantic Network: where objects usually are (paper V.B, Appendix C).",
     no_args_is_help=True,
 )
-_out = Console(soft_wrap=True)
+_out = Console(soft_wrap=True, width=None if sys.stdout.isatty() else 160)
 _err = Console(stderr=True, soft_wrap=True)
 
 PAPER_TABLE = (
@@ -155,7 +155,7 @@ def predict(
 @app.command()
 def train(
     seed: int = typer.Option(0, "--seed", help="Random seed (same seed, same weights)."),
-    epochs: int = typer.Option(800, "--epochs", min=1, help="Full-batch training epochs."),
+    epochs: int = typer.Option(1500, "--epochs", min=1, help="Full-batch training epochs."),
     out: Path | None = typer.Option(
         None, "--out", help="Checkpoint to write (default: the shipped mission/rsn/data one)."
     ),
@@ -182,7 +182,7 @@ def train(
         tr, ho = load_dataset(train_set), load_dataset(heldout_set)
     except (FileNotFoundError, DatasetError) as exc:
         _fail(str(exc), 2)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     try:
         enc = load_encoder()
     except RsnUnavailable as exc:
@@ -201,6 +201,7 @@ def train(
         "mlp_params": row.mlp_params,
         "label_mapping": [m.as_dict() for m in mapping],
         "train_seconds": round(time.perf_counter() - t0, 2),
+        "train_cpu_seconds": round(time.process_time() - c0, 2),
     }
     save_checkpoint(
         path,
@@ -219,7 +220,8 @@ def train(
     _out.print(
         f"wrote {path} ({path.stat().st_size // 1024} KiB): held-out MSE {row.mse:.4f}, "
         f"{row.mlp_params} MLP parameters, label mapper '{best.mapper}' "
-        f"(top-1 {best.top1_accuracy:.2f}), {info['train_seconds']} s"
+        f"(top-1 {best.top1_accuracy:.2f}), {info['train_seconds']} s wall, "
+        f"{info['train_cpu_seconds']} s CPU"
     )
 
 
@@ -234,7 +236,13 @@ def eval_(
     """Appendix C table: held-out MSE and parameters per offline encoder, plus baselines."""
     from mission.rsn.encoder import CharTrigramEncoder
     from mission.rsn.mlp import TrainParams
-    from mission.rsn.training import evaluate, fit, label_mapping_report, mean_baseline
+    from mission.rsn.training import (
+        evaluate,
+        fit,
+        knn_baseline,
+        label_mapping_report,
+        mean_baseline,
+    )
     from storage.rsn_store import (
         ENCODER_NAME,
         RsnUnavailable,
@@ -268,6 +276,7 @@ def eval_(
             params=TrainParams(),
         )
         mapping = label_mapping_report(enc, fitted, ho)
+    rows.append(knn_baseline(enc, tr, ho))
     rows.append(mean_baseline(tr, ho))
     if json_out:
         _out.print_json(
@@ -369,10 +378,15 @@ def distill(
         for i in range(0, len(todo), batch_size):
             batch = todo[i : i + batch_size]
             messages = distill_messages(batch)
+            recs = None
             for attempt in range(retries + 1):
                 try:
                     answer = chat(messages)
-                    new += parse_distill_answer(answer, batch)
+                except LlmError as exc:
+                    _err.print(f"batch {batch}: endpoint error ({exc})")
+                    break
+                try:
+                    recs = parse_distill_answer(answer, batch)
                     break
                 except DatasetError as exc:
                     _err.print(f"batch {batch}: bad answer ({exc}), attempt {attempt + 1}")
@@ -381,15 +395,10 @@ def distill(
                         {"role": "assistant", "content": answer},
                         {"role": "user", "content": f"Invalid answer: {exc}. Answer again."},
                     ]
-                except LlmError as exc:
-                    _err.print(f"batch {batch}: endpoint error ({exc})")
-                    break
+            if recs is None:
+                failed += batch
             else:
-                failed += batch
-                prog.advance(task, len(batch))
-                continue
-            if len(new) < i + len(batch) - len(failed):
-                failed += batch
+                new += recs
             prog.advance(task, len(batch))
     tmp = out.with_name(out.name + ".tmp")
     tmp.write_text(to_jsonl([*existing, *new]), encoding="utf-8")
