@@ -55,7 +55,7 @@ def test_plan_json_with_table_prior(tmp_path: Path) -> None:
         {
             "fire extinguisher": {
                 "kitchen": [0.9, 0.7],
-                "corridor 2.01": [0.2, 0.7],
+                "corridor 2.01": [0.02, 0.7],
                 "office": [0.05, 0.5],
             }
         },
