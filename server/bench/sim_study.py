@@ -12,14 +12,15 @@ only in the global policy:
 
 The study runs every method from every start room with several seeds (camera noise) and
 writes `runs.jsonl` (one line per run), `summary.json`, `summary.md`, `spl_boxplot.png` (SPL
-per start room and method) and `distance_over_time.png` (distance travelled against
-mission time, every run).
+per start room and method) and `distance_over_time.png` (every run against mission time:
+distance travelled, and straight-line distance to the nearest true instance).
 """
 
 from __future__ import annotations
 
 import json
 import logging
+import math
 import statistics
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -63,6 +64,7 @@ class StudyRun:
     rooms_visited: list[str]
     reason: str
     distance_over_time: list[tuple[float, float]]
+    distance_to_target: list[tuple[float, float]]
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -99,7 +101,7 @@ def run_study(
 
     `mdp` sets SEEK's MDP parameters (default `MdpParams()`).
     """
-    from mission.planners import PlannerContext
+    from mission.planners import PlannerContext, normalize_label
     from mission.scene_graph import SceneGraph
     from sim.session import run_sim_mission
 
@@ -111,6 +113,8 @@ def run_study(
     if missing:
         raise ValueError(f"unknown start room(s) {missing}")
     graph = SceneGraph.from_site(site)
+    want = normalize_label(target)
+    instances = [o.position[:2] for o in site.objects if normalize_label(o.label) == want]
     runs: list[StudyRun] = []
     for room in start_rooms:
         for method in methods:
@@ -141,6 +145,7 @@ def run_study(
                     rooms_visited=r.rooms_visited,
                     reason=r.reason,
                     distance_over_time=tr.distance_over_time(),
+                    distance_to_target=_distance_to_target(tr.poses, instances),
                 )
                 runs.append(run)
                 if on_run is not None:
@@ -233,8 +238,22 @@ def plot_spl_box(runs: Sequence[StudyRun], path: Path) -> None:
     plt.close(fig)
 
 
+def _distance_to_target(
+    poses: Sequence[tuple[float, float, float, float, float, str]],
+    instances: Sequence[Sequence[float]],
+) -> list[tuple[float, float]]:
+    """(mission time, straight-line distance to the nearest true instance) per pose."""
+    if not instances:
+        return []
+    return [
+        (t, min(math.hypot(x - p[0], y - p[1]) for p in instances))
+        for t, x, y, _z, _yaw, _room in poses
+    ]
+
+
 def plot_distance_over_time(runs: Sequence[StudyRun], path: Path) -> None:
-    """Distance travelled against mission time for every run, coloured by method."""
+    """Two panels against mission time, every run coloured by method: distance travelled,
+    and straight-line distance to the nearest true instance."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -242,29 +261,35 @@ def plot_distance_over_time(runs: Sequence[StudyRun], path: Path) -> None:
 
     methods = list(dict.fromkeys(r.method for r in runs))
     colours = ["tab:blue", "tab:orange", "tab:green", "tab:red"]
-    fig, ax = plt.subplots(figsize=(7.0, 4.0))
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11.0, 4.0))
     # Later methods first, so the first (SEEK) is drawn on top.
     for k, m in reversed(list(enumerate(methods))):
         first = True
         for r in runs:
             if r.method != m or not r.distance_over_time:
                 continue
+            kw = {"color": colours[k % len(colours)], "alpha": 0.6, "lw": 1.2, "zorder": 10 - k}
             step = max(1, len(r.distance_over_time) // 400)
             ts = [t for t, _ in r.distance_over_time[::step]]
-            ds = [d for _, d in r.distance_over_time[::step]]
             ax.plot(
                 ts,
-                ds,
-                color=colours[k % len(colours)],
-                alpha=0.5,
-                lw=1.0,
+                [d for _, d in r.distance_over_time[::step]],
+                **kw,
                 label=m.upper() if first else None,
             )
+            if r.distance_to_target:
+                ts2 = [t for t, _ in r.distance_to_target[::step]]
+                ax2.plot(ts2, [d for _, d in r.distance_to_target[::step]], **kw)
             first = False
     ax.set_xlabel("mission time (s)")
     ax.set_ylabel("distance travelled (m)")
-    ax.set_title("Distance over time (every run)")
-    ax.legend()
+    ax.set_title("Distance travelled")
+    handles, labels = ax.get_legend_handles_labels()
+    order = sorted(range(len(labels)), key=lambda i: [m.upper() for m in methods].index(labels[i]))
+    ax.legend([handles[i] for i in order], [labels[i] for i in order])
+    ax2.set_xlabel("mission time (s)")
+    ax2.set_ylabel("distance to nearest target (m)")
+    ax2.set_title("Straight-line distance to the nearest target")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
