@@ -137,6 +137,7 @@ class SceneGraph:
                 label=room.label,
                 position=(c.x, c.y, f.elevation),
                 floor=f.id,
+                height=f.height,
                 footprint=[list(p) for p in fp.exterior.coords[:-1]],
             )
             g.add_edge(floor_node(f.id), rn, kind="parent")
@@ -254,14 +255,22 @@ class SceneGraph:
 
     # -- geometry queries ---------------------------------------------------------
     def room_of(self, position: Sequence[float] | np.ndarray) -> str:
-        """The room of a pose: the room containing it on the nearest floor, else the nearest."""
+        """The room of a pose: the room containing it on its storey, else the nearest there."""
         p = np.asarray(position, dtype=float)
         z = p[2] if p.shape[0] > 2 else None
         candidates = self._rooms
         if z is not None:
-            zs = {r: self.graph.nodes[room_node(r)]["position"][2] for r in self._rooms}
-            best_dz = min(abs(zs[r] - z) for r in self._rooms)
-            candidates = [r for r in self._rooms if abs(zs[r] - z) <= best_dz + 0.5]
+            # The storey whose [elevation, elevation + height) holds z; below every floor,
+            # the lowest; above, the highest floor at or below z.
+            zs = {r: float(self.graph.nodes[room_node(r)]["position"][2]) for r in self._rooms}
+            hs = {r: float(self.graph.nodes[room_node(r)].get("height", 2.8)) for r in self._rooms}
+            within = [r for r in self._rooms if zs[r] - 1e-6 <= z < zs[r] + hs[r]]
+            if within:
+                candidates = within
+            else:
+                below = [zs[r] for r in self._rooms if zs[r] <= z]
+                level = max(below) if below else min(zs.values())
+                candidates = [r for r in self._rooms if abs(zs[r] - level) < 1e-6]
         pt = Point(float(p[0]), float(p[1]))
         inside = [r for r in candidates if self._prepared[r].covers(pt)]
         if len(inside) == 1:

@@ -187,3 +187,30 @@ def test_sampling_geometry_invariants(w: float, h: float, spacing: float) -> Non
     for n in locs:
         x, y, _ = g.position(n)
         assert 0.0 <= x <= w and 0.0 <= y <= h
+
+
+def test_room_of_uses_the_storey_not_the_nearest_elevation() -> None:
+    """An object 2.6 m up on floor 1 (3 m storeys) is on floor 1, not floor 2."""
+    d = {
+        "schema": "seek.site/v1",
+        "name": "two floors",
+        "floors": [
+            {"id": "F1", "elevation": 0.0, "height": 3.0},
+            {"id": "F2", "elevation": 3.0, "height": 3.0},
+        ],
+        "rooms": [
+            {
+                "id": "a",
+                "label": "hall",
+                "floor": "F1",
+                "polygon": [[0, 0], [4, 0], [4, 4], [0, 4]],
+            },
+            {"id": "b", "label": "lab", "floor": "F2", "polygon": [[0, 0], [4, 0], [4, 4], [0, 4]]},
+        ],
+        "connections": [{"rooms": ["a", "b"], "length": 6.0}],
+    }
+    g = SceneGraph.from_site(site_from_dict(d))
+    assert g.room_of((1.0, 1.0, 2.6)) == "a"
+    assert g.room_of((1.0, 1.0, 3.2)) == "b"
+    assert g.room_of((1.0, 1.0, 9.0)) == "b"
+    assert g.room_of((1.0, 1.0, -1.0)) == "a"
