@@ -408,3 +408,44 @@ def test_mission_cancel_and_restart_on_both_backends(live: Any, db_url: str) -> 
     with again.client("viewer") as c:
         statuses = {m["id"]: m["status"] for m in c.get("/api/missions").json()}
     assert statuses == {done["id"]: "succeeded", a["id"]: "cancelled", b["id"]: "interrupted"}
+
+
+def test_cors_is_off_by_default_and_configurable(live: Any) -> None:
+    preflight = {
+        "Origin": "https://ops.example",
+        "Access-Control-Request-Method": "POST",
+        "Access-Control-Request-Headers": "authorization,content-type",
+    }
+    off = live(mission_body=scripted_body())
+    r = httpx.options(off.url + "/api/missions", headers=preflight)
+    assert "access-control-allow-origin" not in r.headers
+    on = live(mission_body=scripted_body(), cors_origins=["https://ops.example"])
+    r = httpx.options(on.url + "/api/missions", headers=preflight)
+    assert r.headers.get("access-control-allow-origin") == "https://ops.example"
+    r = httpx.options(on.url + "/api/missions", headers={**preflight, "Origin": "https://evil"})
+    assert r.headers.get("access-control-allow-origin") is None
+
+
+def test_settings_from_environment(monkeypatch: pytest.MonkeyPatch) -> None:
+    from server.settings import Settings
+
+    monkeypatch.setenv("SEEK_PORT", "9001")
+    monkeypatch.setenv("SEEK_CORS_ORIGINS", "https://a.example, https://b.example")
+    monkeypatch.setenv("SEEK_MISSION_PACE", "4")
+    monkeypatch.setenv("SEEK_ADMIN_TOKEN", "seek_env_admin")
+    s = Settings()
+    assert s.port == 9001 and s.mission_pace == 4.0
+    assert s.cors_origins == ["https://a.example", "https://b.example"]
+    assert s.admin_token is not None and s.admin_token.get_secret_value() == "seek_env_admin"
+    assert "seek_env_admin" not in repr(s)
+    monkeypatch.setenv("SEEK_MAX_CONCURRENT_MISSIONS", "0")
+    with pytest.raises(ValueError):
+        Settings()
+
+
+def test_admin_token_from_settings_is_accepted(live: Any) -> None:
+    srv = live(mission_body=scripted_body(), admin_token="seek_env_admin_token")
+    h = {"Authorization": "Bearer seek_env_admin_token"}
+    assert httpx.post(srv.url + "/api/sites", json=three_room_dict(), headers=h).status_code == 201
+    h = {"Authorization": "Bearer seek_env_admin_tokeX"}
+    assert httpx.get(srv.url + "/api/sites", headers=h).status_code == 401
