@@ -17,6 +17,7 @@ import logging
 import threading
 import time
 import uuid
+from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
@@ -26,6 +27,9 @@ from console.scene import SceneView, dsg_objects, layout_from_site, site_doc
 from console.state import EventError, MissionView
 
 log = logging.getLogger(__name__)
+
+STATUS_EVERY_S = 0.5
+DRAW_EVERY_S = 0.1
 
 
 class Console:
@@ -62,7 +66,13 @@ class Console:
         self.replay_index = 0
         self.replay_playing = False
         self._replay_thread: threading.Thread | None = None
+        self._pending: set[str] = set()
+        self.pose_draw_lag_s: deque[float] = deque(maxlen=2000)
+        self._draw_wake = threading.Event()
         self._stop = threading.Event()
+        self._drawer = threading.Thread(
+            target=self._draw_loop, name="seek-console-draw", daemon=True
+        )
         self._poller = threading.Thread(
             target=self._poll_loop, name="seek-console-poll", daemon=True
         )
@@ -75,6 +85,7 @@ class Console:
 
     def start(self) -> Console:
         self._poller.start()
+        self._drawer.start()
         return self
 
     def stop(self) -> None:
@@ -82,8 +93,10 @@ class Console:
         self.replay_playing = False
         if self.stream is not None:
             self.stream.stop()
-        if self._poller.is_alive():
-            self._poller.join(timeout=5.0)
+        self._draw_wake.set()
+        for thread in (self._poller, self._drawer):
+            if thread.is_alive():
+                thread.join(timeout=5.0)
         self.viser.stop()
         self.client.close()
 
@@ -243,6 +256,7 @@ class Console:
         with self.lock:
             self.view.reset(mission_id)
             self.view.target = mission.get("target")
+            self._pending = set()
             self.scene.clear_mission()
             self._refresh_status()
         stream = EventStream(
@@ -267,8 +281,31 @@ class Console:
                 log.warning("bad event from server: %s", exc)
                 return
             if changed:
-                self.scene.draw(self.view, changed)
-                self._refresh_status()
+                self._pending |= changed
+                self._draw_wake.set()
+
+    def _draw_loop(self) -> None:
+        """Draw what changed, at most every DRAW_EVERY_S: the server may send poses faster
+        than a browser can render them (30 Hz at pace 3), and viser would queue every one.
+        Only the latest state is drawn, so the view never lags behind by more than a tick."""
+        last_status = 0.0
+        while not self._stop.is_set():
+            if not self._draw_wake.wait(0.5):
+                continue
+            self._draw_wake.clear()
+            with self.lock:
+                changed, self._pending = self._pending, set()
+                if changed and self.stream_state != "replay":
+                    self.scene.draw(self.view, changed)
+                    if "pose" in changed and self.view.pose is not None:
+                        # Server publish time -> handed to viser (seconds), for diagnostics.
+                        self.pose_draw_lag_s.append(time.time() - self.view.pose.t)
+                    now = time.monotonic()
+                    # Pose-only changes refresh the status text at most every STATUS_EVERY_S.
+                    if changed != {"pose"} or now - last_status >= STATUS_EVERY_S:
+                        last_status = now
+                        self._refresh_status()
+            self._stop.wait(DRAW_EVERY_S)
 
     def _on_stream_state(self, mission_id: str, state: StreamState, detail: str) -> None:
         with self.lock:

@@ -63,9 +63,13 @@ class ServerClient:
     def close(self) -> None:
         self._http.close()
 
-    def _request(self, method: str, path: str, **kwargs: Any) -> Any:
+    def _request(
+        self, method: str, path: str, headers: dict[str, str] | None = None, **kwargs: Any
+    ) -> Any:
         try:
-            resp = self._http.request(method, path, headers=self.headers(), **kwargs)
+            resp = self._http.request(
+                method, path, headers={**self.headers(), **(headers or {})}, **kwargs
+            )
         except httpx.HTTPError as exc:
             raise ServerError(0, f"server {self.base_url} unreachable: {exc}") from exc
         if resp.status_code >= 400:

@@ -26,7 +26,7 @@ import shapely
 import shapely.ops
 from shapely.geometry import LineString, Point, Polygon
 
-from console.state import DetectionView, MissionView, PolicyAction, Pose
+from console.state import DetectionView, MissionView, PolicyAction
 
 if TYPE_CHECKING:
     import viser
@@ -392,23 +392,15 @@ def polyline_segments(points: list[tuple[float, float, float]]) -> np.ndarray:
 
 
 def route_points(
-    layout: SiteLayout, route: list[str], pose: Pose | None
+    layout: SiteLayout, route: list[str], room: str | None
 ) -> list[tuple[float, float, float]]:
-    """The current plan's route: from the robot (when known) through the route's rooms."""
+    """The current plan's route through room centres, from the robot's room when known."""
+    rooms = ([room] if room in layout.rooms else []) + [r for r in route if r in layout.rooms]
     pts: list[tuple[float, float, float]] = []
-    if pose is not None:
-        pts.append(
-            (
-                pose.x,
-                pose.y,
-                (layout.rooms[pose.room].z if pose.room in layout.rooms else pose.z) + ROUTE_Z_M,
-            )
-        )
-    for r in route:
-        if r in layout.rooms:
-            p = layout.room_point(r, ROUTE_Z_M)
-            if not pts or math.dist(pts[-1], p) > 1e-6:
-                pts.append(p)
+    for r in rooms:
+        p = layout.room_point(r, ROUTE_Z_M)
+        if not pts or math.dist(pts[-1], p) > 1e-6:
+            pts.append(p)
     return pts
 
 
@@ -476,6 +468,7 @@ class SceneView:
         self._robot: Any = None
         self._trail_len = 0
         self._trail_drawn_at = 0.0
+        self._route_room: str | None = None
         self.pose_applied_at: float | None = None  # wall clock of the last pose drawn
 
     # --- building ---------------------------------------------------------------------
@@ -543,20 +536,35 @@ class SceneView:
                     side="double",
                     cast_shadow=False,
                 )
-            for k, door in enumerate(layout.doors):
-                scene.add_box(
-                    f"/building/doors/{k}",
+            if layout.doors:
+                # One mesh for all door markers: fewer draw calls for software WebGL.
+                parts = [
+                    prism_mesh(
+                        [
+                            (d.position[0] - 0.15, d.position[1] - 0.15),
+                            (d.position[0] + 0.15, d.position[1] - 0.15),
+                            (d.position[0] + 0.15, d.position[1] + 0.15),
+                            (d.position[0] - 0.15, d.position[1] + 0.15),
+                        ],
+                        d.position[2] + ROOM_SLAB_M,
+                        0.03,
+                    )
+                    for d in layout.doors
+                ]
+                offsets = np.cumsum([0] + [len(v) for v, _ in parts[:-1]])
+                scene.add_mesh_simple(
+                    "/building/doors",
+                    np.concatenate([v for v, _ in parts]),
+                    np.concatenate(
+                        [f + o for (_, f), o in zip(parts, offsets, strict=True)]
+                    ).astype(np.uint32),
                     color=(120, 80, 40),
-                    dimensions=(0.25, 0.25, 0.03),
-                    position=(
-                        door.position[0],
-                        door.position[1],
-                        door.position[2] + ROOM_SLAB_M + 0.02,
-                    ),
+                    flat_shading=True,
                     cast_shadow=False,
                 )
             self.draw_objects(objects)
             scene.set_up_direction("+z")
+            scene.configure_default_lights(cast_shadow=False)
 
     @staticmethod
     def _label_text(room: RoomShape, p: float | None) -> str:
@@ -612,7 +620,9 @@ class SceneView:
                 self._draw_belief(view.belief)
             if full or "policy" in changed:
                 self._draw_policy(view)
-            if full or "policy" in changed or "pose" in changed:
+            room = view.pose.room if view.pose is not None else None
+            if full or "policy" in changed or room != self._route_room:
+                self._route_room = room
                 self._draw_route(view)
             if full or "pose" in changed:
                 self._draw_pose(view, force_trail=full)
@@ -663,7 +673,9 @@ class SceneView:
     def _draw_route(self, view: MissionView) -> None:
         assert self.layout is not None
         scene = self.server.scene
-        pts = route_points(self.layout, view.route, view.pose)
+        pts = route_points(
+            self.layout, view.route, view.pose.room if view.pose is not None else None
+        )
         seg = polyline_segments(pts)
         if len(seg):
             scene.add_line_segments("/policy/route", seg, ROUTE_COLOR, thickness=0.12)

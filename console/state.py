@@ -99,6 +99,7 @@ class MissionView:
     detections: dict[str, DetectionView] = field(default_factory=dict)
     controller_state: str | None = None
     controller_action: dict[str, Any] = field(default_factory=dict)
+    controller_reason: str | None = None
     result: dict[str, Any] | None = None
     events_applied: int = 0
     stream: StreamStatus = "idle"
@@ -245,6 +246,8 @@ class MissionView:
         self.controller_state = state
         action = payload.get("action") or {}
         self.controller_action = action if isinstance(action, dict) else {"value": action}
+        reason = payload.get("reason")
+        self.controller_reason = str(reason) if reason else None
         return {"controller"}
 
     def _on_result(self, payload: dict[str, Any], t: float) -> set[Aspect]:
@@ -267,6 +270,8 @@ class MissionView:
             kind = act.get("kind") if isinstance(act, dict) else None
             detail = f" ({kind} {where})" if kind and where else ""
             lines.append(f"controller: **{self.controller_state}**{detail}")
+            if self.controller_reason:
+                lines.append(f"why: {self.controller_reason}")
         if self.pose is not None:
             yaw_deg = math.degrees(self.pose.yaw)
             lines.append(

@@ -25,7 +25,7 @@ from console.scene import (
     walls_mesh,
     yaw_wxyz,
 )
-from console.state import PolicyAction, Pose
+from console.state import PolicyAction
 from tests.support import three_room_dict
 
 DEMO = Path(__file__).resolve().parents[2] / "storage" / "sites" / "demo-office.json"
@@ -130,14 +130,15 @@ def test_policy_arrows_and_search_rings():
     assert start[0] > end[0] and 8.0 < end[0] < 12.0 and 8.0 < start[0] <= 12.0
 
 
-def test_route_starts_at_the_robot():
+def test_route_starts_in_the_robots_room():
     layout = layout_from_site(three_room_dict())
-    pose = Pose(12.5, 1.0, 0.0, 0.0, "r-office", 0.0)
-    pts = route_points(layout, ["r-office", "r-hall", "r-kitchen"], pose)
-    assert pts[0][:2] == (12.5, 1.0)
-    assert [p[:2] for p in pts[1:]] == [
+    pts = route_points(layout, ["r-hall", "r-kitchen"], "r-office")
+    assert [p[:2] for p in pts] == [
         layout.rooms[r].centroid for r in ("r-office", "r-hall", "r-kitchen")
     ]
+    # The route's own first room is not repeated; unknown rooms are left out.
+    pts = route_points(layout, ["r-office", "r-nowhere", "r-hall"], "r-office")
+    assert len(pts) == 2
 
 
 def test_ring_fov_and_yaw_shapes():
