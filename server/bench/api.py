@@ -1,6 +1,7 @@
 """API latency under load: `POST /api/missions` and `GET /api/missions/{id}` with N clients.
 
     python -m server.bench.api [--clients 50] [--requests 20] [--pace 1] [--db URL] [--json]
+    python -m server.bench.api --sustained 16 [--pace 1]
 
 Starts `seek serve` in a subprocess (its own process, so the load generator does not share
 its interpreter), on a fresh SQLite database (or `--db`) with the three-room test site,
@@ -175,6 +176,48 @@ async def load(base: str, token: str, site_id: int, clients: int, rounds: int) -
     }
 
 
+def sustained(base: str, token: str, site_id: int, missions: int) -> dict[str, Any]:
+    """Start `missions` missions at once; poll the API from one client until all end.
+
+    Reports how many executed at once, each mission's real-time factor (mission time /
+    wall time: at pace 1 a mission that kept up is at 1.0) and the API latency meanwhile.
+    """
+    h = {"Authorization": f"Bearer {token}"}
+    with httpx.Client(base_url=base, headers=h, timeout=60) as c:
+        c.get(f"/api/sites/{site_id}/belief", params={"target": "fire extinguisher"})
+        ids = []
+        for k in range(missions):
+            body = {"site_id": site_id, "target": "fire extinguisher",
+                    "start": {"room": "r-office"}, "seed": k}  # fmt: skip
+            r = c.post("/api/missions", json=body)
+            ids.append(r.json()["id"])
+        lat: list[float] = []
+        most = 0
+        t0 = time.perf_counter()
+        while True:
+            t = time.perf_counter()
+            most = max(most, int(c.get("/health").json()["missions_executing"]))
+            lat.append(time.perf_counter() - t)
+            t = time.perf_counter()
+            rows = [c.get(f"/api/missions/{i}").json() for i in ids]
+            lat.append((time.perf_counter() - t) / len(ids))
+            if all(m["status"] not in ("queued", "running") for m in rows):
+                break
+            time.sleep(0.1)
+        wall = time.perf_counter() - t0
+    factors = sorted(float(m["result"].get("real_time_factor") or 0.0) for m in rows)
+    return {
+        "missions": missions,
+        "most_missions_executing": most,
+        "statuses": {s: sum(m["status"] == s for m in rows) for s in {m["status"] for m in rows}},
+        "real_time_factor_min": round(factors[0], 3),
+        "real_time_factor_median": round(statistics.median(factors), 3),
+        "wall_s": round(wall, 1),
+        "api_while_running": _summary(lat),
+        "errors": {},
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--clients", type=int, default=50, help="Concurrent clients (default 50).")
@@ -183,6 +226,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--max-missions", type=int, default=8, help="Missions executed at once.")
     ap.add_argument("--db", default=None, help="Database URL (default: a fresh SQLite file).")
     ap.add_argument("--json", action="store_true", help="Print the result as JSON only.")
+    ap.add_argument(
+        "--sustained",
+        type=int,
+        default=0,
+        metavar="N",
+        help="Instead of the latency run: start N missions at once (max-missions = N) and "
+        "report their real-time factors and the API latency meanwhile.",
+    )
     args = ap.parse_args(argv)
     if args.clients < 1 or args.requests < 1:
         ap.error("--clients and --requests must be >= 1")
@@ -192,13 +243,17 @@ def main(argv: list[str] | None = None) -> int:
     db = args.db or f"sqlite:///{tmp / 'bench.db'}"
     token = "seek_bench_" + os.urandom(16).hex()
     port = _free_port()
-    proc = start_server(db, port, site, token, tmp, args.pace, args.max_missions)
+    max_missions = args.sustained if args.sustained > 0 else args.max_missions
+    proc = start_server(db, port, site, token, tmp, args.pace, max_missions)
     try:
         base = f"http://127.0.0.1:{port}"
         sites = httpx.get(f"{base}/api/sites", headers={"Authorization": f"Bearer {token}"})
         site_id = int(sites.json()[0]["id"])
         cpu0 = _cpu_seconds(proc.pid)
-        result = asyncio.run(load(base, token, site_id, args.clients, args.requests))
+        if args.sustained > 0:
+            result = sustained(base, token, site_id, args.sustained)
+        else:
+            result = asyncio.run(load(base, token, site_id, args.clients, args.requests))
         cpu1 = _cpu_seconds(proc.pid)
         result.update(
             {
