@@ -106,8 +106,12 @@ class SimRobot:
                 if self._stop.is_set():
                     return result("stopped", "stop requested")
                 dx, dy = wp.x - self._pose.x, wp.y - self._pose.y
+                dz = wp.z - self._pose.z
                 dist = math.hypot(dx, dy)
-                if dist <= m.waypoint_tolerance_m:
+                if math.hypot(dist, dz) <= m.waypoint_tolerance_m:
+                    if dz:  # snap onto the waypoint's floor height
+                        p = self._pose
+                        self._pose = Pose2D(p.x, p.y, p.yaw, wp.z, p.t)
                     break
                 moved = self._tick_towards(wp, dist)
                 if moved:
@@ -140,6 +144,12 @@ class SimRobot:
         m = self.motion
         p = self._pose
         dx, dy = wp.x - p.x, wp.y - p.y
+        if dist <= m.waypoint_tolerance_m:
+            # Straight up or down (stairs or an elevator drawn as a portal): no turning.
+            dz = wp.z - p.z
+            step = min(m.speed_mps * m.tick_s, abs(dz))
+            self._advance(p.x, p.y, p.z + math.copysign(step, dz), p.yaw, step)
+            return True
         desired = math.atan2(dy, dx)
         err = wrap_angle(desired - p.yaw)
         turn = max(-self._max_turn(), min(self._max_turn(), err))

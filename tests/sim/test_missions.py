@@ -179,3 +179,46 @@ def test_cli_sim_run_rejects_bad_input(tmp_path: Path) -> None:
         timeout=60,
     )
     assert out.returncode == 1 and "not valid JSON" in out.stderr
+
+
+def test_mission_across_floors_through_stairs() -> None:
+    from mission.site import site_from_dict
+
+    d = {
+        "schema": "seek.site/v1",
+        "name": "two floors",
+        "floors": [
+            {"id": "F1", "elevation": 0.0, "height": 3.0},
+            {"id": "F2", "elevation": 3.0, "height": 3.0},
+        ],
+        "rooms": [
+            {
+                "id": "r-hall",
+                "label": "corridor",
+                "floor": "F1",
+                "polygon": [[0, 0], [8, 0], [8, 4], [0, 4]],
+            },
+            {
+                "id": "r-kitchen",
+                "label": "kitchen",
+                "floor": "F2",
+                "polygon": [[0, 0], [8, 0], [8, 4], [0, 4]],
+            },
+        ],
+        "connections": [{"rooms": ["r-hall", "r-kitchen"], "length": 8.0, "kind": "stairs"}],
+        "objects": [
+            {
+                "id": "fe",
+                "label": TARGET,
+                "room": "r-kitchen",
+                "position": [7.0, 3.5, 3.4],
+                "size": [0.2, 0.2, 0.6],
+            }
+        ],
+    }
+    site = site_from_dict(d)
+    tr = run_sim_mission(site, TARGET, prior_fn, start_room="r-hall", seed=0)
+    r = tr.result
+    assert r is not None and r.success, r.reason
+    assert r.rooms_visited == ["r-hall", "r-kitchen"]
+    assert tr.poses[-1][3] == pytest.approx(3.0)  # the robot ends on the upper floor
