@@ -28,6 +28,8 @@ log = logging.getLogger(__name__)
 
 DEFAULT_DATA_DIR = "~/.local/share/seek"
 SQLITE_BUSY_TIMEOUT_MS = 30_000
+MIGRATION_LOCK_ID = 0x5EE4_0001
+"""PostgreSQL advisory lock key held while migrating."""
 WRITER_OPTION = "seek_writer"
 """Execution option: a connection with this option set starts its SQLite transaction with
 `BEGIN IMMEDIATE` (take the write lock up front)."""
@@ -140,7 +142,11 @@ def upgrade(url: str | None = None, revision: str = "head") -> str:
     engine = make_engine(resolved)
     try:
         cfg = alembic_config(resolved)
-        with engine.begin() as connection:
+        # Two processes may migrate the same fresh database at once (a server and a CLI):
+        # SQLite takes its write lock at BEGIN IMMEDIATE, PostgreSQL an advisory lock.
+        with writer(engine).begin() as connection:
+            if engine.dialect.name == "postgresql":
+                connection.exec_driver_sql(f"SELECT pg_advisory_xact_lock({MIGRATION_LOCK_ID})")
             cfg.attributes["connection"] = connection
             command.upgrade(cfg, revision)
     finally:

@@ -97,3 +97,29 @@ def test_migrations_go_down_and_up_again(db_url: str) -> None:
         assert "mission_event" in inspect(engine).get_table_names()
     finally:
         engine.dispose()
+
+
+def test_concurrent_upgrades_of_a_fresh_database(db_url: str) -> None:
+    import threading
+
+    errors: list[BaseException] = []
+    barrier = threading.Barrier(3)
+
+    def run() -> None:
+        try:
+            barrier.wait()
+            db.upgrade(db_url)
+        except BaseException as exc:  # surfaced below
+            errors.append(exc)
+
+    threads = [threading.Thread(target=run) for _ in range(3)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=120)
+    assert not errors, errors
+    engine = db.make_engine(db_url)
+    try:
+        assert db.current_revision(engine) == db.head_revision()
+    finally:
+        engine.dispose()
