@@ -19,6 +19,7 @@ records which one is used.
 from __future__ import annotations
 
 import difflib
+import functools
 import re
 from dataclasses import dataclass
 from typing import Literal, Protocol
@@ -47,6 +48,7 @@ def _correct(word: str) -> str:
     return match[0] if match else word
 
 
+@functools.lru_cache(maxsize=8192)
 def normalize_label(label: str) -> str:
     """Lower case, `_`/`-` to spaces, room numbers ("3.12", "B2", "#4") and punctuation
     dropped, typos of the prototype words fixed ("staricase" -> "staircase").

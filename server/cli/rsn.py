@@ -433,11 +433,12 @@ def bench(
 
     labels = [r.label for r in load_site_named(site).rooms]
     rss0 = _rss_mb()
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     from storage.rsn_store import load_rsn
 
     rsn = load_rsn()
     load_s = time.perf_counter() - t0
+    load_cpu_s = time.process_time() - c0
     rss1 = _rss_mb()
     for w in ("warm-up object", "another warm-up", "third one"):
         rsn.predict(w, labels)
@@ -445,11 +446,14 @@ def bench(
     adjectives = ("red", "spare", "broken", "portable", "old", "small", "metal", "blue")
     nouns = ("valve", "sensor", "cable", "tablet", "crate", "panel", "bottle", "tool", "sign")
     fresh = [f"{a} {b} #{k}" for k in range(n) for a, b in [(adjectives[k % 8], nouns[k % 9])]]
-    lat = []
+    # Wall time, and the thread's CPU time (what the wall time is on an idle core: the
+    # encoder runs on one thread).
+    lat, cpu = [], []
     for obj in fresh[:n]:
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.thread_time()
         rsn.predict(obj, labels)
         lat.append((time.perf_counter() - t) * 1000.0)
+        cpu.append((time.thread_time() - c) * 1000.0)
     lat_new_labels = []
     for k, obj in enumerate(fresh[: min(n, 50)]):
         rsn.clear_label_cache()  # a site never seen before
@@ -461,6 +465,8 @@ def bench(
         "site": site,
         "rooms": len(labels),
         "load_s": round(load_s, 3),
+        "load_cpu_s": round(load_cpu_s, 3),
+        "load_average_1min": round(os.getloadavg()[0], 2),
         "rss_mb_before_load": round(rss0, 1),
         "rss_mb_after_load": round(rss1, 1),
         "rss_mb_after_bench": round(_rss_mb(), 1),
@@ -468,6 +474,10 @@ def bench(
             "p50": round(float(np.percentile(a, 50)), 2),
             "p95": round(float(np.percentile(a, 95)), 2),
             "max": round(float(a.max()), 2),
+        },
+        "predict_cpu_ms_new_object": {
+            "p50": round(float(np.percentile(cpu, 50)), 2),
+            "p95": round(float(np.percentile(cpu, 95)), 2),
         },
         "predict_ms_new_object_new_site": {
             "p50": round(float(np.percentile(b, 50)), 2),
@@ -479,6 +489,10 @@ def bench(
     if json_out:
         _out.print_json(json.dumps(res))
         return
-    _out.print(f"load {res['load_s']} s; resident memory {res['rss_mb_after_bench']} MB")
+    _out.print(
+        f"load {res['load_s']} s ({res['load_cpu_s']} s CPU); resident memory "
+        f"{res['rss_mb_after_bench']} MB; load average {res['load_average_1min']}"
+    )
+    _out.print(f"new object, {len(labels)} rooms, CPU time: {res['predict_cpu_ms_new_object']} ms")
     _out.print(f"new object, {len(labels)} rooms: {res['predict_ms_new_object']} ms")
     _out.print(f"new object and new labels: {res['predict_ms_new_object_new_site']} ms")
