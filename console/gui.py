@@ -64,12 +64,7 @@ def missions_markdown(missions: list[dict[str, Any]]) -> str:
 
 
 def stream_html(state: str, detail: str, connected: bool, server_detail: str) -> str:
-    """Connection banner: server reachable or not, and the event stream state."""
-    if not connected:
-        return (
-            "<div style='background:#c62828;color:white;padding:4px 8px;border-radius:4px'>"
-            f"<b>server unreachable</b> — {_esc(server_detail)}; retrying</div>"
-        )
+    """Connection banner: the event stream's state, and the server when unreachable."""
     colors = {
         "live": "#2e7d32",
         "lost": "#c62828",
@@ -89,10 +84,17 @@ def stream_html(state: str, detail: str, connected: bool, server_detail: str) ->
     color = colors.get(state, "#546e7a")
     text = labels.get(state, state)
     extra = f" — {_esc(detail)}" if detail else ""
-    return (
+    html = (
         f"<div id='seek-stream' data-state='{state}' style='background:{color};color:white;"
         f"padding:4px 8px;border-radius:4px'><b>{text}</b>{extra}</div>"
     )
+    if not connected:
+        html = (
+            "<div style='background:#c62828;color:white;padding:4px 8px;border-radius:4px;"
+            f"margin-bottom:2px'><b>server unreachable</b> — {_esc(server_detail)}; retrying"
+            "</div>" + html
+        )
+    return html
 
 
 def _esc(text: str) -> str:
