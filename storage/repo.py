@@ -14,9 +14,10 @@ Sites and revisions
     save_dsg(site_id, graph, *, revision_number=None) -> DsgSnapshotPublic  (SceneGraph.to_dict())
     latest_dsg(site_id) -> DsgSnapshotPublic | None  (the current revision's snapshot)
     list_objects(site_id, object_class=None) -> list[ObjectNodePublic]
+    delete_site(site_id)  (and everything that belongs to it)
 Posterior (site x object class x room)
     get_posterior(site_id, object_class) -> dict[room_id, PosteriorPublic]
-    apply_evidence(site_id, evidence, *, mission_id=None) -> dict[room_id, PosteriorPublic]
+    apply_evidence(site_id, evidence, *, mission_id=None) -> dict[class, dict[room_id, p]]
 Missions
     create_mission(MissionCreate) -> tuple[MissionPublic, bool]  (False: the idempotency key
         was seen before and the existing mission is returned unchanged)
@@ -41,7 +42,9 @@ Robots and deployments
 Tokens (only a SHA-256 of each token is stored)
     create_token(name, role) -> tuple[str, ApiTokenPublic]  (the plaintext is returned once)
     verify_token(plaintext) -> ApiTokenPublic | None  (None: unknown or revoked)
-    list_tokens();  revoke_token(token_id)
+    list_tokens();  revoke_token(token_id);  touch_token(token_id)  (last use)
+Health
+    count("site" | "mission" | "mission_event") -> int
 
 Errors: `NotFoundError` (unknown id), `ConflictError` (duplicate name or step, bad status
 transition), `ValueError` for invalid input; a failed call writes nothing.
