@@ -205,3 +205,13 @@ def test_robot_never_ends_inside_a_wall(pts: list[tuple[float, float]]) -> None:
         assert res.status in ("reached", "blocked")
         assert not world.robot_collides(robot.pose())
         assert world.room_of(robot.pose().x, robot.pose().y) is not None
+
+
+def test_sim_robot_implements_the_robot_protocol(three_room_world: SimWorld) -> None:
+    from mission.robot import Robot
+
+    robot = SimRobot(three_room_world, Pose2D(1.0, 2.0, 0.0))
+    assert isinstance(robot, Robot)
+    assert robot.tick_s == pytest.approx(0.1)
+    robot.stop()  # stopping a robot at rest is harmless
+    assert robot.follow_path([Waypoint(2.0, 2.0)]).status == "reached"  # stop() is not sticky
