@@ -36,11 +36,22 @@ Choices where the paper is silent (each a field of `MdpParams`):
   receding horizon re-solves it after every global action with the updated belief, which
   is what stops the robot searching the same room again.
 
-With the belief fixed, repeating Search(i) until success costs s_i / q_s(i) in
-expectation; we use that closed form for the search branch so value iteration only has to
-propagate the move structure:  J(i) = min( s_i / q_s(i),  min_j c_ij + stay_j J(j) ), with
-stay_j = 1 - q_m(j) ("stationary") or 1 ("first-entry", before the final backup). This is
-the same fixed point as iterating the search self-loop, reached in far fewer sweeps.
+The search branch. Taken literally (`continuation="stationary"`), a failed Search(i) leaves
+the robot in i with the same belief, so repeating it until success costs s_i / q_s(i): every
+room is, in the model, certain to hold the target eventually. A 9 m office at p = 0.33 then
+looks like a sure 30 m and beats a likely room with a longer tour; on our demo office this
+sent the robot through every small office before the reception (fire extinguisher SPL 0.09
+with the RSN prior, 0.24 with the RSN's own training table, against 0.40 / 0.61 with the
+default below; `seek bench run` on the demo office reproduces this). Our default,
+`continuation="rollout"`, counts each room's probability once: a failed Search(i) hands over
+to a base policy whose expected cost R_i (`rollout_after_search`: search every other room
+once in the order of the classic search index q / (travel + search), Blackwell's rule with
+travel) is computed exactly for the current belief, so
+    Search(i) = s_i + (1 - q_s(i)) R_i,
+and value iteration propagates the moves:  J(i) = min( Search(i),  min_j c_ij + stay_j J(j) ),
+with stay_j = 1 - q_m(j) ("stationary" reveals) or 1 ("first-entry", before the final
+backup). The paper-literal solve is `MdpParams(continuation="stationary",
+reveal_model="stationary")`.
 """
 
 from __future__ import annotations
@@ -67,6 +78,7 @@ class MdpParams:
     p_floor: float = 1e-3
     tolerance: float = 1e-6
     reveal_model: Literal["first-entry", "stationary"] = "first-entry"
+    continuation: Literal["rollout", "stationary"] = "rollout"
     max_iterations: int = 10_000
     max_policy_iterations: int = 20
     polish_after: int = 200
@@ -79,6 +91,10 @@ class MdpParams:
         if self.reveal_model not in ("first-entry", "stationary"):
             raise ValueError(
                 f"reveal_model must be first-entry or stationary, got {self.reveal_model!r}"
+            )
+        if self.continuation not in ("rollout", "stationary"):
+            raise ValueError(
+                f"continuation must be rollout or stationary, got {self.continuation!r}"
             )
         if not 0.0 < self.p_floor < 1.0:
             raise ValueError(f"p_floor must be in (0, 1), got {self.p_floor}")
@@ -142,8 +158,17 @@ def value_iteration(
         q_m = np.where([r in visited for r in costs.rooms], 0.0, q_m)
     gamma = params.discount
     search_cost = np.maximum(costs.search, 1e-6)
-    # Search branch, closed form of the self-loop (see module docstring).
-    j_search = search_cost / (1.0 - gamma * (1.0 - q_s))
+    if params.continuation == "rollout":
+        # One search, then the base policy's expected cost elsewhere (see module docstring).
+        j_search = search_cost + gamma * (1.0 - q_s) * rollout_after_search(
+            np.asarray(costs.travel, dtype=float),
+            search_cost,
+            q_s,
+            q_min=params.p_floor * params.p_detect * (1.0 + 1e-9),
+        )
+    else:
+        # Search branch, closed form of the self-loop (see module docstring).
+        j_search = search_cost / (1.0 - gamma * (1.0 - q_s))
     travel = np.array(costs.travel, dtype=float)
     np.fill_diagonal(travel, np.inf)
     travel[~np.isfinite(travel)] = np.inf
@@ -231,3 +256,40 @@ def _evaluate(
     if not np.all(np.isfinite(J)) or np.any(J < -1e-9):
         return None
     return np.asarray(J)
+
+
+def rollout_after_search(
+    travel: np.ndarray, search: np.ndarray, q_s: np.ndarray, q_min: float = 0.0
+) -> np.ndarray:
+    """For each room i: expected cost to find the target after a failed search of i.
+
+    The base policy searches every other room once, in the order of the classic search
+    index (success probability over the cost to get there and search it, Blackwell's rule
+    with travel), from room i; each room's success probability counts once, so the value
+    respects that a room holds the target only with probability p. Rooms whose success
+    probability is at most `q_min` (the floor: nothing is expected there) are left out.
+    Mass still unfound after every room is charged one more full coverage of the building.
+    Vectorised over all start rooms: O(n^3).
+    """
+    n = search.shape[0]
+    T = np.where(np.isfinite(travel), travel, np.nan)
+    big = float(np.nanmax(T)) if n and np.isfinite(np.nanmax(T)) else 0.0
+    T = np.nan_to_num(T, nan=10.0 * big + 1.0)
+    done = np.eye(n, dtype=bool) | (q_s <= q_min)[None, :]
+    cur = np.arange(n)
+    alive = np.ones(n)  # probability mass not found yet, per start room
+    cost = np.zeros(n)
+    rows = np.arange(n)
+    for _ in range(n - 1):
+        active = ~done.all(axis=1)
+        if not active.any():
+            break
+        step = T[cur] + search[None, :]
+        index = np.where(done, -np.inf, q_s[None, :] / np.maximum(step, 1e-9))
+        j = index.argmax(axis=1)
+        cost += np.where(active, alive * step[rows, j], 0.0)
+        alive = np.where(active, alive * (1.0 - q_s[j]), alive)
+        done[rows[active], j[active]] = True
+        cur = np.where(active, j, cur)
+    coverage = float(search.sum()) + big
+    return np.asarray(cost + alive * coverage)
