@@ -129,6 +129,20 @@ class RelationalSemanticNetwork:
                 self._put(self._emb, t, v)
         return np.stack([self._emb[t] for t in texts]) if texts else np.zeros((0, self.encoder.dim))
 
+    def warm(self, object_labels: Sequence[str], batch_size: int = 64) -> None:
+        """Embed many object names in batches (a JSON-lines batch of queries): same
+        answers as one by one, several times faster. Invalid names are left for `predict`
+        to report."""
+        keys = []
+        for o in object_labels:
+            try:
+                keys.append(normalize_object(check_text(o)))
+            except RsnInputError:
+                continue
+        keys = [k for k in dict.fromkeys(keys) if k not in self._emb]
+        for i in range(0, len(keys), batch_size):
+            self.embed(keys[i : i + batch_size])
+
     def clear_label_cache(self) -> None:
         """Forget the label mappings (a benchmark of a site never seen before)."""
         self._labels.clear()

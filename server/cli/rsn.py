@@ -109,6 +109,8 @@ def predict(
         except (ValueError, UnicodeDecodeError) as exc:
             _fail(str(exc), 2)
         model = _load(checkpoint, source)
+        if hasattr(model, "warm"):
+            model.warm([name for name, _ in queries])
         lines = []
         for n, (name, labels) in enumerate(queries, 1):
             try:

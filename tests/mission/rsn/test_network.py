@@ -106,3 +106,15 @@ def test_shape_checks(trigram_rsn: RelationalSemanticNetwork) -> None:
         RelationalSemanticNetwork(
             CharTrigramEncoder(64), trigram_rsn.mlp, trigram_rsn.mapper, (), np.zeros((0, 64))
         )
+
+
+def test_warm_gives_the_same_answers(trigram_fit) -> None:  # type: ignore[no-untyped-def]
+    from mission.rsn.encoder import CharTrigramEncoder
+
+    names = ["spare valve", "blue crate", "", "spare valve", "old sign"]
+    cold = trigram_fit.network(CharTrigramEncoder(), "similarity")
+    warm = trigram_fit.network(CharTrigramEncoder(), "similarity")
+    warm.warm(names)
+    for n in ("spare valve", "blue crate", "old sign"):
+        a, b = cold.predict(n, ["kitchen", "lab"]), warm.predict(n, ["kitchen", "lab"])
+        assert a.rooms == pytest.approx(b.rooms, abs=1e-5)
