@@ -449,3 +449,24 @@ def test_admin_token_from_settings_is_accepted(live: Any) -> None:
     assert httpx.post(srv.url + "/api/sites", json=three_room_dict(), headers=h).status_code == 201
     h = {"Authorization": "Bearer seek_env_admin_tokeX"}
     assert httpx.get(srv.url + "/api/sites", headers=h).status_code == 401
+
+
+def test_running_mission_shows_its_current_action(live: Any) -> None:
+    srv = live(mission_body=scripted_body(steps=20, tick_s=0.5), mission_pace=1.0)
+    site_id = srv.add_site()
+    m = _start(srv, site_id)
+    srv.wait_status(m["id"], {"running"})
+    deadline = time.monotonic() + 10
+    with srv.client("viewer") as c:
+        while True:
+            got = c.get(f"/api/missions/{m['id']}").json()
+            if got["current_action"] is not None:
+                break
+            assert time.monotonic() < deadline
+            time.sleep(0.05)
+        assert got["current_action"]["state"] == "navigate"
+        assert got["current_action"]["action"]["kind"] == "move"
+        assert got["started_at"] is not None and got["finished_at"] is None
+    with srv.client("operator") as c:
+        done = c.post(f"/api/missions/{m['id']}/cancel").json()
+    assert done["current_action"] is None and done["finished_at"] is not None
