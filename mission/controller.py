@@ -75,6 +75,7 @@ class ControllerParams:
 
     inspect_radius_m: float = 1.0
     inspect_standoffs_m: tuple[float, ...] = (0.6, 0.8, 1.0)
+    inspect_recheck_m: float = 0.8
     clearance_m: float = 0.4
     observe_every_s: float = 0.5
     trigger_p: float = 0.35
@@ -320,19 +321,28 @@ class LocalController:
             f"candidate {c.id} confirmed (p={c.p:.2f}, std={c.std:.2f} m)",
             c.id,
         )
-        goal = self.inspection_pose(c.mean, robot.pose())
-        if goal is None:
-            return ActionOutcome(
-                "unreachable",
-                confirmed=c,
-                reason=f"no free pose within {self.params.inspect_radius_m} m of {c.id}",
-            )
-        res = self._go_to(robot, goal, face=c.mean, watch_cid=None)
-        if res.status == "stopped":
+        # The estimate keeps improving on the way (frames are still fused); when the final
+        # pose ends up farther than the standoff from the refined estimate, go again.
+        for _attempt in range(3):
+            goal = self.inspection_pose(c.mean, robot.pose())
+            if goal is None:
+                return ActionOutcome(
+                    "unreachable",
+                    confirmed=c,
+                    reason=f"no free pose within {self.params.inspect_radius_m} m of {c.id}",
+                )
+            res = self._go_to(robot, goal, face=c.mean, watch_cid=None)
+            if res.status == "stopped":
+                return ActionOutcome("stopped", reason="cancelled")
+            if res.status == "blocked":
+                return ActionOutcome("blocked", confirmed=c, reason=res.reason)
+            c = self.belief.get(c.id)
+            p = robot.pose()
+            if math.hypot(c.mean[0] - p.x, c.mean[1] - p.y) <= self.params.inspect_recheck_m:
+                break
+        yaw = math.atan2(c.mean[1] - robot.pose().y, c.mean[0] - robot.pose().x)
+        if self._move([], yaw, self._tick_fn(None)).status == "stopped":
             return ActionOutcome("stopped", reason="cancelled")
-        if res.status == "blocked":
-            return ActionOutcome("blocked", confirmed=c, reason=res.reason)
-        c = self.belief.get(c.id)
         return ActionOutcome("found", confirmed=c, reason=f"inspected {c.id}")
 
     # ------------------------------------------------------------------ motion helpers

@@ -74,6 +74,12 @@ class MissionParams:
 
     - `max_distance_m` 1500, `max_time_s` 3600 (mission time), `max_steps` 200 global
       actions: the budget; running out fails the mission with reason "budget".
+    - `p_detect_rejection` 0.5: a rejected false positive counts as a missed look at its
+      room with this detection probability. The active search looked around the candidate,
+      not the whole room, so this is weaker than a full search; None uses
+      `p_detect_search` as the room-level episode simulator does (in the pybullet study
+      that turns every look-alike in a corridor into near-certainty that the corridor is
+      empty, and SEEK's SPL drops from 0.31 to 0.10; docs/sim.md).
     - `p_detect_search` 0.9: detection probability of a careful room search, for the room
       belief's naive-Bayes update (as in the episode simulator).
     - `success_radius_m` 1.0: with ground truth, success needs a real instance within this
@@ -84,6 +90,7 @@ class MissionParams:
     max_time_s: float = 3600.0
     max_steps: int = 200
     p_detect_search: float = 0.9
+    p_detect_rejection: float | None = 0.5
     success_radius_m: float = 1.0
 
 
@@ -463,7 +470,8 @@ class MissionExecutor:
         b = new.belief
         for c in outcome.rejected:
             room = self.controller.room_of_point(c.mean[0], c.mean[1], pose.z)
-            b = update_false_alarm(b, room, p.p_detect_search)
+            p_rej = p.p_detect_search if p.p_detect_rejection is None else p.p_detect_rejection
+            b = update_false_alarm(b, room, p_rej)
             evidence[room] = "rejected"
         if seen_in is not None:
             evidence[seen_in] = "seen"
@@ -527,4 +535,9 @@ class MissionExecutor:
                 best = min(best, math.hypot(pos[0] - pose.x, pos[1] - pose.y))
         if best <= self.params.success_radius_m:
             return True, ""
-        return False, f"inspected a false positive (nearest true instance {best:.2f} m away)"
+        if math.isinf(best):
+            return False, "inspected a false positive (the site has no true instance)"
+        return False, (
+            f"ended {best:.2f} m from the nearest true instance "
+            f"(more than {self.params.success_radius_m} m: a false positive or a poor estimate)"
+        )

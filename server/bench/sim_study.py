@@ -30,6 +30,7 @@ from typing import Any
 from mission.belief import PriorFn
 from mission.mdp import MdpParams
 from mission.site import Site
+from sim.session import SimSettings
 
 log = logging.getLogger(__name__)
 
@@ -95,11 +96,13 @@ def run_study(
     seeds: Sequence[int] = (0, 1, 2),
     methods: Sequence[str] = ("seek", "sb2g"),
     mdp: MdpParams | None = None,
+    settings: SimSettings | None = None,
     on_run: Callable[[StudyRun], None] | None = None,
 ) -> list[StudyRun]:
     """Every method from every start room with every seed; returns the runs in order.
 
-    `mdp` sets SEEK's MDP parameters (default `MdpParams()`).
+    `mdp` sets SEEK's MDP parameters (default `MdpParams()`), `settings` the simulated
+    robot, camera, controller and mission parameters (default `SimSettings()`).
     """
     from mission.planners import PlannerContext, normalize_label
     from mission.scene_graph import SceneGraph
@@ -128,6 +131,7 @@ def run_study(
                     seed=seed,
                     graph=graph,
                     planner_context=PlannerContext(seed=seed, mdp=mdp or MdpParams()),
+                    settings=settings,
                 )
                 r = tr.result
                 assert r is not None
