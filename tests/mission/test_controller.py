@@ -92,7 +92,9 @@ def test_detection_switches_nav_search_inspect(three_room_site, graph) -> None:
     # rho_inspect: within 1.0 m of the object, facing it.
     p = robot.pose()
     assert math.hypot(p.x - 5.6, p.y - 0.3) <= 1.0
-    assert abs(p.bearing_to(5.6, 0.3)) < 0.05
+    est = belief.get(out.confirmed.id).mean
+    assert abs(p.bearing_to(est[0], est[1])) < 0.01  # faces the estimate
+    assert abs(p.bearing_to(5.6, 0.3)) < 0.15  # which is close to the truth
     assert belief.get(out.confirmed.id).status == "confirmed"
 
 
