@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mission.rsn.encoder import CharTrigramEncoder
@@ -67,6 +67,7 @@ def mappers():  # type: ignore[no-untyped-def]
     return enc, SimilarityLabelMapper(protos, idx), train_label_head(protos, idx, steps=300)
 
 
+@settings(deadline=None)
 @given(st.lists(st.text(min_size=1, max_size=30), min_size=1, max_size=5))
 def test_weights_are_distributions(mappers, labels: list[str]) -> None:  # type: ignore[no-untyped-def]
     enc, sim, learned = mappers

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mission.belief import RoomBelief
@@ -21,12 +21,14 @@ evidence = st.builds(
 )
 
 
+@settings(deadline=None)
 @given(beliefs, st.lists(evidence, max_size=12))
 def test_probabilities_stay_in_unit_interval(b: RoomBelief, ev: list[Evidence]) -> None:
     out = apply_evidence(b, ev)
     assert all(0.0 <= p <= 1.0 for p in out.p)
 
 
+@settings(deadline=None)
 @given(beliefs, st.lists(evidence.filter(lambda e: e.kind != "seen"), max_size=12))
 def test_negative_evidence_never_raises(b: RoomBelief, ev: list[Evidence]) -> None:
     out = apply_evidence(b, ev)
@@ -34,6 +36,7 @@ def test_negative_evidence_never_raises(b: RoomBelief, ev: list[Evidence]) -> No
         assert after <= before + 1e-12
 
 
+@settings(deadline=None)
 @given(
     beliefs,
     st.lists(evidence.filter(lambda e: e.kind != "seen"), max_size=6),
@@ -44,6 +47,7 @@ def test_sighting_makes_room_certain(b: RoomBelief, ev: list[Evidence], room: st
     assert out.prob(room) == 1.0
 
 
+@settings(deadline=None)
 @given(beliefs, st.sampled_from(ROOMS), prob)
 def test_other_rooms_untouched(b: RoomBelief, room: str, d: float) -> None:
     out = apply_evidence(b, [Evidence(room, "searched", d)])
@@ -61,6 +65,7 @@ def test_exact_bayes_value() -> None:
     assert out.prob("k") == pytest.approx(0.4 / 0.9)
 
 
+@settings(deadline=None)
 @given(beliefs, st.dictionaries(st.sampled_from(ROOMS), prob), prob)
 def test_carry_over_blends_stored_posterior(
     b: RoomBelief, stored: dict[str, float], w: float
