@@ -470,3 +470,29 @@ def test_running_mission_shows_its_current_action(live: Any) -> None:
     with srv.client("operator") as c:
         done = c.post(f"/api/missions/{m['id']}/cancel").json()
     assert done["current_action"] is None and done["finished_at"] is not None
+
+
+def test_a_final_status_always_comes_with_its_result(live: Any) -> None:
+    """The runner writes the final status, then the result; readers never see one alone."""
+    srv = live(mission_body=scripted_body(steps=1, poses_per_step=2))
+    store = srv.app.state.seek.store
+    real = store.set_result
+
+    def slow_set_result(*a: Any, **kw: Any) -> Any:
+        time.sleep(0.5)
+        return real(*a, **kw)
+
+    store.set_result = slow_set_result  # widen the window between the two writes
+    site_id = srv.add_site()
+    m = _start(srv, site_id)
+    seen = []
+    with srv.client("viewer") as c:
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline:
+            got = c.get(f"/api/missions/{m['id']}").json()
+            seen.append(got["status"])
+            assert got["status"] in ("queued", "running") or got["result"] is not None, got
+            if got["status"] == "succeeded":
+                break
+            time.sleep(0.02)
+    assert seen[-1] == "succeeded" and seen.count("running") > 5
