@@ -21,13 +21,18 @@ log = logging.getLogger(__name__)
 
 
 def step_record(
-    step: Any, target: str, prior: Any, p_detect: float, room_of: Callable[[list[float]], str]
+    step: Any,
+    target: str,
+    prior: Any,
+    p_detect: float,
+    room_of: Callable[[list[float]], str],
+    p_reject: float | None = None,
 ) -> Any:
     """An executor `StepRecord` as a `storage.repo.StepRecord` (what one transaction writes).
 
     Evidence kinds: entered / searched / seen as in `storage.memory.step_evidence`; a
-    rejected candidate counts as a missed search of its room (as the executor's
-    `update_false_alarm`).
+    rejected candidate counts as a missed look at its room with detection probability
+    `p_reject` (the executor's `p_detect_rejection`; `p_detect` when None).
     """
     from storage.models import DetectionCreate
     from storage.repo import ObjectSighting, PosteriorEvidence, StepRecord
@@ -39,6 +44,9 @@ def step_record(
         k = "searched" if kind == "rejected" else kind
         if k not in ("entered", "searched", "seen"):
             continue
+        d = p_detect
+        if kind == "rejected" and p_reject is not None:
+            d = p_reject
         evidence.append(
             PosteriorEvidence(
                 target,
@@ -46,7 +54,7 @@ def step_record(
                 k,
                 prior.prob(room),
                 prior.visible(room),
-                p_detect if k == "searched" else None,
+                d if k == "searched" else None,
             )
         )
     objects = []
@@ -122,6 +130,7 @@ def make_sim_mission_body(store: Any, settings: Settings, rsn: Callable[[], Any]
 
         prior = prior_belief(target, graph.room_ids(), graph.room_labels(), network.prior_fn)
         p_detect = s.mission.p_detect_search
+        p_reject = getattr(s.mission, "p_detect_rejection", None)
 
         def room_of(pos: list[float]) -> str:
             return graph.room_of((pos[0], pos[1], pos[2]))
@@ -129,7 +138,7 @@ def make_sim_mission_body(store: Any, settings: Settings, rsn: Callable[[], Any]
         def on_step(step: Any) -> None:
             if ctx.on_plan_seconds is not None:
                 ctx.on_plan_seconds(float(step.plan_ms) / 1000.0)
-            ctx.on_step(step_record(step, target, prior, p_detect, room_of))
+            ctx.on_step(step_record(step, target, prior, p_detect, room_of, p_reject))
 
         from mission.planners import PlannerContext
 
