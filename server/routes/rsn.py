@@ -34,3 +34,17 @@ async def predict(state: StateDep, _: Viewer, body: RsnPredictIn) -> Any:
         return {"object": out["object"], "rooms": out["rooms"], "p_visible": out["p_visible"]}
 
     return await run_in_threadpool(work)
+
+
+@router.get(
+    "/objects",
+    response_model=list[str],
+    responses={503: {"model": ErrorOut}},
+    summary="Object classes the RSN was trained on (target suggestions; others work too)",
+)
+async def objects(state: StateDep, _: Viewer) -> Any:
+    def work() -> Any:
+        rsn = _rsn_or_503(state)
+        return sorted(set(getattr(rsn, "train_objects", ())))
+
+    return await run_in_threadpool(work)

@@ -496,3 +496,22 @@ def test_a_final_status_always_comes_with_its_result(live: Any) -> None:
                 break
             time.sleep(0.02)
     assert seen[-1] == "succeeded" and seen.count("running") > 5
+
+
+def test_rsn_predict_and_objects(live: Any) -> None:
+    srv = live(mission_body=scripted_body())
+    with srv.client("viewer") as c:
+        r = c.post(
+            "/api/rsn/predict",
+            json={"object": "fire extinguisher", "rooms": ["kitchen", "Corridor 2.01"]},
+        )
+        assert r.status_code == 200, r.text
+        out = r.json()
+        assert set(out["rooms"]) == {"kitchen", "Corridor 2.01"}
+        assert all(0.0 <= p <= 1.0 for p in out["rooms"].values())
+        assert 0.0 <= out["p_visible"] <= 1.0
+        assert c.post("/api/rsn/predict", json={"object": "mug", "rooms": []}).status_code == 422
+        assert c.post("/api/rsn/predict", json={"object": "", "rooms": ["x"]}).status_code == 422
+        assert c.post("/api/rsn/predict", json={"object": "mug", "rooms": [" "]}).status_code == 422
+        objects = c.get("/api/rsn/objects").json()
+        assert len(objects) > 50 and "fire extinguisher" in objects
