@@ -17,9 +17,11 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from fastapi import FastAPI, Request
+from fastapi.exception_handlers import http_exception_handler
 from fastapi.exceptions import RequestValidationError
 from fastapi.middleware.cors import CORSMiddleware
 from fastapi.responses import JSONResponse
+from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from server.auth import Role, TokenVerifier
 from server.events import EventBus
@@ -170,6 +172,26 @@ def create_app(
                 }
             )
         return JSONResponse({"detail": errors}, status_code=422)
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _http(request: Request, exc: StarletteHTTPException) -> Any:
+        if exc.status_code == 400 and exc.detail == "There was an error parsing the body":
+            # FastAPI's answer to a body it could not decode (e.g. JSON nested too deeply):
+            # a malformed body is a 422 naming the body, like any other invalid JSON.
+            return JSONResponse(
+                {
+                    "detail": [
+                        {
+                            "field": "body",
+                            "msg": "the body could not be parsed as JSON "
+                            "(malformed or nested too deeply)",
+                            "type": "json_invalid",
+                        }
+                    ]
+                },
+                status_code=422,
+            )
+        return await http_exception_handler(request, exc)
 
     from server.routes import events, health, missions, rsn, sites
     from server.routes import metrics as metrics_routes

@@ -179,6 +179,9 @@ def test_bad_inputs_are_4xx_and_store_nothing(live: Any) -> None:
             headers={"Content-Type": "application/json"},
         )
         assert r.status_code == 422
+        deep = b"[" * 20_000 + b"]" * 20_000
+        r = c.post("/api/sites", content=deep, headers={"Content-Type": "application/json"})
+        assert r.status_code == 422 and r.json()["detail"][0]["field"] == "body"
         cases = [
             ({"site_id": site_id, "target": ""}, "target"),
             ({"site_id": site_id, "target": "   "}, "target"),
