@@ -46,9 +46,9 @@ class CameraParams:
       with range, halving at `range_half_m` (the width sets how sharply).
     - `size_ref_rad` 0.06: apparent size (largest side / range, radians) at which the size
       factor is 1 - 1/e; small or far objects are detected less often.
-    - `confidence_mean_tp` 0.55..0.95 (rising with the detection probability),
-      `confidence_std` 0.08: score of a true detection; `confidence_mean_fp` 0.45 for a
-      confusion (false positive).
+    - `confidence_lo` 0.55 .. `confidence_hi` 0.95: mean score of a true detection, rising
+      linearly with its detection probability; `confidence_std` 0.08 around it;
+      `confidence_mean_fp` 0.45 for a confusion (false positive).
     - `confusions`: (true class, reported class, probability per frame that a visible object
       of the true class is reported as the other one).
     - `clutter_fp_rate` 0.0: per-frame probability of a spurious detection of a random class
