@@ -30,6 +30,7 @@ log = logging.getLogger(__name__)
 
 STATUS_EVERY_S = 0.5
 DRAW_EVERY_S = 0.1
+RSN_RETRY_S = 10.0
 
 
 class Console:
@@ -67,6 +68,9 @@ class Console:
         self.replay_playing = False
         self._replay_thread: threading.Thread | None = None
         self._pending: set[str] = set()
+        self._rsn_objects: list[str] | None = None
+        self._rsn_asked_at = -RSN_RETRY_S
+        self._remembered: list[str] = []
         self.pose_draw_lag_s: deque[float] = deque(maxlen=2000)
         self._draw_wake = threading.Event()
         self._stop = threading.Event()
@@ -137,14 +141,17 @@ class Console:
 
     def poll_once(self) -> None:
         try:
-            self.client.health()
             if not self.connected:
+                self.client.health()
                 self.connected = True
                 self.server_detail = ""
+                self._rsn_objects = None
+                self._rsn_asked_at = -RSN_RETRY_S
                 self._refresh_connection()
                 self._load_sites()
             self.missions = self.client.missions()
             self.gui.set_missions(self.missions)
+            self._refresh_suggestions()
         except ServerError as exc:
             if exc.status == 0:
                 if self.connected or not self.server_detail:
@@ -168,16 +175,36 @@ class Console:
         if preferred is not None and preferred != self.site_id:
             self.select_site(preferred)
 
-    def _refresh_suggestions(self, remembered: list[str] | None = None) -> None:
+    def _refresh_suggestions(self) -> None:
         """Target suggestions: the RSN's known objects when the server lists them, else
         the site's remembered objects and earlier missions' targets."""
+        now = time.monotonic()
+        if not self._rsn_objects and now - self._rsn_asked_at >= RSN_RETRY_S:
+            # 503 while the server is still loading the RSN: ask again later.
+            self._rsn_asked_at = now
+            try:
+                self._rsn_objects = self.client.known_objects()
+            except ServerError:
+                self._rsn_objects = []
+        known = list(self._rsn_objects or []) or (
+            self._remembered + [str(m.get("target", "")) for m in self.missions]
+        )
+        labels = sorted({k for k in known if k})
+        if labels != self.gui.known_objects:
+            self.gui.set_known_objects(labels)
+
+    def refresh_objects(self) -> None:
+        """Re-read the site's remembered objects (a mission may have added some)."""
+        if self.site_id is None:
+            return
         try:
-            known = self.client.known_objects()
-        except ServerError:
-            known = []
-        if not known:
-            known = list(remembered or []) + [str(m.get("target", "")) for m in self.missions]
-        self.gui.set_known_objects(sorted({k for k in known if k}))
+            objects = dsg_objects(self.client.dsg(self.site_id))
+        except ServerError as exc:
+            log.warning("no DSG for site %s: %s", self.site_id, exc)
+            return
+        self._remembered = [label for _, label, _ in objects]
+        self.scene.draw_objects(objects)
+        self._refresh_suggestions()
 
     def select_site(self, site_id: str) -> None:
         """Draw a site's building and remembered objects; fill the start rooms."""
@@ -205,7 +232,8 @@ class Console:
             f"### SEEK console\nserver `{self.client.base_url}` · site **{layout.name}** "
             f"(#{site_id}, {len(layout.rooms)} rooms)"
         )
-        self._refresh_suggestions([label for _, label, _ in objects])
+        self._remembered = [label for _, label, _ in objects]
+        self._refresh_suggestions()
         self._frame_camera()
 
     def _frame_camera(self) -> None:
@@ -305,6 +333,12 @@ class Console:
                     if changed != {"pose"} or now - last_status >= STATUS_EVERY_S:
                         last_status = now
                         self._refresh_status()
+            if "result" in changed:
+                # The mission may have taught the site new objects: show them.
+                try:
+                    self.refresh_objects()
+                except Exception:  # noqa: BLE001 - the view must keep drawing
+                    log.exception("could not refresh the remembered objects")
             self._stop.wait(DRAW_EVERY_S)
 
     def _on_stream_state(self, mission_id: str, state: StreamState, detail: str) -> None:

@@ -197,7 +197,9 @@ class ConsoleGui:
         self._refresh_suggestions()
 
     def set_missions(self, missions: list[dict[str, Any]]) -> None:
-        self.mission_list.content = missions_markdown(missions)
+        text = missions_markdown(missions)
+        if self.mission_list.content != text:  # unchanged text: send nothing to the page
+            self.mission_list.content = text
         options = {mission_option(m): str(m["id"]) for m in missions[:MAX_MISSIONS_LISTED]}
         current = self.mission_pick.value
         current_id = self._mission_ids.get(current)

@@ -564,6 +564,7 @@ class SceneView:
                 )
             self.draw_objects(objects)
             scene.set_up_direction("+z")
+            # No shadows: they cost frame time on software WebGL (CI, remote desktops).
             scene.configure_default_lights(cast_shadow=False)
 
     @staticmethod

@@ -25,7 +25,15 @@ def test_start_then_cancel_from_the_console(api_server, console_app):
     server = api_server(mission_pace=1.0)
     console = console_app(server.url, server.tokens["operator"]).console
     _ready(console)
-    console.gui.target.value = "fire extinguisher"
+    # Suggestions: the RSN's known objects, from GET /api/rsn/objects.
+    with server.client() as c:
+        rsn_objects = c.get("/api/rsn/objects").json()
+    assert "fire extinguisher" in rsn_objects
+    assert wait_for(lambda: console.gui.known_objects == sorted(set(rsn_objects)), 30)
+    console.gui.target.value = "fire ext"
+    assert wait_for(lambda: "fire extinguisher" in console.gui.suggestions.options, 5)
+    console.gui.suggestions.value = "fire extinguisher"  # picking one fills the target
+    assert wait_for(lambda: console.gui.target.value == "fire extinguisher", 5)
     console.gui.start_room.value = "r-kitchen"
     console.start_mission()
     mid = console.view.mission_id

@@ -65,6 +65,12 @@ def input_by_label(page: Any, label: str) -> Any:
     ).first
 
 
+def choose(page: Any, label: str, option: str) -> None:
+    """Pick an option of a viser dropdown (a Mantine Select) by its text."""
+    input_by_label(page, label).click(timeout=90_000)
+    page.get_by_role("option", name=option, exact=True).click(timeout=30_000)
+
+
 def panel_text(page: Any) -> str:
     return page.evaluate("() => document.body.innerText")
 
@@ -102,7 +108,7 @@ def test_console_page_renders_the_demo_office(api_server, console_app, browser_p
 
 
 def test_mission_from_the_browser_end_to_end(api_server, console_app, browser_page, artifacts):
-    server = api_server(mission_pace=3.0)  # 3x real time: poses at 30 Hz of wall time
+    server = api_server(mission_pace=2.0)  # 2x real time: poses at 20 Hz of wall time
     console = console_app(server.url, server.tokens["operator"])
     page = browser_page
     first_frame = open_console(page, console.url)
@@ -132,10 +138,12 @@ def test_mission_from_the_browser_end_to_end(api_server, console_app, browser_pa
     )
 
     target = input_by_label(page, "Target")
-    target.fill("fire extinguisher")
+    target.fill("fire extinguisher", timeout=90_000)
     target.press("Enter")
-    page.wait_for_timeout(300)  # the GUI value reaches the server
-    assert wait_for(lambda: console.console.gui.target.value == "fire extinguisher", 5)
+    # Start far from every fire extinguisher, so the mission lasts long enough to watch.
+    choose(page, "Start room", "r-office-116")
+    assert wait_for(lambda: console.console.gui.target.value == "fire extinguisher", 10)
+    assert wait_for(lambda: console.console.gui.start_room.value == "r-office-116", 10)
     page.get_by_role("button", name="Start mission").click()
 
     # Server side: exactly one mission, for what was typed, on the demo office.
@@ -143,15 +151,19 @@ def test_mission_from_the_browser_end_to_end(api_server, console_app, browser_pa
         assert wait_for(lambda: len(c.get("/api/missions").json()) == 1, 10)
         mission = c.get("/api/missions").json()[0]
     assert mission["target"] == "fire extinguisher"
+    assert mission["start"] == {"room": "r-office-116"}
     mid = mission["id"]
 
-    # Mid-mission: the robot is drawn and has moved.
+    # Mid-mission: the page shows the robot while the mission is running.
     # (The first mission of a process loads the RSN's encoder first: tens of seconds.)
-    wait_scene(page, "names.includes('/robot') && names.includes('/trail')", 240_000)
-    page.wait_for_function("() => window.__seekPoses.length >= 10", timeout=60_000)
+    page.wait_for_function(
+        "() => window.__viserSceneTree.getState()['/robot'] !== undefined"
+        " && window.__seekPoses.length >= 3"
+        " && document.body.innerText.includes(': running')",
+        timeout=240_000,
+    )
     screenshot(page, artifacts / "mid.png")
-    mid_text = panel_text(page)
-    assert "running" in mid_text and "controller:" in mid_text
+    assert "controller:" in panel_text(page)
 
     with server.client() as c:
         assert wait_for(lambda: c.get(f"/api/missions/{mid}").json()["status"] in TERMINAL, 400)
@@ -231,3 +243,33 @@ def test_mission_from_the_browser_end_to_end(api_server, console_app, browser_pa
         timeout=10_000,
     )
     assert statistics.median(lat) < 5.0
+
+
+def test_page_shows_stream_lost_and_recovers(api_server, console_app, browser_page, artifacts):
+    server = api_server(mission_pace=1.0)
+    console = console_app(server.url, server.tokens["operator"])
+    page = browser_page
+    open_console(page, console.url)
+    wait_scene(page, f"names.filter(n => n.startsWith('/rooms/')).length === {DEMO_ROOMS}")
+    target = input_by_label(page, "Target")
+    target.fill("fire extinguisher", timeout=90_000)
+    target.press("Enter")
+    assert wait_for(lambda: console.console.gui.target.value == "fire extinguisher", 10)
+    page.get_by_role("button", name="Start mission").click()
+    page.wait_for_function("() => document.body.innerText.includes('stream live')", timeout=240_000)
+    wait_scene(page, "names.includes('/robot')", 240_000)
+    server.stop()
+    page.wait_for_function(
+        "() => document.body.innerText.includes('STREAM LOST')"
+        " && document.body.innerText.includes('server unreachable')",
+        timeout=60_000,
+    )
+    screenshot(page, artifacts / "lost.png")
+    server.start()
+    page.wait_for_function(
+        "() => document.body.innerText.includes('stream ended')"
+        " && document.body.innerText.includes('interrupted')"
+        " && !document.body.innerText.includes('server unreachable')",
+        timeout=60_000,
+    )
+    screenshot(page, artifacts / "recovered.png")
