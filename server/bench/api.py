@@ -1,10 +1,10 @@
 """API latency under load: `POST /api/missions` and `GET /api/missions/{id}` with N clients.
 
     python -m server.bench.api [--clients 50] [--requests 20] [--pace 1] [--db URL] [--json]
-    python -m server.bench.api --sustained 16 [--pace 1]
+    python -m server.bench.api --sustained 16 [--pace 1] [--site demo]
 
 Starts `seek serve` in a subprocess (its own process, so the load generator does not share
-its interpreter), on a fresh SQLite database (or `--db`) with the three-room test site,
+its interpreter), on a fresh SQLite database (or `--db`) with a three-room site (or `--site`),
 then runs `--clients` concurrent asyncio clients; each does `--requests` rounds of
 POST a mission + GET it. The missions really run (simulated robot, up to
 `--max-missions` at once, the rest queued), so the API is measured while missions execute.
@@ -106,7 +106,9 @@ def start_server(
     raise RuntimeError("seek serve did not answer /health within 90 s")
 
 
-async def load(base: str, token: str, site_id: int, clients: int, rounds: int) -> dict[str, Any]:
+async def load(
+    base: str, token: str, site_id: int, clients: int, rounds: int, start: dict[str, Any]
+) -> dict[str, Any]:
     post_lat: list[float] = []
     get_lat: list[float] = []
     errors: dict[str, int] = {}
@@ -126,7 +128,7 @@ async def load(base: str, token: str, site_id: int, clients: int, rounds: int) -
         async def worker(k: int) -> None:
             for i in range(rounds):
                 body = {"site_id": site_id, "target": "fire extinguisher",
-                        "start": {"room": "r-office"}, "seed": k * rounds + i}  # fmt: skip
+                        "seed": k * rounds + i, **start}  # fmt: skip
                 t = time.perf_counter()
                 try:
                     r = await client.post("/api/missions", json=body)
@@ -176,7 +178,9 @@ async def load(base: str, token: str, site_id: int, clients: int, rounds: int) -
     }
 
 
-def sustained(base: str, token: str, site_id: int, missions: int) -> dict[str, Any]:
+def sustained(
+    base: str, token: str, site_id: int, missions: int, start: dict[str, Any]
+) -> dict[str, Any]:
     """Start `missions` missions at once; poll the API from one client until all end.
 
     Reports how many executed at once, each mission's real-time factor (mission time /
@@ -188,7 +192,7 @@ def sustained(base: str, token: str, site_id: int, missions: int) -> dict[str, A
         ids = []
         for k in range(missions):
             body = {"site_id": site_id, "target": "fire extinguisher",
-                    "start": {"room": "r-office"}, "seed": k}  # fmt: skip
+                    "seed": k, **start}  # fmt: skip
             r = c.post("/api/missions", json=body)
             ids.append(r.json()["id"])
         lat: list[float] = []
@@ -227,6 +231,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--db", default=None, help="Database URL (default: a fresh SQLite file).")
     ap.add_argument("--json", action="store_true", help="Print the result as JSON only.")
     ap.add_argument(
+        "--site", default=None, help="Site file or 'demo' (default: a three-room site)."
+    )
+    ap.add_argument(
         "--sustained",
         type=int,
         default=0,
@@ -239,7 +246,14 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("--clients and --requests must be >= 1")
     tmp = Path(tempfile.mkdtemp(prefix="seek-bench-api-"))
     site = tmp / "site.json"
-    site.write_text(json.dumps(THREE_ROOMS))
+    start: dict[str, Any] = {}
+    if args.site:
+        from storage.files import resolve_site
+
+        site.write_text(Path(resolve_site(args.site)).read_text(encoding="utf-8"))
+    else:
+        site.write_text(json.dumps(THREE_ROOMS))
+        start = {"start": {"room": "r-office"}}  # the far end from the extinguisher
     db = args.db or f"sqlite:///{tmp / 'bench.db'}"
     token = "seek_bench_" + os.urandom(16).hex()
     port = _free_port()
@@ -251,9 +265,9 @@ def main(argv: list[str] | None = None) -> int:
         site_id = int(sites.json()[0]["id"])
         cpu0 = _cpu_seconds(proc.pid)
         if args.sustained > 0:
-            result = sustained(base, token, site_id, args.sustained)
+            result = sustained(base, token, site_id, args.sustained, start)
         else:
-            result = asyncio.run(load(base, token, site_id, args.clients, args.requests))
+            result = asyncio.run(load(base, token, site_id, args.clients, args.requests, start))
         cpu1 = _cpu_seconds(proc.pid)
         result.update(
             {
