@@ -114,6 +114,7 @@ def test_mission_from_the_browser_end_to_end(api_server, console_app, browser_pa
     first_frame = open_console(page, console.url)
     wait_scene(page, f"names.filter(n => n.startsWith('/rooms/')).length === {DEMO_ROOMS}")
     nodes_before = len(scene_names(page))
+    page.wait_for_timeout(1500)  # viser fades new nodes in
     screenshot(page, artifacts / "start.png")
 
     # Record, in the page, when the robot node's pose changes (epoch ms, x, y).

@@ -167,3 +167,18 @@ def test_dsg_objects_from_node_list_and_dict():
     as_dict = {"nodes": {"obj:a": {"layer": "object", "position": [1, 1], "label": "mug"}}}
     assert dsg_objects(as_dict) == [("obj:a", "mug", (1.0, 1.0, 0.0))]
     assert dsg_objects({}) == []
+
+
+def test_rooms_sit_on_their_floors_elevation():
+    doc = three_room_dict()
+    doc["floors"] = [
+        {"id": "F1", "elevation": 0.0, "height": 2.8},
+        {"id": "F2", "elevation": 3.0, "height": 2.8},
+    ]
+    doc["rooms"][2]["floor"] = "F2"
+    layout = layout_from_site(doc)
+    assert layout.rooms["r-kitchen"].z == 0.0
+    assert layout.rooms["r-office"].z == 3.0
+    assert layout.room_point("r-office", 0.5)[2] == pytest.approx(3.5)
+    office_walls = [w for w in layout.walls if w.z == 3.0]
+    assert office_walls and all(10.0 <= w.a[0] <= 14.0 for w in office_walls)
