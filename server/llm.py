@@ -125,3 +125,12 @@ def _content(r: httpx.Response) -> str:
     if not isinstance(content, str):
         raise LlmError("chat completion content is not text")
     return content
+
+
+def default_chat(settings: Any = None) -> ChatClient | None:
+    """A `ChatClient` for the configured endpoint, or None when none is configured.
+
+    What a caller passes as `PlannerContext(chat=...)` for planner `llm`.
+    """
+    cfg = llm_config(settings)
+    return ChatClient(cfg) if cfg is not None else None

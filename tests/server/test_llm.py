@@ -61,3 +61,15 @@ def test_unreachable_endpoint() -> None:
     chat = ChatClient(LlmConfig(url, "m", retries=1, timeout_s=2.0, backoff_s=0.01))
     with pytest.raises(LlmError, match="no answer"):
         chat([{"role": "user", "content": "x"}])
+
+
+def test_default_chat(monkeypatch: pytest.MonkeyPatch) -> None:
+    from server.llm import default_chat
+
+    monkeypatch.delenv("SEEK_LLM_URL", raising=False)
+    assert default_chat() is None
+    with FakeChatServer(lambda body: "hi") as srv:
+        monkeypatch.setenv("SEEK_LLM_URL", srv.url)
+        monkeypatch.setenv("SEEK_LLM_MODEL", "m")
+        chat = default_chat()
+        assert chat is not None and chat([{"role": "user", "content": "x"}]) == "hi"
