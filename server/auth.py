@@ -65,9 +65,9 @@ class TokenVerifier:
     def role_of(self, token: str | None) -> str | None:
         if not token or len(token) > 512:
             return None
-        for known, role in self._static.items():
+        for known, static_role in self._static.items():
             if hmac.compare_digest(known.encode(), token.encode()):
-                return role
+                return static_role
         now = self._clock()
         with self._lock:
             hit = self._cache.get(token)

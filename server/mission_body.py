@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Literal
 
 from server.runner import MissionContext
 from server.settings import Settings
@@ -41,8 +41,14 @@ def step_record(
     for room, kind in step.evidence.items():
         if room not in prior.rooms:
             continue
-        k = "searched" if kind == "rejected" else kind
-        if k not in ("entered", "searched", "seen"):
+        k: Literal["entered", "searched", "seen"]
+        if kind in ("rejected", "searched"):
+            k = "searched"
+        elif kind == "entered":
+            k = "entered"
+        elif kind == "seen":
+            k = "seen"
+        else:
             continue
         d = p_detect
         if kind == "rejected" and p_reject is not None:
@@ -66,7 +72,8 @@ def step_record(
         room = room_of(pos)
         conf = min(1.0, max(0.0, float(c.get("p", 0.0))))
         if status == "confirmed":
-            objects.append(ObjectSighting(str(c["id"]), str(c["label"]), room, tuple(pos), conf))
+            xyz = (pos[0], pos[1], pos[2])
+            objects.append(ObjectSighting(str(c["id"]), str(c["label"]), room, xyz, conf))
         detections.append(
             DetectionCreate(
                 label=str(c["label"]),

@@ -246,9 +246,11 @@ class MissionService:
         with a `result` event so its stream ends."""
         reason = "the server stopped while the mission ran"
         ids = list(self.store.mark_interrupted(reason=reason))
-        for m in self.store.list_missions(status="queued", limit=100_000):
-            self.store.set_status(m.id, "interrupted", reason="the server stopped before it ran")
-            ids.append(m.id)
+        for queued in self.store.list_missions(status="queued", limit=100_000):
+            self.store.set_status(
+                queued.id, "interrupted", reason="the server stopped before it ran"
+            )
+            ids.append(queued.id)
         for mid in ids:
             m = self.store.get_mission(mid)
             if m is not None and m.result is None:

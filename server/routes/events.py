@@ -170,11 +170,11 @@ async def mission_events_ws(websocket: WebSocket, mission_id: str, after: int = 
                 with contextlib.suppress(BaseException):
                     await task
     if sender in done:
-        exc = sender.exception()
-        if exc is None:
+        err = sender.exception()
+        if err is None:
             with contextlib.suppress(Exception):
                 await websocket.close(code=1000, reason="mission finished")
-        elif not isinstance(exc, WebSocketDisconnect):
-            log.warning("event stream of %s failed: %s", mission_id, exc)
+        elif not isinstance(err, WebSocketDisconnect):
+            log.warning("event stream of %s failed: %s", mission_id, err)
             with contextlib.suppress(Exception):
                 await websocket.close(code=1011, reason="stream error")
