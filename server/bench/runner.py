@@ -28,7 +28,7 @@ import os
 import statistics
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -312,6 +312,15 @@ def run_chunk(chunk: Chunk) -> list[dict[str, Any] | Problem]:
 
     sem = chunk.semantic
     sem_fn = (lambda a, b: sem[(a, b)]) if sem is not None else None
+    chat = None
+    if "llm" in chunk.methods:
+        # built here, in the worker: the endpoint comes from SEEK_LLM_URL / _MODEL / _API_KEY
+        from server.llm import LlmError, default_chat
+
+        try:
+            chat = default_chat()
+        except LlmError as exc:
+            return [Problem("method", "llm", f"unavailable: {exc}")]
     out: list[dict[str, Any] | Problem] = []
     for e in chunk.episodes:
         target = normalize_label(e.target)
@@ -319,6 +328,8 @@ def run_chunk(chunk: Chunk) -> list[dict[str, Any] | Problem]:
         for m in chunk.methods:
             try:
                 ctx = planner_context(world, e.start_room, target, s, sem_fn)
+                if m == "llm":
+                    ctx = replace(ctx, chat=chat)
                 planner = make_planner(m, ctx)
                 res = run_episode(
                     world,
@@ -330,7 +341,8 @@ def run_chunk(chunk: Chunk) -> list[dict[str, Any] | Problem]:
                     seed=s,
                     keep_trace=False,
                 )
-            except (EpisodeError, PlannerUnavailable, KeyError) as exc:
+            except (EpisodeError, PlannerUnavailable, KeyError, RuntimeError) as exc:
+                # RuntimeError: the LLM planner's endpoint failing or answering nonsense
                 out.append(Problem("episode", e.id, f"{m}: {exc}"))
                 continue
             out.append(
