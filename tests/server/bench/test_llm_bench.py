@@ -50,7 +50,6 @@ def test_llm_without_endpoint_is_reported_not_replaced(site, monkeypatch) -> Non
         lambda o, r: (0.5, 0.5),
     )
     assert not res.rows
-    assert any(
-        "llm" in p.message and "unavailable" in p.message.lower() or "llm" in p.message
-        for p in res.problems
-    )
+    assert [p.message for p in res.problems] == [
+        "llm: llm needs an OpenAI-compatible chat endpoint (set SEEK_LLM_URL and SEEK_LLM_MODEL)"
+    ]
