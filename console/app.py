@@ -69,6 +69,7 @@ class Console:
         self._replay_thread: threading.Thread | None = None
         self._pending: set[str] = set()
         self._rsn_objects: list[str] | None = None
+        self.preview: dict[str, float] = {}
         self._rsn_asked_at = -RSN_RETRY_S
         self._remembered: list[str] = []
         self.pose_draw_lag_s: deque[float] = deque(maxlen=2000)
@@ -114,6 +115,7 @@ class Console:
         g.on_play = self._safe(self.toggle_play)
         g.on_scrub = self._safe(self.scrub)
         g.on_token = self._safe(self.set_token)
+        g.on_target = self._safe(self.preview_belief)
         g.build()
 
     def _safe(self, fn: Any) -> Any:
@@ -264,6 +266,30 @@ class Console:
         )
         self._message(f"started mission `{mission['id']}` for *{target}*")
         self.watch(str(mission["id"]))
+
+    def preview_belief(self, target: str) -> None:
+        """Before any mission is watched, colour the rooms by the belief the next mission
+        for this target would start from (`GET /api/sites/{id}/belief`)."""
+        target = target.strip()
+        if not target or self.site_id is None or self.view.mission_id is not None:
+            return
+        try:
+            data = self.client.belief(self.site_id, target)
+        except ServerError as exc:
+            if exc.status in (422, 503):  # an unusable target, or the RSN still loading
+                return
+            raise
+        rooms = data.get("rooms") if isinstance(data, dict) else None
+        with self.lock:
+            if self.view.mission_id is not None or self.gui.target.value.strip() != target:
+                return  # a mission started, or the operator typed on, meanwhile
+            if isinstance(rooms, dict):
+                self.preview = {str(k): float(v) for k, v in rooms.items()}
+                self.scene.draw_belief(self.preview)
+                self.gui.status.content = (
+                    f"**Mission:** none · rooms coloured by P(*{target}*) the next mission "
+                    f"would start from ({data.get('source', 'prior')})"
+                )
 
     def cancel_mission(self) -> None:
         mid = self.view.mission_id

@@ -116,6 +116,7 @@ class ConsoleGui:
         self.on_play: Callable[[], None] = lambda: None
         self.on_scrub: Callable[[int], None] = lambda index: None
         self.on_token: Callable[[str], None] = lambda token: None
+        self.on_target: Callable[[str], None] = lambda target: None
         self.known_objects: list[str] = []
         self._mission_ids: dict[str, str] = {}
         self._site_ids: dict[str, str] = {}
@@ -165,7 +166,7 @@ class ConsoleGui:
             self.token_apply = gui.add_button("Use token")
 
         self.site.on_update(lambda _: self._pick_site())
-        self.target.on_update(lambda _: self._refresh_suggestions())
+        self.target.on_update(lambda _: self._target_changed())
         self.suggestions.on_update(lambda _: self._pick_suggestion())
         self.start.on_click(lambda _: self.on_start())
         self.cancel.on_click(lambda _: self.on_cancel())
@@ -214,6 +215,10 @@ class ConsoleGui:
     def selected_start_room(self) -> str | None:
         value = self.start_room.value
         return None if value == AUTO_ROOM else value
+
+    def _target_changed(self) -> None:
+        self._refresh_suggestions()
+        self.on_target(self.target.value)
 
     def _pick_site(self) -> None:
         sid = self.selected_site()

@@ -632,6 +632,13 @@ class SceneView:
         if "pose" in changed or full:
             self.pose_applied_at = time.time()
 
+    def draw_belief(self, belief: dict[str, float]) -> None:
+        """Colour and label the rooms by `belief` alone (a preview before any mission)."""
+        if self.layout is None:
+            return
+        with self._lock:
+            self._draw_belief(belief)
+
     def _draw_belief(self, belief: dict[str, float]) -> None:
         assert self.layout is not None
         for rid, handle in self._rooms.items():

@@ -114,3 +114,16 @@ def test_stream_lost_on_server_stop_then_reconnects(api_server, console_app):
     assert console.view.last_seq == events[-1]["seq"] >= seen_before
     assert console.view.result is not None
     assert wait_for(lambda: "server unreachable" not in console.gui.connection.content, 10)
+
+
+def test_typing_a_target_previews_its_room_probabilities(api_server, console_app):
+    server = api_server(mission_pace=1.0)
+    console = console_app(server.url, server.tokens["viewer"]).console
+    _ready(console)
+    console.gui.target.value = "coffee mug"
+    with server.client() as c:
+        expected = c.get("/api/sites/1/belief", params={"target": "coffee mug"}).json()["rooms"]
+    assert wait_for(lambda: console.preview == pytest.approx(expected), 60)
+    kitchen = console.scene._labels["r-kitchen"].text
+    assert f"P={expected['r-kitchen']:.2f}" in kitchen
+    assert "coffee mug" in console.gui.status.content
