@@ -64,6 +64,10 @@ class SentenceTransformerEncoder:
         # One short text at a time: a single thread is fastest and does not fight the
         # planner and server for the cores.
         torch.set_num_threads(1)
+        # A progress bar on stderr at every load is noise in CLI output and logs.
+        from transformers.utils import logging as hf_logging
+
+        hf_logging.disable_progress_bar()
         self._model = SentenceTransformer(str(model_dir), device="cpu", local_files_only=True)
         self._name = name or Path(model_dir).name
         getdim = (

@@ -207,13 +207,25 @@ def run_placement(p: PaperParams, out: Path, rsn: Any, progress: Progress) -> di
 
 
 def run_rsn_table(p: PaperParams, out: Path, progress: Progress) -> dict[str, Any]:
-    from server.cli.rsn import appendix_c_rows
+    from server.bench.rsn_eval import appendix_c
 
     progress("Appendix C: RSN evaluation")
-    rows = appendix_c_rows()
+    res = appendix_c(seed=p.seed)
+    rows = [
+        {
+            "name": r.model,
+            "params": f"{(r.encoder_params + r.mlp_params) / 1e6:.1f} M",
+            "mse": r.mse,
+            "mse_rooms": r.mse_rooms,
+            "mse_visible": r.mse_visible,
+        }
+        for r in res["rows"]
+    ]
+    mapping = [m.as_dict() for m in res["label_mapping"]]
     (out / "rsn").mkdir(parents=True, exist_ok=True)
-    (out / "rsn" / "appendix_c.json").write_text(json.dumps(rows, indent=2))
-    return {"rows": rows}
+    doc = {"rows": rows, "label_mapping": mapping, "heldout_objects": res["heldout_objects"]}
+    (out / "rsn" / "appendix_c.json").write_text(json.dumps(doc, indent=2))
+    return doc
 
 
 def run_memory(p: PaperParams, out: Path, rsn: Any, progress: Progress) -> dict[str, Any]:

@@ -236,60 +236,26 @@ def eval_(
     json_out: bool = typer.Option(False, "--json", help="Print JSON instead of tables."),
 ) -> None:
     """Appendix C table: held-out MSE and parameters per offline encoder, plus baselines."""
-    from mission.rsn.encoder import CharTrigramEncoder
-    from mission.rsn.mlp import TrainParams
-    from mission.rsn.training import (
-        evaluate,
-        fit,
-        knn_baseline,
-        label_mapping_report,
-        mean_baseline,
-    )
-    from storage.rsn_store import (
-        ENCODER_NAME,
-        RsnUnavailable,
-        default_checkpoint,
-        load_checkpoint,
-        load_dataset,
-        load_encoder,
-    )
+    from server.bench.rsn_eval import appendix_c
+    from storage.rsn_store import RsnUnavailable
 
-    tr, ho = load_dataset("train"), load_dataset("heldout")
-    rows = []
-    mapping = []
     try:
-        ckpt = load_checkpoint(checkpoint or default_checkpoint())
-        enc = load_encoder()
+        with _err.status("evaluating the RSN") as status:
+            res = appendix_c(checkpoint, seed, on_phase=status.update)
     except RsnUnavailable as exc:
         _fail(str(exc), 2)
-    rows.append(evaluate(f"{ENCODER_NAME} (checkpoint)", enc, ckpt.mlp, ho))
-    with _err.status("training the encoder-free comparison (char trigrams)"):
-        tri = CharTrigramEncoder()
-        rows.append(evaluate(tri.name, tri, fit(tri, tr, TrainParams(seed=seed)).mlp, ho))
-        from mission.rsn.training import FitResult
-
-        fitted = FitResult(
-            mlp=ckpt.mlp,
-            train_objects=ckpt.train_objects,
-            train_embeddings=ckpt.train_embeddings,
-            prototypes=ckpt.prototypes,
-            prototype_type=ckpt.prototype_type,
-            label_head=ckpt.label_head,
-            params=TrainParams(),
-        )
-        mapping = label_mapping_report(enc, fitted, ho)
-    rows.append(knn_baseline(enc, tr, ho))
-    rows.append(mean_baseline(tr, ho))
+    rows, mapping = res["rows"], res["label_mapping"]
+    ho = range(res["heldout_objects"])
     if json_out:
         _out.print_json(
             json.dumps(
                 {
-                    "heldout_objects": len(ho),
-                    "train_objects": len(tr),
+                    "heldout_objects": res["heldout_objects"],
+                    "train_objects": res["train_objects"],
                     "rows": [r.as_dict() for r in rows],
                     "paper": [{"model": m, "params": p, "mse": e} for m, p, e in PAPER_TABLE],
                     "label_mapping": [m.as_dict() for m in mapping],
-                    "mapper_in_use": ckpt.mapper,
+                    "mapper_in_use": res["mapper_in_use"],
                 }
             )
         )
@@ -325,7 +291,7 @@ def eval_(
             f"{m.top1_accuracy:.3f}",
             f"{m.mse_mapping_only:.4f}",
             f"{m.mse_end_to_end:.4f}",
-            "yes" if m.mapper == ckpt.mapper else "",
+            "yes" if m.mapper == res["mapper_in_use"] else "",
         )
     _out.print(lt)
 
