@@ -3,7 +3,7 @@
 Each test starts the mission server with the demo office on a free port, the console on
 another, opens the console in Debian's Chromium with software WebGL, and checks both sides:
 the server (missions, events over its API) and the page (GUI text, viser's scene tree).
-Screenshots go to artifacts/console/ (gitignored); timings to artifacts/console/timings.json.
+Screenshots and timings go to artifacts/console/ (gitignored).
 """
 
 from __future__ import annotations
@@ -80,8 +80,10 @@ def screenshot(page: Any, path: Path) -> None:
     page.screenshot(path=str(path), timeout=120_000)
 
 
-def record_timing(artifacts: Path, key: str, value: Any) -> None:
-    path = artifacts / "timings.json"
+def record_timing(artifacts: Path, key: str, value: Any, test: str = "e2e") -> None:
+    """Add one figure to artifacts/console/timings-<test>.json (one file per test, so
+    parallel test workers never overwrite each other's figures)."""
+    path = artifacts / f"timings-{test}.json"
     data = json.loads(path.read_text()) if path.exists() else {}
     data[key] = value
     path.write_text(json.dumps(data, indent=2, sort_keys=True))
@@ -104,7 +106,7 @@ def test_console_page_renders_the_demo_office(api_server, console_app, browser_p
     assert "SEEK console" in text and "demo-office" in text
     assert "Start mission" in text and "no stream" in text
     screenshot(page, artifacts / "smoke.png")
-    record_timing(artifacts, "first_frame_s", round(first_frame, 3))
+    record_timing(artifacts, "first_frame_s", round(first_frame, 3), test="smoke")
 
 
 def test_mission_from_the_browser_end_to_end(api_server, console_app, browser_page, artifacts):
@@ -211,7 +213,7 @@ def test_mission_from_the_browser_end_to_end(api_server, console_app, browser_pa
             latencies.append(t_ms / 1000.0 - max(before))
     assert len(latencies) >= 5
     lat = sorted(latencies)
-    record_timing(artifacts, "first_frame_s_e2e", round(first_frame, 3))
+    record_timing(artifacts, "first_frame_s", round(first_frame, 3))
     record_timing(
         artifacts,
         "pose_to_view_ms",
