@@ -111,12 +111,27 @@ def plan(
             graph, [(o.id, o.label, o.position) for o in s.objects], target, graph.anchor(room)
         )
         goal = (found[0], found[1]) if found else None
+    chat = None
+    if method == "llm":
+        from server.llm import LlmError, default_chat
+
+        try:
+            chat = default_chat()
+        except LlmError as exc:
+            _err.print(f"error: {exc}")
+            raise typer.Exit(1) from None
     try:
-        planner = make_planner(method, PlannerContext(semantic_distance=sem, oracle_goal=goal))
+        planner = make_planner(
+            method, PlannerContext(semantic_distance=sem, oracle_goal=goal, chat=chat)
+        )
     except PlannerUnavailable as exc:
         _err.print(f"error: {exc}")
         raise typer.Exit(1) from None
-    result = planner.plan(problem, SearchState(room=room, belief=belief))
+    try:
+        result = planner.plan(problem, SearchState(room=room, belief=belief))
+    except RuntimeError as exc:  # the llm planner's endpoint failing or answering nonsense
+        _err.print(f"error: {method}: {exc}")
+        raise typer.Exit(1) from None
     out: dict[str, Any] = {
         "site": s.name,
         "target": target,

@@ -109,3 +109,44 @@ def test_plan_rejects_bad_input(tmp_path: Path) -> None:
     assert res.exit_code == 2 and "r-x" in res.output
     res = runner.invoke(app, ["plan", "--site", str(site), "--target", "mug", "--method", "magic"])
     assert res.exit_code == 2 and "magic" in res.output
+
+
+def test_plan_llm_needs_an_endpoint(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.delenv("SEEK_LLM_URL", raising=False)
+    site = write(tmp_path, three_room_dict())
+    res = runner.invoke(
+        app,
+        ["plan", "--site", str(site), "--target", "mug", "--method", "llm", "--prior", "uniform"],
+    )
+    assert res.exit_code == 1
+    assert "SEEK_LLM_URL" in res.output
+
+
+def test_plan_llm_over_a_real_local_endpoint(tmp_path: Path, monkeypatch) -> None:
+    from tests.llm_fake import FakeChatServer
+
+    site = write(tmp_path, three_room_dict())
+    with FakeChatServer(
+        lambda body: "Kitchens hold mugs.\nACTIONS: go r-kitchen; search r-kitchen"
+    ) as srv:
+        monkeypatch.setenv("SEEK_LLM_URL", srv.url)
+        monkeypatch.setenv("SEEK_LLM_MODEL", "gpt-fake")
+        res = runner.invoke(
+            app,
+            [
+                "plan",
+                "--site",
+                str(site),
+                "--target",
+                "coffee mug",
+                "--start-room",
+                "r-office",
+                "--method",
+                "llm",
+                "--prior",
+                "uniform",
+                "--json",
+            ],
+        )
+    assert res.exit_code == 0, res.output
+    assert json.loads(res.stdout)["next_action"] == {"kind": "move", "room": "r-kitchen"}
