@@ -127,3 +127,16 @@ def test_typing_a_target_previews_its_room_probabilities(api_server, console_app
     kitchen = console.scene._labels["r-kitchen"].text
     assert f"P={expected['r-kitchen']:.2f}" in kitchen
     assert "coffee mug" in console.gui.status.content
+
+
+def test_token_entered_in_the_panel_is_used(api_server, console_app):
+    server = api_server(mission_pace=1.0)
+    console = console_app(server.url, None).console
+    assert wait_for(lambda: "401" in console.gui.message.content, 30)
+    assert console.scene.layout is None  # nothing readable without a token
+    console.gui.token_field.value = server.tokens["viewer"]
+    console.gui._apply_token()
+    _ready(console)
+    assert console.gui.token_field.value == ""  # not left on the page
+    assert console.gui.token_info.content.endswith(server.tokens["viewer"][-4:])
+    assert server.tokens["viewer"] not in console.gui.token_info.content
