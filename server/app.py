@@ -87,6 +87,7 @@ def create_app(
         count_by_status=service.count_by_status,
         queue_depth=bus.queue_depth,
         running=lambda: runner_ref["r"].executing() if "r" in runner_ref else 0,
+        published_total=lambda: bus.published_total,
     )
     if mission_body is None:
         from server.mission_body import make_sim_mission_body

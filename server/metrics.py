@@ -11,8 +11,8 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Iterable
 
-from prometheus_client import CollectorRegistry, Counter, Gauge, Histogram, generate_latest
-from prometheus_client.core import GaugeMetricFamily
+from prometheus_client import CollectorRegistry, Gauge, Histogram, generate_latest
+from prometheus_client.core import CounterMetricFamily, GaugeMetricFamily
 from prometheus_client.registry import Collector
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
@@ -37,6 +37,18 @@ class _MissionStatusCollector(Collector):
         yield fam
 
 
+class _PublishedCollector(Collector):
+    def __init__(self, total: Callable[[], int]) -> None:
+        self._total = total
+
+    def collect(self) -> Iterable[CounterMetricFamily]:
+        fam = CounterMetricFamily(
+            "seek_events_published", "Events published by the missions of this process."
+        )
+        fam.add_metric([], float(self._total()))
+        yield fam
+
+
 class ServerMetrics:
     """The metric objects of one app and the text exposition."""
 
@@ -45,6 +57,7 @@ class ServerMetrics:
         count_by_status: Callable[[], dict[str, int]],
         queue_depth: Callable[[], int],
         running: Callable[[], int],
+        published_total: Callable[[], int] = lambda: 0,
     ) -> None:
         self.registry = CollectorRegistry(auto_describe=True)
         self.registry.register(_MissionStatusCollector(count_by_status))
@@ -66,11 +79,7 @@ class ServerMetrics:
             registry=self.registry,
         )
         self.missions_running.set_function(running)
-        self.events_published = Counter(
-            "seek_events_published",
-            "Events published by missions of this process.",
-            registry=self.registry,
-        )
+        self.registry.register(_PublishedCollector(published_total))
         self.request_seconds = Histogram(
             "seek_http_request_duration_seconds",
             "HTTP request latency by method, route template and status code.",

@@ -385,6 +385,8 @@ def test_metrics_report_missions_and_latency(live: Any) -> None:
     assert 'seek_missions{status="succeeded"} 1.0' in text
     assert "seek_planning_seconds_count 1.0" in text
     assert "seek_event_queue_depth" in text
+    published = [ln for ln in text.splitlines() if ln.startswith("seek_events_published_total")]
+    assert published and float(published[0].split()[-1]) >= 10
     latency = 'seek_http_request_duration_seconds_count{method="POST",route="/api/missions",'
     assert latency + 'status="201"} 1.0' in text
 
