@@ -247,6 +247,17 @@ def test_mission_from_the_browser_end_to_end(api_server, console_app, browser_pa
     )
     assert statistics.median(lat) < 5.0
 
+    # Replay of the finished mission from its stored events, from the page's buttons.
+    page.get_by_role("button", name="Load replay").click()
+    page.get_by_text("Replay", exact=True).click()  # open the folder to show the slider
+    n = len(events)
+    page.wait_for_function(
+        f"() => document.body.innerText.includes('event {n} / {n}')", timeout=60_000
+    )
+    assert "replay" in panel_text(page)
+    assert wait_for(lambda: console.console.view.events_applied == n, 10)
+    screenshot(page, artifacts / "replay.png")
+
 
 def test_page_shows_stream_lost_and_recovers(api_server, console_app, browser_page, artifacts):
     server = api_server(mission_pace=1.0)
