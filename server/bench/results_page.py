@@ -74,7 +74,12 @@ def _ranking_sentences(report: dict[str, Any]) -> list[str]:
             if seek is None or not others:
                 continue
             best_k = max(others, key=lambda k: others[k])
-            if seek > others[best_k]:
+            if round(seek, 2) == round(others[best_k], 2):
+                verdict = (
+                    f"SEEK is level with {METHOD_NAMES.get(best_k, best_k)} "
+                    f"({seek:.2f} vs {others[best_k]:.2f})"
+                )
+            elif seek > others[best_k]:
                 verdict = f"SEEK is ahead of every baseline ({seek:.2f} vs {others[best_k]:.2f} "
                 verdict += f"for {METHOD_NAMES.get(best_k, best_k)})"
             else:
@@ -114,6 +119,20 @@ def _placement(report: dict[str, Any]) -> list[str]:
             cells.append(f"{statistics.mean(vals):.2f}" if vals else "n/a")
         lines.append(f"| {label} ({len(sel)} rooms) | " + " | ".join(cells) + " |")
     le = pl["least_expected"]
+    low = [r for r in rows if r["p_prior"] < 0.5]
+    if low and "seek" in methods and "room_coverage" in methods:
+        s_low = statistics.mean(r["spl"]["seek"]["mean"] for r in low)
+        c_low = statistics.mean(r["spl"]["room_coverage"]["mean"] for r in low)
+        same = s_low < c_low
+        lines += [
+            "",
+            f"Below P = 0.5 SEEK scores {s_low:.2f} and Room Coverage {c_low:.2f}: "
+            + (
+                "as in the paper, coverage is the better bet where the prior is wrong."
+                if same
+                else "unlike the paper, SEEK stays ahead even there."
+            ),
+        ]
     lines += [
         "",
         "Paper: SPL falls when the room's predicted probability is below 0.5, where Room "
@@ -170,7 +189,7 @@ def _memory(report: dict[str, Any]) -> list[str]:
     ]
     for a, b in zip(on, off, strict=False):
         lines.append(
-            f"| {a['run'] + 1} | {a['start_room']} | {a['brier']:.3f} | {a['spl']:.2f} | "
+            f"| {a['run']} | {a['start_room']} | {a['brier']:.3f} | {a['spl']:.2f} | "
             f"{b['brier']:.3f} | {b['spl']:.2f} |"
         )
     if on:
