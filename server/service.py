@@ -214,15 +214,11 @@ class MissionService:
     def finish(
         self, mission_id: str, status: str, reason: str | None, result: dict[str, Any]
     ) -> list[Event]:
-        """Final status (its `state` event), then the `result` event: the stream's last."""
-        before = self.store.get_mission(mission_id)
-        if before is None:
-            raise NotFoundError(f"mission {mission_id!r} not found")
+        """Final status (its `state` event), then the `result` event, the stream's last: one
+        transaction (`Store.finish`)."""
         with self.write_lock:
-            self.store.set_status(mission_id, status, reason=reason, t=time.time())
-        with self.write_lock:
-            self.store.set_result(mission_id, result, t=time.time())
-        return self.events_after(mission_id, before.last_seq)
+            events = self.store.finish(mission_id, status, result, reason=reason, t=time.time())
+        return [event_dict(e) for e in events]
 
     def record_step(self, mission_id: str, step: Any, events: list[Event]) -> None:
         """One global step and the events published since the last write, in one

@@ -26,14 +26,7 @@ NOT_FOUND: dict[int | str, dict[str, Any]] = {404: {"model": ErrorOut}}
 
 
 def _out(state: Any, m: Any) -> dict[str, Any]:
-    out = state.store_adapter.public(m, state.runner.current_action(m.id))
-    if out["result"] is None and out["status"] not in ("queued", "running"):
-        # The runner stores the final status, then the result (two transactions, so the
-        # stream ends with the result). Between the two, this process is still finishing the
-        # mission: show it as running, so a final status always comes with its result.
-        if state.runner.is_active(m.id):
-            out.update(status="running", finished_at=None, reason=None)
-    return out
+    return state.store_adapter.public(m, state.runner.current_action(m.id))
 
 
 def _get(state: Any, mission_id: str) -> Any:

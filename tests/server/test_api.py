@@ -478,16 +478,17 @@ def test_running_mission_shows_its_current_action(live: Any) -> None:
 
 
 def test_a_final_status_always_comes_with_its_result(live: Any) -> None:
-    """The runner writes the final status, then the result; readers never see one alone."""
+    """The final status and the result are written together (`Store.finish`); readers
+    never see one without the other, even while the write is slow."""
     srv = live(mission_body=scripted_body(steps=1, poses_per_step=2))
     store = srv.app.state.seek.store
-    real = store.set_result
+    real = store.finish
 
-    def slow_set_result(*a: Any, **kw: Any) -> Any:
+    def slow_finish(*a: Any, **kw: Any) -> Any:
         time.sleep(0.5)
         return real(*a, **kw)
 
-    store.set_result = slow_set_result  # widen the window between the two writes
+    store.finish = slow_finish
     site_id = srv.add_site()
     m = _start(srv, site_id)
     seen = []
