@@ -136,6 +136,14 @@ def make_sim_mission_body(store: Any, settings: Settings, rsn: Callable[[], Any]
         from mission.belief import prior_belief
 
         prior = prior_belief(target, graph.room_ids(), graph.room_labels(), network.prior_fn)
+        # The mission starts from what the site remembers (the belief route shows the same);
+        # evidence rows take their RSN prior from `prior` for rooms never seen before.
+        from storage.memory import next_prior
+
+        start_belief = next_prior(
+            store, int(m["site_id"]), target, graph.room_ids(), graph.room_labels(),
+            network.prior_fn,
+        )  # fmt: skip
         p_detect = s.mission.p_detect_search
         p_reject = getattr(s.mission, "p_detect_rejection", None)
 
@@ -165,6 +173,7 @@ def make_sim_mission_body(store: Any, settings: Settings, rsn: Callable[[], Any]
             on_step=on_step,
             should_stop=ctx.should_stop,
             emit_lifecycle=False,
+            initial_belief=start_belief,
         )
         result = trace.result
         if result is None:

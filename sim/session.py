@@ -14,7 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from mission.belief import PriorFn, prior_belief
+from mission.belief import PriorFn, RoomBelief, prior_belief
 from mission.controller import ControllerParams
 from mission.executor import (
     EventFn,
@@ -86,6 +86,7 @@ def run_sim_mission(
     should_stop: Callable[[], bool] | None = None,
     emit_lifecycle: bool = True,
     on_world: Callable[[SimWorld, SimRobot], None] | None = None,
+    initial_belief: RoomBelief | None = None,
 ) -> MissionTrace:
     """Run one mission in a fresh pybullet world of `site` and return its trace.
 
@@ -93,7 +94,8 @@ def run_sim_mission(
     name; `seed` seeds the camera noise (and the Random planner). With `pace` in
     `settings.motion` the mission runs at that multiple of real time (None: flat out).
     `on_world` is called with the world and robot before the mission starts (e.g. to grab
-    camera images for the console).
+    camera images for the console). `initial_belief` replaces the prior built from
+    `prior_fn` (the server passes the site's memory, `storage.memory.next_prior`).
     """
     s = settings or SimSettings()
     graph = graph or SceneGraph.from_site(site, s.dsg)
@@ -102,7 +104,7 @@ def run_sim_mission(
     if room not in rooms:
         raise ValueError(f"unknown start room {room!r}; rooms: {', '.join(rooms)}")
     problem = PlanningProblem.from_graph(graph, target)
-    belief = prior_belief(target, problem.rooms, problem.labels, prior_fn)
+    belief = initial_belief or prior_belief(target, problem.rooms, problem.labels, prior_fn)
     gt = GroundTruth(tuple((o.id, o.label, tuple(o.position)) for o in site.objects))
     ctx = planner_context or PlannerContext(seed=seed)
     if method == "oracle" and ctx.oracle_goal is None:

@@ -250,3 +250,22 @@ def test_every_planner_method_runs_through_the_server(live: Any) -> None:
         final = srv.wait_status(mid, {"succeeded", "failed", "cancelled"}, timeout=180)
         assert final["status"] == "succeeded", (method, final["reason"])
         assert final["method"] == method
+
+
+def test_next_mission_starts_from_the_site_memory(live: Any) -> None:
+    """What a mission learned is the next mission's prior: its first `belief` event equals
+    `GET /api/sites/{id}/belief` (RSN prior plus site memory), not the bare RSN prior."""
+    srv = live(mission_pace=0.0)
+    site_id = srv.add_site()
+    with srv.client("viewer") as c:
+        before = c.get(f"/api/sites/{site_id}/belief", params={"target": "fire extinguisher"})
+    first = _post(srv, site_id)
+    assert srv.wait_status(first["id"], {"succeeded"}, timeout=120)["status"] == "succeeded"
+    with srv.client("viewer") as c:
+        after = c.get(f"/api/sites/{site_id}/belief", params={"target": "fire extinguisher"})
+    assert after.json()["rooms"]["r-kitchen"] > before.json()["rooms"]["r-kitchen"]
+    second = _post(srv, site_id)
+    events = _ws(srv, second["id"])
+    belief0 = next(e for e in events if e["type"] == "belief")["payload"]["rooms"]
+    for room, p in after.json()["rooms"].items():
+        assert belief0[room] == pytest.approx(p, abs=1e-9), room
