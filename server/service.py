@@ -72,7 +72,10 @@ class MissionService:
         Returns `(mission, created, events)`: `created` False for an Idempotency-Key replay;
         `events` the stored events of a new mission (its `queued` event).
         """
-        with self.write_lock:
+        queued = MissionEventCreate(
+            type="state", t=time.time(), payload={"status": "queued", "request": request}
+        )
+        with self.write_lock:  # one transaction: the mission and its `queued` event
             mission, created = self.store.create_mission(
                 MissionCreate(
                     site_id=site_id,
@@ -81,15 +84,20 @@ class MissionService:
                     method=method,
                     start_room=start_room,
                     idempotency_key=idempotency_key,
-                )
+                ),
+                first_event=queued,
             )
         events: list[Event] = []
         if created:
-            with self.write_lock:
-                ev = self.store.append_event(
-                    mission.id, "state", {"status": "queued", "request": request}, t=time.time()
-                )
-            events.append(event_dict(ev))
+            events.append(
+                {
+                    "type": queued.type,
+                    "mission_id": mission.id,
+                    "seq": int(mission.last_seq),
+                    "t": queued.t,
+                    "payload": queued.payload,
+                }
+            )
             with self._lock:
                 self._request_cache[mission.id] = dict(request)
         return mission, created, events

@@ -498,10 +498,13 @@ class Store:
         return self._write(tx)
 
     # -- missions ----------------------------------------------------------------
-    def create_mission(self, data: MissionCreate) -> tuple[MissionPublic, bool]:
+    def create_mission(
+        self, data: MissionCreate, *, first_event: MissionEventCreate | None = None
+    ) -> tuple[MissionPublic, bool]:
         """A queued mission on the site's current revision. Idempotent on `idempotency_key`:
         a key seen before returns `(existing mission, False)`; a different request with the
-        same key is refused with `ConflictError`."""
+        same key is refused with `ConflictError`. `first_event` (e.g. the `queued` state
+        event) is appended to a new mission in the same transaction (seq 1)."""
 
         def find(s: Session) -> Mission | None:
             if data.idempotency_key is None:
@@ -543,6 +546,10 @@ class Store:
             )
             s.add(m)
             s.flush()
+            if first_event is not None:
+                _add_event(s, m, first_event.type, first_event.payload, first_event.t)
+                s.add(m)
+                s.flush()
             return MissionPublic.model_validate(m), True
 
         try:
