@@ -123,7 +123,8 @@ def measure_size(
     if "rsn_predict" in p.steps and rsn is not None:
         labels = list(problem.labels)
         rsn.predict("wall-mounted defibrillator", labels)  # warm the label mapping
-        names = iter(f"inspection object {k}" for k in range(10_000))
+        # a name never asked before (the RSN caches per name): includes the size
+        names = iter(f"inspection object {n_rooms}-{k}" for k in range(10_000))
         res["rsn_predict"] = _time(lambda: rsn.predict(next(names), labels), p).summary()
     if "replan" in p.steps:
         planner = SeekPlanner()
