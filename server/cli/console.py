@@ -9,7 +9,7 @@ import threading
 import typer
 from rich.console import Console
 
-_err = Console(stderr=True)
+_err = Console(stderr=True, soft_wrap=True)
 
 
 def console(

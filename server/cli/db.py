@@ -6,7 +6,7 @@ import typer
 from rich.console import Console
 
 app = typer.Typer(help="The mission database: migrations.", no_args_is_help=True)
-_err = Console(stderr=True)
+_err = Console(stderr=True, soft_wrap=True)
 
 DB_HELP = (
     "Database URL (sqlite:///FILE or postgresql+psycopg://USER@HOST/DB). "

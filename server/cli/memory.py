@@ -13,7 +13,7 @@ from rich.console import Console
 
 from server.cli.db import DB_HELP
 
-_err = Console(stderr=True)
+_err = Console(stderr=True, soft_wrap=True)
 
 
 def _fail(message: str, code: int = 1) -> typer.Exit:

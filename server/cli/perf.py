@@ -27,7 +27,7 @@ def perf(
     """
     from server.bench.perf import PerfParams, markdown_table, run_perf, write_report
 
-    err = Console(stderr=True)
+    err = Console(stderr=True, soft_wrap=True)
     try:
         size_list = tuple(int(s) for s in sizes.split(",") if s.strip())
     except ValueError:

@@ -14,7 +14,7 @@ from typing import Any
 import typer
 from rich.console import Console
 
-_err = Console(stderr=True)
+_err = Console(stderr=True, soft_wrap=True)
 log = logging.getLogger(__name__)
 
 

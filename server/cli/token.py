@@ -8,7 +8,7 @@ from rich.console import Console
 app = typer.Typer(
     help="API bearer tokens: create (printed once), list, revoke.", no_args_is_help=True
 )
-_err = Console(stderr=True)
+_err = Console(stderr=True, soft_wrap=True)
 
 _DB_HELP = "Database URL (default $SEEK_DATABASE_URL, else SQLite in $SEEK_DATA_DIR)."
 

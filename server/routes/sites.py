@@ -90,18 +90,20 @@ def get_site(state: StateDep, _: Viewer, site_id: SiteId) -> Any:
 @router.get(
     "/{site_id}/dsg",
     responses=NOT_FOUND,
-    summary="Dynamic Scene Graph of the site's current revision (SceneGraph.to_dict())",
+    summary="Dynamic Scene Graph of the site's current revision with remembered objects",
 )
 def get_dsg(state: StateDep, _: Viewer, site_id: SiteId) -> dict[str, Any]:
-    rec, rev = _load(state, site_id)
-    snap = state.store.latest_dsg(site_id)
-    if snap is not None:
-        return snap.graph
-    from mission.site import site_from_dict
-    from server.sites import dsg_of
+    """The DSG as the next mission sees it: with every object the site remembers."""
+    from storage.memory import remembered_graph
 
-    graph = dsg_of(site_from_dict(rev.site_json))
-    state.store.save_dsg(site_id, graph)
+    _, rev = _load(state, site_id)  # 404 for an unknown site
+    if state.store.latest_dsg(site_id) is None:
+        # build the revision's DSG once and keep it, so later calls only add the objects
+        from mission.site import site_from_dict
+        from server.sites import dsg_of
+
+        state.store.save_dsg(site_id, dsg_of(site_from_dict(rev.site_json)))
+    graph: dict[str, Any] = remembered_graph(state.store, site_id).to_dict()
     return graph
 
 

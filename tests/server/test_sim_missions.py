@@ -83,6 +83,12 @@ def test_sim_mission_streams_every_event_and_updates_memory(live: Any, db_url: s
     assert belief.status_code == 200
     b = belief.json()
     assert b["rooms"]["r-kitchen"] > 0.9 and "memory" in b["source"]
+    # the DSG the console draws shows the remembered object
+    with srv.client("viewer") as c:
+        dsg = c.get(f"/api/sites/{site_id}/dsg").json()
+    remembered = [n for n in dsg["nodes"] if n["layer"] == "object"]
+    assert [n["label"] for n in remembered] == ["fire extinguisher"]
+    assert remembered[0]["room"] == "r-kitchen" and remembered[0]["remembered"] is True
 
 
 def test_sim_mission_cancel_within_a_second(live: Any) -> None:
