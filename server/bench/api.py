@@ -223,7 +223,7 @@ def sustained(
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="seek bench api", description=__doc__.splitlines()[0])
     ap.add_argument("--clients", type=int, default=50, help="Concurrent clients (default 50).")
     ap.add_argument("--requests", type=int, default=20, help="POST+GET rounds per client.")
     ap.add_argument("--pace", type=float, default=1.0, help="Mission real-time factor.")

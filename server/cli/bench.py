@@ -25,6 +25,25 @@ app.command("memory")(memory_command)
 app.command("sim")(sim_command)
 app.command("placement")(placement_command)
 app.command("paper")(paper_command)
+
+
+@app.command(
+    "api",
+    context_settings={"allow_extra_args": True, "ignore_unknown_options": True},
+    add_help_option=False,
+)
+def api(ctx: typer.Context) -> None:
+    """Latency of POST/GET /api/missions under N clients, or N sustained missions.
+
+    Starts `seek serve` on a free port with a fresh SQLite file (or --db URL) and drives it
+    over real HTTP. Options: --clients 50 --requests 20 --pace 1 --max-missions 8 --db URL
+    --site FILE|demo --sustained N --json (see `seek bench api --help`).
+    """
+    from server.bench.api import main
+
+    raise typer.Exit(main(list(ctx.args)))
+
+
 _err = Console(stderr=True, soft_wrap=True)
 
 
