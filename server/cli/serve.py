@@ -66,8 +66,11 @@ def load_sites(store: Any, sites: list[str]) -> list[Any]:
         raise typer.Exit(2) from None
 
 
-def run_uvicorn(app: Any, settings: Any, on_started: Any = None) -> None:
-    """Serve `app` on settings.host:port until Ctrl-C / SIGTERM; `on_started()` once up."""
+def run_uvicorn(app: Any, settings: Any, on_started: Any = None, access_log: bool = True) -> None:
+    """Serve `app` on settings.host:port until Ctrl-C / SIGTERM; `on_started()` once up.
+
+    `access_log=False` keeps the terminal readable when a console polls the API (seek demo).
+    """
     import threading
     import time
 
@@ -78,6 +81,7 @@ def run_uvicorn(app: Any, settings: Any, on_started: Any = None) -> None:
         host=settings.host,
         port=settings.port,
         log_level="info",
+        access_log=access_log,
         ws="websockets-sansio",
         lifespan="on",
         timeout_graceful_shutdown=5,
@@ -175,7 +179,8 @@ def start_server(
             typer.echo(f"console: {handle['console'].url}", err=True)
 
     try:
-        run_uvicorn(app, settings, on_started=started)
+        # With the console in the same process its polling would drown the terminal.
+        run_uvicorn(app, settings, on_started=started, access_log=not with_console)
     finally:
         if "console" in handle:
             handle["console"].stop()
