@@ -597,11 +597,7 @@ class Store:
 
         def tx(s: Session) -> MissionPublic:
             m = self._lock_mission(s, mission_id)
-            _transition(m, status, reason)
-            payload: dict[str, Any] = {"status": status}
-            if reason is not None:
-                payload["reason"] = reason
-            _add_event(s, m, "state", payload, t)
+            _change_status(s, m, status, reason, t)
             s.add(m)
             s.flush()
             return MissionPublic.model_validate(m)
@@ -618,27 +614,15 @@ class Store:
     ) -> MissionPublic:
         """Store the Contract-4 `result` payload (and its SPL), append the `result` event, and
         optionally move to a final `status` (whose `state` event follows)."""
-        for key in ("success", "path_length"):
-            if key not in result:
-                raise ValueError(f"result payload lacks {key!r}")
+        _check_result(result)
 
         def tx(s: Session) -> MissionPublic:
             m = self._lock_mission(s, mission_id)
             if m.status in FINAL_STATUSES and m.result is not None:
                 raise ConflictError(f"mission {mission_id!r} has a result already")
-            m.result = dict(result)
-            m.success = bool(result["success"])
-            spl = result.get("spl")
-            m.spl = None if spl is None else float(spl)
-            m.path_length = float(result["path_length"])
-            _add_event(s, m, "result", dict(result), t)
+            _store_result(s, m, result, t)
             if status is not None:
-                reason = result.get("reason")
-                _transition(m, status, reason)
-                payload: dict[str, Any] = {"status": status}
-                if reason is not None:
-                    payload["reason"] = reason
-                _add_event(s, m, "state", payload, t)
+                _change_status(s, m, status, result.get("reason"), t)
             s.add(m)
             s.flush()
             return MissionPublic.model_validate(m)
@@ -658,25 +642,13 @@ class Store:
         `result` payload and its `result` event, the stream's last. Returns both events."""
         if status not in FINAL_STATUSES:
             raise ValueError(f"finish needs a final status ({'|'.join(sorted(FINAL_STATUSES))})")
-        for key in ("success", "path_length"):
-            if key not in result:
-                raise ValueError(f"result payload lacks {key!r}")
+        _check_result(result)
 
         def tx(s: Session) -> list[MissionEventPublic]:
             m = self._lock_mission(s, mission_id)
             if m.status in FINAL_STATUSES:
                 raise ConflictError(f"mission {mission_id!r} is {m.status} already")
-            _transition(m, status, reason)
-            payload: dict[str, Any] = {"status": status}
-            if reason is not None:
-                payload["reason"] = reason
-            out = [_add_event(s, m, "state", payload, t)]
-            m.result = dict(result)
-            m.success = bool(result["success"])
-            spl = result.get("spl")
-            m.spl = None if spl is None else float(spl)
-            m.path_length = float(result["path_length"])
-            out.append(_add_event(s, m, "result", dict(result), t))
+            out = [_change_status(s, m, status, reason, t), _store_result(s, m, result, t)]
             s.add(m)
             return out
 
@@ -981,6 +953,35 @@ def _add_event(
     )
     s.add(ev)
     return MissionEventPublic(mission_id=m.id, seq=ev.seq, type=type, t=ev.t, payload=payload)
+
+
+def _change_status(
+    s: Session, m: Mission, status: str, reason: str | None, t: float | None
+) -> MissionEventPublic:
+    """Move a locked mission to `status` and append its `state` event."""
+    _transition(m, status, reason)
+    payload: dict[str, Any] = {"status": status}
+    if reason is not None:
+        payload["reason"] = reason
+    return _add_event(s, m, "state", payload, t)
+
+
+def _check_result(result: dict[str, Any]) -> None:
+    for key in ("success", "path_length"):
+        if key not in result:
+            raise ValueError(f"result payload lacks {key!r}")
+
+
+def _store_result(
+    s: Session, m: Mission, result: dict[str, Any], t: float | None
+) -> MissionEventPublic:
+    """Keep the Contract-4 result on a locked mission (with its SPL) and append its event."""
+    m.result = dict(result)
+    m.success = bool(result["success"])
+    spl = result.get("spl")
+    m.spl = None if spl is None else float(spl)
+    m.path_length = float(result["path_length"])
+    return _add_event(s, m, "result", dict(result), t)
 
 
 def _apply_evidence(
