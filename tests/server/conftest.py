@@ -12,38 +12,18 @@
 
 from __future__ import annotations
 
-import importlib.util
 import socket
-import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from types import ModuleType
 from typing import Any
 
 import httpx
 import pytest
 
+from tests.db_fixtures import db_url, postgres_url, sqlite_url  # noqa: F401 (fixtures)
 from tests.support import three_room_dict
-
-
-def _db_fixtures() -> ModuleType:
-    name = "seek_tests_db_fixtures"
-    if name not in sys.modules:
-        path = Path(__file__).resolve().parents[1] / "db_fixtures.py"
-        spec = importlib.util.spec_from_file_location(name, path)
-        assert spec is not None and spec.loader is not None
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    return sys.modules[name]
-
-
-_dbf = _db_fixtures()
-db_url = _dbf.db_url
-sqlite_url = _dbf.sqlite_url
-postgres_url = _dbf.postgres_url
 
 
 class LiveServer:
@@ -159,7 +139,7 @@ def live(tmp_path: Path) -> Iterator[Callable[..., LiveServer]]:
 
     servers: list[LiveServer] = []
 
-    def start(db_url: str | None = None, mission_body: Any = None, **kw: Any) -> LiveServer:
+    def start(db_url: str | None = None, mission_body: Any = None, **kw: Any) -> LiveServer:  # noqa: F811
         settings = Settings(
             database_url=db_url or f"sqlite:///{tmp_path / 'server.db'}",
             data_dir=tmp_path / "data",

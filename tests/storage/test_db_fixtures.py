@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import socket
-import sys
 
 import pytest
+
+from tests import db_fixtures
 
 
 def _closed_port() -> int:
@@ -18,14 +19,13 @@ def _closed_port() -> int:
 def test_no_server_means_skip_or_ci_failure(
     monkeypatch: pytest.MonkeyPatch, ci: str, outcome: str
 ) -> None:
-    dbf = sys.modules["seek_tests_db_fixtures"]
     monkeypatch.setenv(
         "SEEK_TEST_POSTGRES_URL", f"postgresql+psycopg://x@127.0.0.1:{_closed_port()}/x"
     )
     monkeypatch.setenv("CI", ci)
     expected = pytest.fail.Exception if outcome == "failed" else pytest.skip.Exception
     with pytest.raises(expected) as info:
-        dbf._require_postgres()
+        db_fixtures._require_postgres()
     assert "no PostgreSQL server at" in str(info.value)
     if outcome == "failed":
         assert "mandatory in CI" in str(info.value)
