@@ -1,0 +1,123 @@
+"""Database access shared by the storage aggregates: one engine, short transactions, errors.
+
+`Database(engine)` (or `Database.open(url)`, which makes the engine and migrates) gives every
+aggregate repository (`storage.site_repo`, `storage.memory_repo`, `storage.mission_repo`,
+`storage.fleet_repo`, `storage.token_repo`) its sessions: `_read()` for a read transaction,
+`_write(fn)` for a write transaction retried on lock time-outs and deadlocks. Methods return
+`...Public` models (plain values, safe after the transaction), so repositories can be shared
+by threads.
+
+Errors: `NotFoundError` (unknown id), `ConflictError` (duplicate name or step, bad status
+transition), `ValueError` for invalid input; a failed call writes nothing.
+
+Concurrency: writers run in `BEGIN IMMEDIATE` transactions on SQLite (the write lock is
+held from the first read, so read-modify-write cycles cannot interleave) and lock the rows
+they read with `SELECT ... FOR UPDATE` on PostgreSQL (the site row for posterior and object
+updates, the mission row for events), always in the order mission, then site.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import Self, TypeVar
+
+from sqlalchemy import Engine, func
+from sqlalchemy.exc import OperationalError
+from sqlmodel import Session, select
+
+from storage import db
+from storage.models import (
+    Mission,
+    MissionEvent,
+    Site,
+)
+
+log = logging.getLogger(__name__)
+
+T = TypeVar("T")
+
+
+class StoreError(Exception):
+    """Base class of the store's errors."""
+
+
+class NotFoundError(StoreError, KeyError):
+    """An id that is not in the database."""
+
+    def __str__(self) -> str:  # KeyError quotes its argument; keep the sentence readable
+        return str(self.args[0]) if self.args else "not found"
+
+
+class ConflictError(StoreError, ValueError):
+    """A write that contradicts what is stored (duplicate name or step, bad transition)."""
+
+
+def _is_transient(exc: OperationalError) -> bool:
+    text = str(exc.orig).lower() if exc.orig is not None else str(exc).lower()
+    return any(
+        s in text
+        for s in ("database is locked", "deadlock detected", "could not serialize", "busy")
+    )
+
+
+class Database:
+    """One engine and its transactions; the base of every aggregate repository."""
+
+    def __init__(self, engine: Engine) -> None:
+        self.engine = engine
+        self._writer = db.writer(engine)
+        self.dialect = engine.dialect.name
+
+    @classmethod
+    def open(cls, url: str | None = None, *, migrate: bool = True) -> Self:
+        """Engine for `url` (`storage.db.resolve_database_url`), migrated to the newest schema."""
+        resolved = db.resolve_database_url(url)
+        if migrate:
+            db.upgrade(resolved)
+        return cls(db.make_engine(resolved))
+
+    def close(self) -> None:
+        self.engine.dispose()
+
+    # -- sessions ----------------------------------------------------------------
+    @contextmanager
+    def _read(self) -> Iterator[Session]:
+        with Session(self.engine, expire_on_commit=False) as s, s.begin():
+            yield s
+
+    def _write(self, fn: Callable[[Session], T], *, attempts: int = 5) -> T:
+        """Run `fn` in one write transaction; retried on lock time-outs and deadlocks."""
+        for attempt in range(1, attempts + 1):
+            try:
+                with Session(self._writer, expire_on_commit=False) as s:
+                    with s.begin():
+                        return fn(s)
+            except OperationalError as exc:
+                if attempt == attempts or not _is_transient(exc):
+                    raise
+                log.warning("write retried after %s (attempt %d)", exc.orig, attempt)
+                time.sleep(0.05 * attempt)
+        raise AssertionError("unreachable")
+
+    @staticmethod
+    def _lock_site(s: Session, site_id: int) -> Site:
+        site = s.exec(select(Site).where(Site.id == site_id).with_for_update()).first()
+        if site is None:
+            raise NotFoundError(f"site {site_id} not found")
+        return site
+
+    @staticmethod
+    def _lock_mission(s: Session, mission_id: str) -> Mission:
+        m = s.exec(select(Mission).where(Mission.id == mission_id).with_for_update()).first()
+        if m is None:
+            raise NotFoundError(f"mission {mission_id!r} not found")
+        return m
+
+    # -- counts (health, metrics) ---------------------------------------------------
+    def count(self, table: str) -> int:
+        models = {"site": Site, "mission": Mission, "mission_event": MissionEvent}
+        with self._read() as s:
+            return int(s.exec(select(func.count()).select_from(models[table])).one())
