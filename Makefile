@@ -16,7 +16,14 @@ $(STAMP): pyproject.toml constraints.txt | $(BIN)/python
 	$(BIN)/pip install $(PIP_FLAGS) -c constraints.txt -e '.[dev]'
 	touch $(STAMP)
 
-setup: $(STAMP)
+# ./seek: a shim to .venv's `seek`, so the README's commands work without activating
+# .venv (`./seek plan ...`; or `. .venv/bin/activate` and then plain `seek`).
+seek: $(STAMP)
+	@printf '#!/bin/sh\n# made by make: runs the seek command of this checkout'"'"'s .venv\nexec "$$(dirname "$$0")/$(BIN)/seek" "$$@"\n' > seek
+	@chmod +x seek
+	@echo "made ./seek (runs $(BIN)/seek); or activate the venv: . $(BIN)/activate"
+
+setup: $(STAMP) seek
 
 # Debian's Chromium for the console's browser tests (playwright's own download fails offline).
 browser:
@@ -35,10 +42,10 @@ typecheck: $(STAMP)
 pytest: $(STAMP) browser
 	$(BIN)/pytest -q -n 2 --timeout 600
 
-test: lint typecheck pytest
+test: lint typecheck pytest seek
 
-demo: $(STAMP)
+demo: $(STAMP) seek
 	$(BIN)/seek demo
 
 clean:
-	rm -rf $(VENV) build *.egg-info
+	rm -rf $(VENV) build *.egg-info seek

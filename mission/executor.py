@@ -64,7 +64,20 @@ from mission.target_belief import BeliefChange, BeliefParams, SensorModel, Targe
 
 log = logging.getLogger(__name__)
 
+CANCELLED_TEXT = "cancelled before the search finished"
+
 MissionStatus = Literal["succeeded", "failed", "cancelled"]
+# Why a mission ended, as a code (machines) beside `MissionResult.reason` (plain words).
+Outcome = Literal[
+    "found",
+    "false_positive",
+    "distance_budget",
+    "time_budget",
+    "step_budget",
+    "unreachable",
+    "blocked",
+    "cancelled",
+]
 EventFn = Callable[[str, dict[str, Any]], None]
 
 
@@ -73,7 +86,8 @@ class MissionParams:
     """Budgets and evidence settings of a mission.
 
     - `max_distance_m` 1500, `max_time_s` 3600 (mission time), `max_steps` 200 global
-      actions: the budget; running out fails the mission with reason "budget".
+      actions: the budget; running out fails the mission (outcome "distance_budget",
+      "time_budget" or "step_budget", with the reason in plain words).
     - `p_detect_rejection` 0.5: a rejected false positive counts as a missed look at its
       room with this detection probability. The active search looked around the candidate,
       not the whole room, so this is weaker than a full search; None uses
@@ -158,10 +172,14 @@ class MissionResult:
     mission_time_s: float
     wall_time_s: float
     found: dict[str, Any] | None = None
+    outcome: Outcome | None = None
+    max_distance_m: float | None = None
 
     def payload(self) -> dict[str, Any]:
         return {
             "success": self.success,
+            "outcome": self.outcome,
+            "max_distance_m": self.max_distance_m,
             "path_length": self.path_length,
             "shortest_path_length": self.shortest_path_length,
             "spl": self.spl,
@@ -366,16 +384,18 @@ class MissionExecutor:
         self._on_tick(pose0)
         distance = 0.0
         status: MissionStatus = "failed"
-        reason = "budget"
+        p = self.params
+        outcome_code: Outcome = "step_budget"
+        reason = self._budget_reason("step_budget", distance)
         found: dict[str, Any] | None = None
         success = False
-        p = self.params
         for index in range(p.max_steps):
             if self._should_stop():
-                status, reason = "cancelled", "cancelled"
+                status, outcome_code, reason = "cancelled", "cancelled", CANCELLED_TEXT
                 break
             if distance >= p.max_distance_m or robot.pose().t >= p.max_time_s:
-                status, reason = "failed", "budget"
+                outcome_code = "distance_budget" if distance >= p.max_distance_m else "time_budget"
+                status, reason = "failed", self._budget_reason(outcome_code, distance)
                 break
             plan = self.planner.plan(self.problem, state)
             action = plan.action
@@ -401,19 +421,32 @@ class MissionExecutor:
                 assert outcome.confirmed is not None
                 c = outcome.confirmed
                 found = {"candidate": c.id, "position": list(c.mean), "p": c.p}
-                success, reason = self._judge_success(robot.pose())
+                success, why_not = self._judge_success(robot.pose())
                 status = "succeeded" if success else "failed"
+                outcome_code = "found" if success else "false_positive"
+                where = self._room_text(self.controller.room_at(robot.pose()))
                 if success:
-                    reason = f"inspected {c.id}"
+                    reason = f"found the {self.trace.target} in {where} and inspected it"
+                else:
+                    reason = f"inspected a look-alike in {where}, not a {self.trace.target}: "
+                    reason += why_not
                 break
             if outcome.status == "stopped":
-                status, reason = "cancelled", "cancelled"
+                status, outcome_code, reason = "cancelled", "cancelled", CANCELLED_TEXT
                 break
             if outcome.status in ("unreachable", "blocked"):
-                status, reason = "failed", f"{outcome.status}: {outcome.reason}"
+                status, outcome_code = "failed", outcome.status
+                goal = self._room_text(getattr(action, "room", state.room))
+                verb = (
+                    "could not reach"
+                    if outcome.status == "unreachable"
+                    else "was blocked on the way to"
+                )
+                reason = f"the robot {verb} {goal} ({outcome.reason})"
                 break
         else:
-            status, reason = "failed", "budget"
+            status, outcome_code = "failed", "step_budget"
+            reason = self._budget_reason("step_budget", distance)
         pose = robot.pose()
         wall = time.perf_counter() - wall0
         spl_value: float | None = None
@@ -431,6 +464,8 @@ class MissionExecutor:
             mission_time_s=pose.t,
             wall_time_s=wall,
             found=found,
+            outcome=outcome_code,
+            max_distance_m=p.max_distance_m,
         )
         self.trace.result = result
         if self.emit_lifecycle:
@@ -513,6 +548,23 @@ class MissionExecutor:
         self.trace.beliefs.append(b.as_dict())
         self._emit("belief", {"target": b.target, "rooms": b.as_dict()})
 
+    def _room_text(self, room: str | None) -> str:
+        """A room as an operator reads it: its label, with the id when they differ."""
+        if room is None or room not in self.graph.room_ids():
+            return "an unknown room"
+        label = self.graph.room_label(room)
+        return label if label == room else f"{label} ({room})"
+
+    def _budget_reason(self, code: Outcome, distance: float) -> str:
+        p = self.params
+        what = f"no {self.trace.target} found"
+        if code == "distance_budget":
+            budget = f"{p.max_distance_m:.0f} m"
+            return f"{what}: walked {distance:.0f} m, the whole distance budget of {budget}"
+        if code == "time_budget":
+            return f"{what}: the time budget of {p.max_time_s / 60:.0f} minutes ran out"
+        return f"{what} after {p.max_steps} planning steps, the most a mission may take"
+
     def _shortest(self, start_node: str) -> float | None:
         """Graph distance from the start to the nearest true instance, less the radius."""
         if self.ground_truth is None:
@@ -536,8 +588,8 @@ class MissionExecutor:
         if best <= self.params.success_radius_m:
             return True, ""
         if math.isinf(best):
-            return False, "inspected a false positive (the site has no true instance)"
+            return False, "this site has none"
         return False, (
-            f"ended {best:.2f} m from the nearest true instance "
-            f"(more than {self.params.success_radius_m} m: a false positive or a poor estimate)"
+            f"the nearest real one is {best:.1f} m away "
+            f"(more than {self.params.success_radius_m:g} m)"
         )

@@ -231,6 +231,34 @@ def quiet_stdout() -> Iterator[None]:
                 _quiet_saved = None
 
 
+@contextlib.contextmanager
+def _quiet_first_import() -> Iterator[None]:
+    """Hide the "pybullet build time" banner that its first import writes on stderr.
+
+    Only around the first import (a server's other threads may be logging on stderr);
+    after that pybullet is in `sys.modules` and nothing is redirected.
+    """
+    if "pybullet" in sys.modules:
+        yield
+        return
+    try:
+        fd = sys.stderr.fileno()
+    except (AttributeError, OSError, ValueError):
+        yield
+        return
+    sys.stderr.flush()
+    saved = os.dup(fd)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, fd)
+    os.close(devnull)
+    try:
+        yield
+    finally:
+        _flush_c_stdout()
+        os.dup2(saved, fd)
+        os.close(saved)
+
+
 _quiet_lock = threading.Lock()
 _quiet_depth = 0
 _quiet_saved: int | None = None
@@ -264,7 +292,7 @@ class SimWorld:
         cls, site: Site, params: WorldParams | None = None, gui: bool = False
     ) -> SimWorld:
         """Build the world of `site` in a new pybullet client (DIRECT unless `gui`)."""
-        with quiet_stdout():
+        with quiet_stdout(), _quiet_first_import():
             import pybullet as pb
             from pybullet_utils import bullet_client
 

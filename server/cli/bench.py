@@ -188,7 +188,7 @@ def run(
     rsn = None
     if prior == "rsn":
         try:
-            from storage.rsn_store import load_rsn
+            from server.cli.ui import load_rsn
 
             rsn = load_rsn()
         except Exception as exc:

@@ -156,7 +156,7 @@ def bench_memory(
     prior_fn: PriorFn
     if prior == "rsn":
         try:
-            from storage.rsn_store import load_rsn
+            from server.cli.ui import load_rsn
 
             prior_fn = load_rsn().prior_fn
         except Exception as exc:

@@ -7,10 +7,8 @@ from pathlib import Path
 from typing import Any
 
 import typer
-from rich.console import Console
-from rich.table import Table
 
-_err = Console(stderr=True, soft_wrap=True)
+from server.cli.ui import err as _err
 
 PRIORS = ("rsn", "uniform", "table")
 
@@ -22,7 +20,7 @@ def build_prior(kind: str, table: Path | None) -> Any:
     """
     if kind == "rsn":
         try:
-            from storage.rsn_store import load_rsn
+            from server.cli.ui import load_rsn
         except ImportError as exc:  # the RSN package is part of the `rsn` extra
             raise typer.BadParameter(
                 f"the RSN is not installed here ({exc}); use --prior uniform"
@@ -102,7 +100,7 @@ def plan(
     belief = prior_belief(target, problem.rooms, problem.labels, prior_fn)
     sem = None
     if method == "semantic_utility":
-        from storage.rsn_store import load_rsn
+        from server.cli.ui import load_rsn
 
         sem = load_rsn().semantic_distance
     goal = None
@@ -151,17 +149,54 @@ def plan(
     if json_out:
         typer.echo(json.dumps(out, indent=2))
         return
-    table = Table(title=f"{method}: {target!r} from {room}")
-    for col in ("room", "label", "P(target)", "action", "J (m)"):
-        table.add_column(col)
-    for r, lab in zip(problem.rooms, problem.labels, strict=True):
-        act = result.policy.actions[r].to_dict() if result.policy else None
-        table.add_row(
-            r,
-            lab,
-            f"{belief.prob(r):.3f}",
-            f"{act['kind']} {act['room']}" if act else "-",
-            f"{result.policy.values[r]:.1f}" if result.policy else "-",
+    print_plan(out, dict(zip(problem.rooms, problem.labels, strict=True)))
+
+
+def _room_words(room: str, labels: dict[str, str], with_id: bool = True) -> str:
+    label = labels.get(room, room)
+    return label if label == room or not with_id else f"{label} ({room})"
+
+
+def action_words(
+    action: dict[str, Any] | None, here: str, labels: dict[str, str], with_id: bool = True
+) -> str:
+    """A global action as an operator says it: "search here", "go to Reception (r-rec)"."""
+    if not action:
+        return "-"
+    goal = str(action.get("room", here))
+    if action.get("kind") == "search":
+        return "search here" if goal == here else f"search {_room_words(goal, labels, with_id)}"
+    return f"go to {_room_words(goal, labels, with_id)}"
+
+
+def print_plan(out: dict[str, Any], labels: dict[str, str]) -> None:
+    """`seek plan`'s readable output: one row per room (most likely first), then the plan."""
+    from server.cli.ui import out as stdout
+    from server.cli.ui import table
+
+    belief: dict[str, float] = out["belief"]
+    policy: dict[str, Any] | None = out["policy"]
+    values: dict[str, float] | None = out["values"]
+    start = str(out["start_room"])
+    rows = []
+    for r in sorted(belief, key=lambda k: (-belief[k], k)):
+        rows.append(
+            [
+                r + (" (robot)" if r == start else ""),
+                labels.get(r, r),
+                f"{belief[r]:.3f}",
+                action_words(policy.get(r) if policy else None, r, labels, with_id=False),
+                f"{values[r]:.1f}" if values and r in values else "-",
+            ]
         )
-    Console().print(table)
-    Console().print(f"next action: {out['next_action']}  ({out['planning_ms']} ms)")
+    title = (
+        f"{out['method']} plan for {out['target']!r} on {out['site']}, "
+        f"starting in {_room_words(start, labels)}"
+    )
+    columns = ["room", "label", "P(target here)", "policy from this room", "cost-to-go (m)"]
+    stdout.print(table(title, columns, rows))
+    nxt = action_words(out["next_action"], start, labels)
+    stdout.print(f"Next action: {nxt}  (planned in {out['planning_ms']:.1f} ms)")
+    route = out.get("route") or []
+    if route:
+        stdout.print("Planned route: " + " -> ".join(_room_words(r, labels) for r in route))

@@ -48,7 +48,8 @@ def _load(checkpoint: Path | None, source: str) -> Any:
         return OpenVocabularyRsn(ChatClient(cfg))
     if source != "rsn":
         _fail(f"unknown --source {source!r}; choose rsn or llm", 2)
-    from storage.rsn_store import RsnUnavailable, load_rsn
+    from server.cli.ui import load_rsn
+    from storage.rsn_store import RsnUnavailable
 
     try:
         return load_rsn(checkpoint)

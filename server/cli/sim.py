@@ -119,14 +119,22 @@ def run(
     else:
         r = tr.result
         assert r is not None
-        spl_text = f"{r.spl:.3f}" if r.spl is not None else "n/a"
+        from server.cli.ui import out
+
+        labels = {room.id: room.label for room in s.rooms}
+        spl_text = f"{r.spl:.2f}" if r.spl is not None else "n/a (the site has none)"
         rtf = r.mission_time_s / max(r.wall_time_s, 1e-9)
-        _err.print(
-            f"{r.status}: {r.reason}\n"
-            f"path {r.path_length:.1f} m (shortest {r.shortest_path_length or 0:.1f} m), "
-            f"SPL {spl_text}, {r.steps} global steps, mission time {r.mission_time_s:.1f} s, "
-            f"wall {r.wall_time_s:.2f} s ({rtf:.0f}x real time)\n"
-            f"rooms: {' -> '.join(r.rooms_visited)}"
+        steps = f"{r.steps} planning step" + ("" if r.steps == 1 else "s")
+        shortest = (
+            f"{r.shortest_path_length:.1f} m" if r.shortest_path_length is not None else "n/a"
+        )
+        out.print(
+            f"{r.reason[:1].upper()}{r.reason[1:]}.\n"
+            f"Walked {r.path_length:.1f} m (shortest possible {shortest}), SPL {spl_text}, "
+            f"{steps}, {r.mission_time_s:.0f} s of mission time "
+            f"in {r.wall_time_s:.2f} s ({rtf:.0f}x real time).\n"
+            "Rooms entered: " + " -> ".join(labels.get(x, x) for x in r.rooms_visited),
+            highlight=False,
         )
     raise typer.Exit(0 if tr.result is not None and tr.result.success else 1)
 

@@ -47,15 +47,27 @@ def create(
 @app.command("list")
 def list_tokens(db: str | None = typer.Option(None, "--db", help=_DB_HELP)) -> None:
     """List tokens (id, role, name, prefix, created, revoked); never the tokens themselves."""
+    from server.cli.ui import out, table
+
     store = _open(db)
     try:
-        for t in store.list_tokens():
-            revoked = f" revoked {t.revoked_at:%Y-%m-%d %H:%M}" if t.revoked_at else ""
-            typer.echo(
-                f"{t.id}\t{t.role}\t{t.name}\t{t.prefix}...\t{t.created_at:%Y-%m-%d %H:%M}{revoked}"
-            )
+        tokens = store.list_tokens()
     finally:
         store.close()
+    rows = [
+        [
+            str(t.id),
+            t.role,
+            t.name,
+            f"{t.prefix}...",
+            f"{t.created_at:%Y-%m-%d %H:%M}",
+            f"{t.revoked_at:%Y-%m-%d %H:%M}" if t.revoked_at else "",
+        ]
+        for t in tokens
+    ]
+    out.print(table(None, ["id", "role", "name", "starts with", "created", "revoked"], rows))
+    if not rows:
+        _err.print("no tokens yet: create one with `seek token create --role operator`")
 
 
 @app.command("revoke")

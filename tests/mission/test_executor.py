@@ -10,7 +10,13 @@ from typing import Any
 import pytest
 
 from mission.belief import prior_belief
-from mission.executor import GroundTruth, MissionExecutor, MissionParams, StepRecord
+from mission.executor import (
+    CANCELLED_TEXT,
+    GroundTruth,
+    MissionExecutor,
+    MissionParams,
+    StepRecord,
+)
 from mission.passages import passages
 from mission.planners import PlannerContext, PlanningProblem, make_planner
 from mission.robot import Pose2D
@@ -97,7 +103,11 @@ def test_receding_horizon_replans_after_each_action(three_room_site) -> None:
     # No target anywhere: the robot keeps planning until the step budget runs out.
     ex, _robot, events, steps = _setup(three_room_site, [], params=MissionParams(max_steps=5))
     trace = ex.run()
-    assert trace.result.status == "failed" and trace.result.reason == "budget"
+    assert trace.result.status == "failed" and trace.result.outcome == "step_budget"
+    assert (
+        trace.result.reason
+        == f"no {TARGET} found after 5 planning steps, the most a mission may take"
+    )
     assert trace.result.spl is None  # no instance: SPL undefined
     assert len(steps) == 5 == sum(1 for t, _ in events if t == "policy")
     # Evidence lowers the belief of the rooms searched.
@@ -137,7 +147,8 @@ def test_cancel_is_cooperative(three_room_site) -> None:
     ex._emit = count
     trace = ex.run()
     assert trace.result.status == "cancelled"
-    assert events[-1] == ("state", {"status": "cancelled", "reason": "cancelled"})
+    assert events[-1] == ("state", {"status": "cancelled", "reason": CANCELLED_TEXT})
+    assert trace.result.outcome == "cancelled"
     assert n["ticks"] <= 33
 
 

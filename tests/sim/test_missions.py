@@ -130,6 +130,21 @@ def test_cli_sim_run_json(tmp_path: Path) -> None:
     assert trace["poses"] and trace["steps"]
 
 
+def test_cli_sim_run_prints_the_result_in_words_on_stdout() -> None:
+    cmd = [sys.executable, "-m", "server.cli.main", "sim", "run", "--site", "demo"]
+    cmd += ["--target", TARGET, "--start-room", "r-corridor-101", "--prior", "uniform"]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert out.returncode in (0, 1), out.stderr
+    first = out.stdout.splitlines()[0]
+    # Plain words: found where (label and id), or why not; no codes like "budget".
+    if out.returncode == 0:
+        assert first.startswith(f"Found the {TARGET} in ") and "inspected it" in first
+    else:
+        assert first.startswith(f"No {TARGET} found") or "look-alike" in first, first
+    assert "SPL" in out.stdout and "Rooms entered: Corridor 1.01" in out.stdout
+    assert "pybullet build time" not in out.stderr + out.stdout
+
+
 def test_cli_sim_run_rejects_bad_input(tmp_path: Path) -> None:
     base = [
         sys.executable,

@@ -150,3 +150,26 @@ def test_plan_llm_over_a_real_local_endpoint(tmp_path: Path, monkeypatch) -> Non
         )
     assert res.exit_code == 0, res.output
     assert json.loads(res.stdout)["next_action"] == {"kind": "move", "room": "r-kitchen"}
+
+
+def test_plan_prints_a_readable_table_on_stdout(tmp_path: Path) -> None:
+    site = write(tmp_path, three_room_dict())
+    res = runner.invoke(
+        app,
+        [
+            "plan",
+            *("--site", str(site), "--target", "fire extinguisher"),
+            *("--start-room", "r-office", "--prior", "uniform"),
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    text = res.stdout
+    lines = text.splitlines()
+    header = next(ln for ln in lines if "room" in ln and "label" in ln)
+    assert "P(target here)" in header and "policy from this room" in header
+    # One row per room, the start room marked; the next action in words, not a dict.
+    assert sum(("r-kitchen" in ln or "r-hall" in ln or "r-office" in ln) for ln in lines) >= 3
+    assert "r-office (robot)" in text
+    nxt = next(ln for ln in lines if ln.startswith("Next action: "))
+    assert nxt.startswith(("Next action: go to ", "Next action: search")), nxt
+    assert "{" not in text and "'kind'" not in text
