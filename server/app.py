@@ -24,6 +24,7 @@ from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from server.auth import Role, TokenVerifier
+from server.dsg_cache import DsgCache
 from server.events import EventBus
 from server.metrics import RequestLatencyMiddleware, ServerMetrics
 from server.runner import MissionBody, MissionRunner
@@ -45,6 +46,7 @@ class ServerState:
     runner: MissionRunner
     metrics: ServerMetrics
     verifier: TokenVerifier
+    dsg: DsgCache
     started_at: float = field(default_factory=time.time)
     _rsn: Any = None
     _rsn_lock: threading.Lock = field(default_factory=threading.Lock)
@@ -76,6 +78,7 @@ def create_app(
     if store is None:
         store = Store.open(settings.resolved_database_url())
     service = MissionService(store)
+    dsg_cache = DsgCache(store)
     bus = EventBus(
         service.persist_events,
         service.events_after,
@@ -92,7 +95,9 @@ def create_app(
     if mission_body is None:
         from server.mission_body import make_sim_mission_body
 
-        mission_body = make_sim_mission_body(store, settings, rsn=lambda: state.rsn())
+        mission_body = make_sim_mission_body(
+            store, settings, rsn=lambda: state.rsn(), dsg=dsg_cache
+        )
     runner = MissionRunner(
         service,
         bus,
@@ -112,7 +117,7 @@ def create_app(
         return None if rec is None else str(rec.role)
 
     verifier = TokenVerifier(lookup, static, cache_seconds=settings.token_cache_seconds)
-    state = ServerState(settings, store, service, bus, runner, metrics, verifier)
+    state = ServerState(settings, store, service, bus, runner, metrics, verifier, dsg_cache)
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
@@ -131,7 +136,7 @@ def create_app(
         if settings.site_files:
             from server.sites import load_site_files
 
-            load_site_files(store, settings.site_files)
+            load_site_files(store, settings.site_files, settings.site_limits())
         try:
             yield
         finally:

@@ -97,8 +97,14 @@ def step_record(
     )
 
 
-def make_sim_mission_body(store: Any, settings: Settings, rsn: Callable[[], Any] | None = None):  # noqa: ANN201
-    """The runner's `MissionBody` for `robot: "sim"` missions."""
+def make_sim_mission_body(  # noqa: ANN201
+    store: Any,
+    settings: Settings,
+    rsn: Callable[[], Any] | None = None,
+    dsg: Any = None,
+):
+    """The runner's `MissionBody` for `robot: "sim"` missions; `dsg` a `server.dsg_cache.
+    DsgCache` (the revision's scene graph is then read from its snapshot, not rebuilt)."""
 
     def load_rsn() -> Any:
         if rsn is not None:
@@ -110,7 +116,7 @@ def make_sim_mission_body(store: Any, settings: Settings, rsn: Callable[[], Any]
     def body(ctx: MissionContext) -> dict[str, Any]:
         from dataclasses import replace
 
-        from mission.scene_graph import SceneGraph
+        from mission.scene_graph import DsgParams, SceneGraph
         from mission.site import site_from_dict
         from sim.robot import MotionParams
         from sim.session import SimSettings, run_sim_mission
@@ -127,7 +133,10 @@ def make_sim_mission_body(store: Any, settings: Settings, rsn: Callable[[], Any]
         start = req.get("start") or {}
         start_room = m.get("start_room")
         s = SimSettings()
-        graph = SceneGraph.from_site(site, s.dsg)
+        if dsg is not None and s.dsg == DsgParams():  # snapshots use the default params
+            graph = dsg.graph(int(m["site_id"]), int(rev.number))
+        else:
+            graph = SceneGraph.from_site(site, s.dsg)
         if start_room is None and "pose" in start:
             pose = start["pose"]
             start_room = graph.room_of((float(pose["x"]), float(pose["y"]), 0.0))

@@ -8,10 +8,13 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 from pydantic import Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
+
+if TYPE_CHECKING:
+    from server.site_limits import SiteLimits
 
 
 def default_data_dir() -> Path:
@@ -72,6 +75,18 @@ class Settings(BaseSettings):
         description="Events of a running mission are written to storage at least this often.",
     )
 
+    site_max_rooms: int = Field(default=500, ge=1, description="Rooms per site.")
+    site_max_polygon_vertices: int = Field(
+        default=500, ge=3, description="Vertices of one room polygon."
+    )
+    site_max_extent_m: float = Field(
+        default=1000.0, gt=0.0, description="Width or depth of a site's bounding box (m)."
+    )
+    site_max_location_nodes: int = Field(
+        default=20_000, ge=1, description="Location nodes the scene graph samples per site."
+    )
+    site_max_objects: int = Field(default=2000, ge=0, description="Objects per site file.")
+
     preload_rsn: bool = Field(
         default=False,
         description="Load the RSN in the background at start so the first mission is quick.",
@@ -83,6 +98,18 @@ class Settings(BaseSettings):
         if isinstance(v, str):
             return [s.strip() for s in v.split(",") if s.strip()]
         return v
+
+    def site_limits(self) -> SiteLimits:
+        """The per-site caps (`server.site_limits`), checked before any work on a site."""
+        from server.site_limits import SiteLimits
+
+        return SiteLimits(
+            max_rooms=self.site_max_rooms,
+            max_polygon_vertices=self.site_max_polygon_vertices,
+            max_extent_m=self.site_max_extent_m,
+            max_location_nodes=self.site_max_location_nodes,
+            max_objects=self.site_max_objects,
+        )
 
     def resolved_database_url(self) -> str:
         """The database URL in use: the explicit one, else SQLite in the data directory."""

@@ -12,30 +12,42 @@ from pathlib import Path
 from typing import Any
 
 from mission.site import Site, check_site
+from server.site_limits import SiteLimits, check_location_nodes, check_site_limits
 from storage.repo import Store
 
 log = logging.getLogger(__name__)
 
 
-def dsg_of(site: Site) -> dict[str, Any]:
-    """`SceneGraph.from_site(site).to_dict()`: the snapshot stored with a revision."""
+def dsg_of(site: Site, limits: SiteLimits | None = None) -> dict[str, Any]:
+    """`SceneGraph.from_site(site).to_dict()`: the snapshot stored with a revision.
+
+    With `limits`, the built graph's location nodes are counted against them (`put_site`
+    checked the estimate before building); `SiteLimitError` when over.
+    """
     from mission.scene_graph import SceneGraph
 
-    return SceneGraph.from_site(site).to_dict()
+    graph = SceneGraph.from_site(site)
+    if limits is not None:
+        n = sum(1 for _, d in graph.graph.nodes(data=True) if d.get("layer") == "location")
+        check_location_nodes(n, limits)
+    return graph.to_dict()
 
 
-def put_site(store: Store, site: Site) -> tuple[Any, bool]:
+def put_site(store: Store, site: Site, limits: SiteLimits | None = None) -> tuple[Any, bool]:
     """Store a validated site: a new site, or a new revision of the site with its name.
 
     Returns `(SitePublic, created)`; an upload identical to the current revision is a no-op.
+    `limits`: refuse a site over them (`SiteLimitError`) before anything is stored.
     """
     doc = site.to_dict()
+    if limits is not None:
+        check_site_limits(doc, limits)
     existing = store.get_site_by_name(site.name)
     if existing is None:
         from storage.repo import ConflictError
 
         try:
-            return store.create_site(site.name, doc, dsg=dsg_of(site)), True
+            return store.create_site(site.name, doc, dsg=dsg_of(site, limits)), True
         except ConflictError:  # lost a race with another upload of the same name
             existing = store.get_site_by_name(site.name)
             if existing is None:
@@ -43,7 +55,7 @@ def put_site(store: Store, site: Site) -> tuple[Any, bool]:
     current = store.get_revision(existing.id)
     if current is not None and current.site_json == doc:
         return existing, False
-    store.add_revision(existing.id, doc, dsg=dsg_of(site))
+    store.add_revision(existing.id, doc, dsg=dsg_of(site, limits))
     return store.get_site(existing.id), False
 
 
@@ -51,14 +63,19 @@ def warnings_of(site: Site) -> list[str]:
     return [str(i) for i in check_site(site) if i.level == "warning"]
 
 
-def load_site_files(store: Store, files: Iterable[str | os.PathLike[str] | Path]) -> list[Any]:
-    """Load site files ("demo" for the shipped office) into the store; raises `SiteError`."""
+def load_site_files(
+    store: Store,
+    files: Iterable[str | os.PathLike[str] | Path],
+    limits: SiteLimits | None = None,
+) -> list[Any]:
+    """Load site files ("demo" for the shipped office) into the store; raises `SiteError`
+    (or `SiteLimitError` for a site over `limits`)."""
     from storage.files import load_site_named
 
     out = []
     for f in files:
         site = load_site_named(f)
-        rec, created = put_site(store, site)
+        rec, created = put_site(store, site, limits)
         log.info("site %s (id %s) %s", site.name, rec.id, "created" if created else "up to date")
         out.append(rec)
     return out

@@ -107,12 +107,29 @@ class MemoryRepo(Database):
     """The posterior and the object nodes of sites."""
 
     def list_objects(self, site_id: int, object_class: str | None = None) -> list[ObjectNodePublic]:
+        """The site's object nodes (optionally of one class), oldest first."""
         with self._read() as s:
             q = select(ObjectNode).where(ObjectNode.site_id == site_id)
             if object_class is not None:
                 q = q.where(ObjectNode.object_class == normalize_class(object_class))
             rows = s.exec(q.order_by(col(ObjectNode.id)))
             return [ObjectNodePublic.model_validate(r) for r in rows]
+
+    def objects_stamp(self, site_id: int) -> tuple[int, int, str, int]:
+        """A value that changes whenever the site's object nodes change (count, newest id,
+        newest sighting, total sightings): the key of caches built from them."""
+        from sqlalchemy import func
+
+        with self._read() as s:
+            n, top, last, seen = s.exec(
+                select(
+                    func.count(col(ObjectNode.id)),
+                    func.max(col(ObjectNode.id)),
+                    func.max(col(ObjectNode.last_seen)),
+                    func.sum(col(ObjectNode.times_seen)),
+                ).where(ObjectNode.site_id == site_id)
+            ).one()
+        return int(n or 0), int(top or 0), str(last or ""), int(seen or 0)
 
     # -- posterior ---------------------------------------------------------------
     def get_posterior(self, site_id: int, object_class: str) -> dict[str, PosteriorPublic]:

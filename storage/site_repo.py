@@ -183,6 +183,15 @@ class SiteRepo(Database):
 
         return self._write(tx)
 
+    def dsg_of_revision(self, site_id: int, number: int) -> DsgSnapshotPublic | None:
+        """The DSG snapshot of one revision (None when none was saved)."""
+        with self._read() as s:
+            rev = _revision(s, site_id, number)
+            if rev is None:
+                return None
+            snap = s.exec(select(DsgSnapshot).where(DsgSnapshot.revision_id == rev.id)).first()
+            return None if snap is None else DsgSnapshotPublic.model_validate(snap)
+
     def latest_dsg(self, site_id: int) -> DsgSnapshotPublic | None:
         """The DSG snapshot of the site's current revision (None when none was saved)."""
         with self._read() as s:

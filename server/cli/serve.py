@@ -55,13 +55,14 @@ def ensure_admin_token(store: Any, settings: Any) -> str | None:
     return str(plaintext)
 
 
-def load_sites(store: Any, sites: list[str]) -> list[Any]:
+def load_sites(store: Any, sites: list[str], limits: Any = None) -> list[Any]:
     from mission.site import SiteError
+    from server.site_limits import SiteLimitError
     from server.sites import load_site_files
 
     try:
-        return load_site_files(store, sites)
-    except SiteError as exc:
+        return load_site_files(store, sites, limits)
+    except (SiteError, SiteLimitError) as exc:
         _err.print(f"[red]error[/red] site file: {exc}")
         raise typer.Exit(2) from None
 
@@ -152,7 +153,7 @@ def start_server(
     store = open_store(settings)
     new_admin = ensure_admin_token(store, settings)
     if settings.site_files:
-        loaded = load_sites(store, [str(s) for s in settings.site_files])
+        loaded = load_sites(store, [str(s) for s in settings.site_files], settings.site_limits())
         for rec in loaded:
             _err.print(f"site {rec.id}: {rec.name}")
     settings = settings.model_copy(update={"site_files": []})

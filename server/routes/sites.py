@@ -53,8 +53,14 @@ def upload_site(
     doc: Annotated[dict[str, Any], Body(description="A seek.site/v1 document.")],
 ) -> Any:
     from mission.site import SiteError, site_from_dict
+    from server.site_limits import SiteLimitError, check_site_limits
     from server.sites import put_site, warnings_of
 
+    limits = state.settings.site_limits()
+    try:  # before any work on the document: its size alone may be the problem
+        check_site_limits(doc, limits)
+    except SiteLimitError as exc:
+        raise HTTPException(422, [exc.detail()]) from None
     try:
         site = site_from_dict(doc)
     except SiteError as exc:
@@ -67,7 +73,9 @@ def upload_site(
             ],
         ) from None
     try:
-        rec, created = put_site(state.store, site)
+        rec, created = put_site(state.store, site, limits)
+    except SiteLimitError as exc:
+        raise HTTPException(422, [exc.detail()]) from None
     except ValueError as exc:  # e.g. the scene graph cannot be built from this geometry
         raise HTTPException(422, f"site cannot be used: {exc}") from None
     if not created:
@@ -89,22 +97,23 @@ def get_site(state: StateDep, _: Viewer, site_id: SiteId) -> Any:
 
 @router.get(
     "/{site_id}/dsg",
-    responses=NOT_FOUND,
+    response_class=Response,
+    responses={
+        **NOT_FOUND,
+        200: {"content": {"application/json": {"schema": {"type": "object"}}}},
+    },
     summary="Dynamic Scene Graph of the site's current revision with remembered objects",
 )
-def get_dsg(state: StateDep, _: Viewer, site_id: SiteId) -> dict[str, Any]:
-    """The DSG as the next mission sees it: with every object the site remembers."""
-    from storage.memory import remembered_graph
+def get_dsg(state: StateDep, _: Viewer, site_id: SiteId) -> Response:
+    """The DSG as the next mission sees it: with every object the site remembers. Built once
+    per revision and cached (`server.dsg_cache`); rebuilt only when the objects change."""
+    from storage.repo import NotFoundError
 
-    _, rev = _load(state, site_id)  # 404 for an unknown site
-    if state.store.latest_dsg(site_id) is None:
-        # build the revision's DSG once and keep it, so later calls only add the objects
-        from mission.site import site_from_dict
-        from server.sites import dsg_of
-
-        state.store.save_dsg(site_id, dsg_of(site_from_dict(rev.site_json)))
-    graph: dict[str, Any] = remembered_graph(state.store, site_id).to_dict()
-    return graph
+    try:
+        body = state.dsg.remembered_json(site_id)
+    except NotFoundError:
+        raise HTTPException(404, f"no site {site_id}") from None
+    return Response(body, media_type="application/json")
 
 
 @router.get(
