@@ -614,6 +614,7 @@ def generate_site(params: GeneratorParams) -> Site:
     site = {
         "schema": "seek.site/v1",
         "name": name,
+        "building_type": "home" if kind == "house" else "office",
         "floors": floors_out,
         "rooms": rooms,
         "connections": conns,

@@ -28,6 +28,8 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 from shapely.geometry import LinearRing, Point, Polygon
 from shapely.validation import explain_validity
 
+from mission.building_type import BuildingType, normalize_building_type
+
 SCHEMA_ID: Literal["seek.site/v1"] = "seek.site/v1"
 MAX_FILE_BYTES = 50 * 1024 * 1024
 MAX_JSON_DEPTH = 32
@@ -172,12 +174,32 @@ class Site(_Strict):
 
     schema_: Literal["seek.site/v1"] = Field(default=SCHEMA_ID, alias="schema")
     name: str = Field(min_length=1)
+    building_type: str | None = Field(
+        default=None,
+        max_length=200,
+        description=(
+            "Free text, the kind of building ('home', 'office', 'warehouse', 'clinic', ...);"
+            " mapped onto home/office/industrial/hospital/school/retail/unknown by"
+            " mission.building_type.normalize_building_type. Absent means unknown."
+        ),
+    )
     floors: list[Floor] = Field(default_factory=list)
     rooms: list[Room] = Field(min_length=1)
     connections: list[Connection] = Field(default_factory=list)
     objects: list[SiteObject] = Field(default_factory=list)
 
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+
+    @field_validator("building_type")
+    @classmethod
+    def _building_type_not_blank(cls, v: str | None) -> str | None:
+        if v is not None and not v.strip():
+            raise ValueError("building_type must not be empty (leave it out when unknown)")
+        return v
+
+    def building_kind(self) -> BuildingType:
+        """`building_type` normalised onto the closed set ("unknown" when absent)."""
+        return normalize_building_type(self.building_type)
 
     def room(self, room_id: str) -> Room:
         for r in self.rooms:

@@ -250,6 +250,7 @@ def site_from_procthor(house: Any, name: str) -> Site:
     doc = {
         "schema": "seek.site/v1",
         "name": name,
+        "building_type": "home",  # ProcTHOR generates houses only
         "floors": [
             {"id": "F1", "elevation": 0.0, "height": round(height, 3) if height > 0 else 2.8}
         ],

@@ -125,3 +125,9 @@ def test_generate_sites_mixed() -> None:
     assert all(5 <= len(s.rooms) <= 25 for s in sites)
     again = generate_sites(6, seed=3, min_rooms=5, max_rooms=25, max_floors=2)
     assert [s.to_json() for s in sites] == [s.to_json() for s in again]
+
+
+@pytest.mark.parametrize(("kind", "building"), [("house", "home"), ("office", "office")])
+def test_generated_sites_say_their_building_type(kind: str, building: str) -> None:
+    site = generate_site(GeneratorParams(kind=kind, n_rooms=8, seed=1))  # type: ignore[arg-type]
+    assert site.building_type == building and site.building_kind() == building

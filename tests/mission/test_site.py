@@ -149,3 +149,17 @@ def test_schema_is_json_schema() -> None:
     schema = site_json_schema()
     assert schema["title"] == "seek.site/v1"
     assert "rooms" in schema["properties"]
+
+
+def test_building_type_is_optional_free_text_normalised() -> None:
+    base = three_room_dict()
+    plain = site_from_dict(base)
+    assert plain.building_type is None and plain.building_kind() == "unknown"
+    assert "building_type" not in plain.to_dict()
+    wh = site_from_dict({**base, "building_type": "Warehouse (cold store)"})
+    assert wh.building_kind() == "industrial"
+    assert wh.to_dict()["building_type"] == "Warehouse (cold store)"
+    assert site_from_dict(json.loads(wh.to_json())).building_type == "Warehouse (cold store)"
+    assert "building_type" in site_json_schema()["properties"]
+    for bad in ("  ", 3):
+        assert any("building_type" in e for e in _errors({**base, "building_type": bad}))

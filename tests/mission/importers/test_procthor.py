@@ -124,3 +124,8 @@ def test_bad_houses_name_the_field(house0: dict) -> None:
     bad["walls"] = [w for w in bad["walls"] if not w.get("empty")]
     with pytest.raises(ProcthorError, match="not reachable"):
         site_from_procthor(bad, "x")
+
+
+def test_procthor_houses_are_homes(house0: dict) -> None:
+    site = site_from_procthor(house0, "h0")
+    assert site.building_type == "home" and site.building_kind() == "home"
