@@ -47,6 +47,50 @@ def api(ctx: typer.Context) -> None:
 _err = Console(stderr=True, soft_wrap=True)
 
 
+@app.command("ifc")
+def ifc(
+    spaces: int = typer.Option(100, "--spaces", help="Spaces (rooms) per building."),
+    storeys: int = typer.Option(2, "--storeys", help="Storeys per building."),
+    seeds: int = typer.Option(3, "--seeds", help="Buildings to write and import."),
+    unit: str = typer.Option("millimetre", "--unit", help="metre, millimetre or foot."),
+    schema: str = typer.Option("IFC4", "--schema", help="IFC4 or IFC2X3."),
+    boundaries: bool = typer.Option(
+        True, "--boundaries/--no-boundaries", help="Write IfcRelSpaceBoundary for doors."
+    ),
+    json_out: bool = typer.Option(False, "--json", help="Print the result as JSON."),
+) -> None:
+    """Time `seek site import --from ifc` on written IFC buildings (open + convert).
+
+    Each building is a generated office written as IFC (doors, stairs, objects, a rotated
+    placement); every import is checked whole (every space a room, every door found).
+    """
+    from server.bench.ifc_import import IfcBenchParams, run_ifc_bench
+
+    if unit not in ("metre", "millimetre", "foot") or schema not in ("IFC4", "IFC2X3"):
+        _err.print("error: --unit must be metre|millimetre|foot and --schema IFC4|IFC2X3")
+        raise typer.Exit(2)
+    try:
+        p = IfcBenchParams(spaces, storeys, seeds, unit, schema, boundaries)
+        with _err.status(f"writing and importing {seeds} IFC buildings of {spaces} spaces"):
+            out = run_ifc_bench(p)
+    except ValueError as exc:  # e.g. a building size the generator cannot make
+        _err.print(f"error: {exc}")
+        raise typer.Exit(2) from None
+    if json_out:
+        typer.echo(json.dumps(out, indent=2))
+        return
+    for r in out["runs"]:
+        typer.echo(
+            f"seed {r['seed']}: {r['spaces']} spaces, {r['storeys']} storeys, {r['doors']} doors, "
+            f"{r['stairs']} stairs, {r['objects']} objects: open {r['open_s']:.2f} s + "
+            f"convert {r['convert_s']:.2f} s = {r['total_s']:.2f} s"
+        )
+    typer.echo(
+        f"median {out['total_s_median']:.2f} s, max {out['total_s_max']:.2f} s "
+        f"(load average {out['load_average']}, {out['cpus']} cpus)"
+    )
+
+
 def _semantic_distance(rsn: Any) -> Any:
     """Cosine distance of text embeddings: the RSN's when loaded, else the bare encoder's."""
     if rsn is not None:

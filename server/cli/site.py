@@ -83,29 +83,20 @@ def schema() -> None:
     typer.echo(json.dumps(site_json_schema(), indent=2))
 
 
-@app.command("import")
-def import_site(
-    source: Path = typer.Argument(..., help="The file to import (e.g. a ProcTHOR house JSON)."),
-    out: Path = typer.Argument(..., help="Where to write the seek.site/v1 JSON file."),
-    from_format: str = typer.Option(..., "--from", help="Input format: procthor."),
-    name: str | None = typer.Option(
-        None, "--name", help="Site name (default: the input file stem)."
-    ),
-    force: bool = typer.Option(False, "--force", help="Overwrite OUT if it exists."),
-) -> None:
-    """Convert another building format to a site file. Exit 1 on bad input, nothing written.
+FORMATS = ("procthor", "ifc")
 
-    procthor: AI2-THOR / ProcTHOR house JSON (rooms from floorPolygon, connections from
-    doors and open walls, objects typed by their id prefix, children included).
-    """
+
+def _write_site(site: object, out: Path) -> None:
+    """Write atomically: a temporary file beside OUT, renamed over it when complete."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(out.name + ".tmp")
+    tmp.write_text(site.to_json() + "\n", encoding="utf-8")  # type: ignore[attr-defined]
+    tmp.replace(out)
+
+
+def _import_procthor(source: Path, name: str) -> object:
     from mission.importers.procthor import ProcthorError, site_from_procthor
 
-    if from_format != "procthor":
-        _err.print(f"error: --from must be procthor, got {from_format!r}")
-        raise typer.Exit(2)
-    if out.exists() and not force:
-        _err.print(f"error: {out} exists (use --force to overwrite)")
-        raise typer.Exit(1)
     try:
         data = json.loads(source.read_text(encoding="utf-8"))
     except FileNotFoundError:
@@ -115,16 +106,112 @@ def import_site(
         _err.print(f"error: {source}: not valid JSON ({exc})")
         raise typer.Exit(1) from None
     try:
-        site = site_from_procthor(data, name or source.stem)
+        return site_from_procthor(data, name)
     except ProcthorError as exc:
         _err.print(f"error: {source}: {exc}", highlight=False)
         raise typer.Exit(1) from None
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.name + ".tmp")
-    tmp.write_text(site.to_json() + "\n", encoding="utf-8")
-    tmp.replace(out)
+
+
+def _import_ifc(source: Path, name: str | None, building_type: str | None, room_ids: str) -> object:
+    import time
+
+    from mission.importers.ifc import IfcImportError, IfcImportParams, site_from_ifc
+    from storage.bim import BimFileError, open_ifc_model
+
+    if room_ids not in ("auto", "name", "globalid"):
+        _err.print(f"error: --room-ids must be auto, name or globalid, got {room_ids!r}")
+        raise typer.Exit(2)
+    t0 = time.perf_counter()
+    with _err.status(f"reading {source}"):
+        try:
+            model = open_ifc_model(source)
+        except BimFileError as exc:
+            _err.print(f"error: {exc}", highlight=False)
+            raise typer.Exit(1) from None
+    t1 = time.perf_counter()
+    if name is None:
+        buildings = model.by_type("IfcBuilding")
+        name = (buildings[0].Name if buildings and buildings[0].Name else None) or source.stem
+    params = IfcImportParams(room_ids=room_ids, building_type=building_type)  # type: ignore[arg-type]
+    with _err.status(f"converting {source} (geometry of spaces, doors, stairs, objects)"):
+        try:
+            result = site_from_ifc(model, name, params)
+        except IfcImportError as exc:
+            _err.print(f"error: {source}: {exc}", highlight=False)
+            raise typer.Exit(1) from None
+    t2 = time.perf_counter()
+    for w in result.warnings:
+        _err.print(f"[yellow]warning[/yellow] {w}", highlight=False)
+    if result.building_type_source == "unknown":
+        _err.print(
+            "[yellow]warning[/yellow] the model does not say what kind of building it is "
+            "(Pset_BuildingCommon.OccupancyType); pass --building-type (office, home, "
+            "hospital, ...)",
+            highlight=False,
+        )
+    site = result.site
+    left = ": " + ", ".join(result.left_out) if result.left_out else ""
+    btype_from = {"model": "from the model", "option": "--building-type", "unknown": "not known"}
     _out.print(
-        f"{out}: {len(site.rooms)} rooms, {len(site.connections)} connections, "
-        f"{len(site.objects)} objects",
+        f"{source}: {result.schema}, lengths in {result.length_unit}\n"
+        f"  storeys: {result.storeys} ({len(site.floors)} with spaces)\n"
+        f"  spaces: {result.spaces} ({len(site.rooms)} rooms imported)\n"
+        f"  doors: {result.doors} ({result.door_connections} joining two rooms), "
+        f"openings: {result.openings}, stairs/elevators: {result.vertical_connections}\n"
+        f"  unreached spaces: {len(result.unreached)} "
+        f"({len(result.joined_by_boundary)} joined through a shared boundary, "
+        f"{len(result.left_out)} left out{left})\n"
+        f"  objects: {result.objects}\n"
+        f"  building type: {result.building_type or 'unknown'} "
+        f"({btype_from[result.building_type_source]})\n"
+        f"  time: {t1 - t0:.2f} s reading, {t2 - t1:.2f} s converting",
+        highlight=False,
+    )
+    return site
+
+
+@app.command("import")
+def import_site(
+    source: Path = typer.Argument(..., help="The file to import (.ifc, ProcTHOR JSON, ...)."),
+    out: Path = typer.Argument(..., help="Where to write the seek.site/v1 JSON file."),
+    from_format: str = typer.Option(..., "--from", help="Input format: ifc, procthor."),
+    name: str | None = typer.Option(
+        None, "--name", help="Site name (default: the building's name, else the file stem)."
+    ),
+    building_type: str | None = typer.Option(
+        None,
+        "--building-type",
+        help="ifc: the kind of building (office, home, ...) when the model does not say.",
+    ),
+    room_ids: str = typer.Option(
+        "auto",
+        "--room-ids",
+        help="ifc: room ids from the space Name (when all distinct), GlobalId, or auto.",
+    ),
+    force: bool = typer.Option(False, "--force", help="Overwrite OUT if it exists."),
+) -> None:
+    """Convert another building format to a site file. Exit 1 on bad input, nothing written.
+
+    ifc: a BIM model (IFC2X3 or IFC4): storeys -> floors, spaces -> rooms (plan outline,
+    plan names), doors/openings -> connections, stairs/elevators join floors, furniture and
+    terminals -> objects; prints what it found.
+    procthor: AI2-THOR / ProcTHOR house JSON (rooms from floorPolygon, connections from
+    doors and open walls, objects typed by their id prefix, children included).
+    """
+    if from_format not in FORMATS:
+        _err.print(f"error: --from must be one of {', '.join(FORMATS)}, got {from_format!r}")
+        raise typer.Exit(2)
+    if out.exists() and not force:
+        _err.print(f"error: {out} exists (use --force to overwrite)")
+        raise typer.Exit(1)
+    site: object
+    if from_format == "procthor":
+        site = _import_procthor(source, name or source.stem)
+    else:
+        site = _import_ifc(source, name, building_type, room_ids)
+    _write_site(site, out)
+    _out.print(
+        f"{out}: {len(site.rooms)} rooms, {len(site.connections)} connections, "  # type: ignore[attr-defined]
+        f"{len(site.objects)} objects",  # type: ignore[attr-defined]
         highlight=False,
     )

@@ -42,5 +42,5 @@ def test_import_bad_input_writes_nothing(tmp_path: Path) -> None:
     src.write_text("{nope")
     res = runner.invoke(app, ["site", "import", "--from", "procthor", str(src), str(out)])
     assert res.exit_code == 1 and "not valid JSON" in res.output and not out.exists()
-    res = runner.invoke(app, ["site", "import", "--from", "ifc", str(src), str(out)])
+    res = runner.invoke(app, ["site", "import", "--from", "dwg", str(src), str(out)])
     assert res.exit_code == 2

@@ -1,0 +1,64 @@
+"""`seek site import --from ifc MODEL.ifc OUT.json` through the real typer app."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from mission.site import Site
+from server.cli.main import app
+from storage.files import load_site
+from tests.mission.importers.conftest import doorless_doc
+
+pytest.importorskip("ifcopenshell")
+
+from server.bench.bim_model import BimWriteParams, write_bim_model  # noqa: E402
+
+runner = CliRunner()
+
+
+def test_import_prints_what_it_found(tmp_path: Path) -> None:
+    src = tmp_path / "doorless.ifc"
+    write_bim_model(Site.model_validate(doorless_doc()), BimWriteParams(wall=0.0)).write(str(src))
+    out = tmp_path / "site.json"
+    res = runner.invoke(
+        app, ["site", "import", "--from", "ifc", str(src), str(out), "--building-type", "office"]
+    )
+    assert res.exit_code == 0, res.output
+    assert "storeys: 1" in res.output and "spaces: 4 (3 rooms imported)" in res.output
+    assert "doors: 1 (1 joining two rooms)" in res.output
+    assert "unreached spaces: 2 (1 joined through a shared boundary, 1 left out" in res.output
+    assert "JAN CLO" in res.output  # the warning names the space left out
+    assert "building type: office (--building-type)" in res.output
+    site = load_site(out)
+    assert site.name == "doorless" and len(site.rooms) == 3
+
+
+def test_bad_model_writes_nothing(tmp_path: Path) -> None:
+    src = tmp_path / "bad.ifc"
+    src.write_text("not a model")
+    out = tmp_path / "site.json"
+    res = runner.invoke(app, ["site", "import", "--from", "ifc", str(src), str(out)])
+    assert res.exit_code == 1 and "not an IFC file" in res.output
+    assert not out.exists() and not (tmp_path / "site.json.tmp").exists()
+
+
+def test_model_without_spaces_names_what_is_missing(tmp_path: Path) -> None:
+    import ifcopenshell.api.project
+    import ifcopenshell.api.root
+
+    f = ifcopenshell.api.project.create_file(version="IFC4")
+    ifcopenshell.api.root.create_entity(f, ifc_class="IfcProject", name="P")
+    src = tmp_path / "nospace.ifc"
+    f.write(str(src))
+    out = tmp_path / "site.json"
+    res = runner.invoke(app, ["site", "import", "--from", "ifc", str(src), str(out)])
+    assert res.exit_code == 1 and "no IfcSpace" in res.output
+    assert not out.exists()
+
+
+def test_unknown_format_is_a_usage_error(tmp_path: Path) -> None:
+    res = runner.invoke(app, ["site", "import", "--from", "dwg", "a", str(tmp_path / "o.json")])
+    assert res.exit_code == 2 and "ifc" in res.output
