@@ -833,8 +833,8 @@ def site_from_ifc(model: Any, name: str, params: IfcImportParams = IfcImportPara
         "connections": conns,
         "objects": objects,
     }
-    if btype is not None and "building_type" in Site.model_fields:
-        doc["building_type"] = btype
+    if btype is not None:
+        doc["building_type"] = btype[:200]  # free text, as the plan says; the RSN maps it
     try:
         site = site_from_dict(doc)
     except SiteError as exc:

@@ -122,6 +122,7 @@ def test_generated_building_round_trips(params: BimWriteParams, tmp_path: Path) 
         assert near, f"object {o.label} at {o.position} has no original in room {o.room}"
         assert o.position[2] == pytest.approx(near[0].position[2], abs=1e-3)
     assert res.building_type == "office" and res.building_type_source == "option"
+    assert got.building_type == "office" and got.building_kind() == "office"
     SceneGraph.from_site(got)  # a usable DSG
 
 
@@ -147,6 +148,7 @@ def test_storeys_labels_stairs_and_objects(two_storey_site: Site, tmp_path: Path
     assert labels == {"fire extinguisher": "0.01", "sink": "0.02", "chair": "1.02"}
     assert res.vertical_connections == 1 and res.door_connections == 2
     assert res.building_type is None and res.building_type_source == "unknown"
+    assert site.building_type is None
 
 
 def test_room_ids_can_be_forced(two_storey_site: Site, tmp_path: Path) -> None:
@@ -161,6 +163,7 @@ def test_building_type_from_the_model_wins(two_storey_site: Site, tmp_path: Path
     )
     res = site_from_ifc(model, "x", IfcImportParams(building_type="office"))
     assert (res.building_type, res.building_type_source) == ("Hospital", "model")
+    assert res.site.building_type == "Hospital" and res.site.building_kind() == "hospital"
 
 
 def test_doorless_spaces_joined_only_through_a_shared_boundary(
