@@ -195,6 +195,10 @@ UBIQUITOUS = [
     ("rug", "home", "bedroom"),
     ("wall clock", "home", "kitchen"),
     ("trash can", "home", "bathroom"),
+    ("book", "home", "living room"),
+    ("book", "home", "bedroom"),
+    ("tissue box", "home", "bedroom"),
+    ("television", "home", "bedroom"),
 ]
 
 
@@ -223,6 +227,14 @@ RARE = [
     "high chair",
     "bunk bed",
     "fire hydrant",
+    "tie",
+    "cell phone",
+    "hair dryer",
+    "credit card",
+    "watch",
+    "ring",
+    "camera",
+    "drone",
 ]
 
 
