@@ -24,6 +24,7 @@ from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from server.auth import Role, TokenVerifier
+from server.auth_gate import AuthGate
 from server.dsg_cache import DsgCache
 from server.events import EventBus
 from server.metrics import RequestLatencyMiddleware, ServerMetrics
@@ -153,8 +154,13 @@ def create_app(
         ),
         lifespan=lifespan,
         max_body_size=settings.max_body_bytes,
+        docs_url=None,  # served below from local assets (no CDN: /docs works offline)
+        redoc_url=None,
     )
     app.state.seek = state
+    gate_routes: list[Any] = []  # filled with the resource routers' routes below
+    app.add_middleware(AuthGate, verifier=verifier, routes=lambda: gate_routes)
+    _local_docs(app)
     if settings.cors_origins:
         app.add_middleware(
             CORSMiddleware,
@@ -204,4 +210,32 @@ def create_app(
 
     for module in (health, metrics_routes, sites, rsn, missions, events):
         app.include_router(module.router)
+        gate_routes.extend(module.router.routes)
     return app
+
+
+DOCS_ASSETS = "/docs-assets"
+
+
+def _local_docs(app: FastAPI) -> None:
+    """Swagger UI at /docs with its script, style and icon served by this server (from the
+    `fastapi-offline` package's copy), so the page works without internet access."""
+    import os
+
+    import fastapi_offline
+    from fastapi.openapi.docs import get_swagger_ui_html
+    from fastapi.responses import HTMLResponse
+    from fastapi.staticfiles import StaticFiles
+
+    static = os.path.join(os.path.dirname(fastapi_offline.__file__), "static")
+    app.mount(DOCS_ASSETS, StaticFiles(directory=static), name="docs-assets")
+
+    @app.get("/docs", include_in_schema=False)
+    async def swagger_ui() -> HTMLResponse:
+        return get_swagger_ui_html(
+            openapi_url=app.openapi_url or "/openapi.json",
+            title=f"{app.title} - API",
+            swagger_js_url=f"{DOCS_ASSETS}/swagger-ui-bundle.js",
+            swagger_css_url=f"{DOCS_ASSETS}/swagger-ui.css",
+            swagger_favicon_url=f"{DOCS_ASSETS}/favicon.png",
+        )

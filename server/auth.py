@@ -81,6 +81,20 @@ class TokenVerifier:
                 self._cache[token] = (role, now + self._cache_seconds)
         return role
 
+    def cached_role(self, token: str | None) -> tuple[bool, str | None]:
+        """`(known, role)` without asking storage: `known` False means `role_of` must look
+        the token up (a database read), so async callers run it in a thread."""
+        if not token or len(token) > 512:
+            return True, None
+        for known, static_role in self._static.items():
+            if hmac.compare_digest(known.encode(), token.encode()):
+                return True, static_role
+        with self._lock:
+            hit = self._cache.get(token)
+        if hit is not None and hit[1] > self._clock():
+            return True, hit[0]
+        return False, None
+
     def forget(self) -> None:
         """Drop cached verifications (after a token is revoked)."""
         with self._lock:

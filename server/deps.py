@@ -1,114 +1,93 @@
 """FastAPI dependencies, all in one module: server state, settings, store, runner, auth.
 
 Routes declare what they need with the `Annotated` aliases below (`StoreDep`, `Operator`,
-...), so the wiring lives here and the routes stay about HTTP.
+...), so the wiring lives here and the routes stay about HTTP. Every dependency is a
+coroutine (FastAPI runs a plain `def` dependency in the thread pool, one hop per
+dependency); authentication has already happened in `server.auth_gate.AuthGate`, before the
+body was read, and `require` only picks up its principal.
 """
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING, Annotated
 
-from fastapi import Depends, HTTPException, status
+from fastapi import Depends, HTTPException
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from starlette.requests import HTTPConnection
 
-from server.auth import Role, role_allows
+from server.auth import Role
+from server.auth_gate import PRINCIPAL_KEY, AuthError, Principal, token_of
+from server.auth_gate import authenticate as _authenticate
 from server.events import EventBus
-from server.runner import MissionRunner
 from server.settings import Settings
 
 if TYPE_CHECKING:
     from server.app import ServerState
     from storage.repo import Store
 
+__all__ = ["Principal", "authenticate", "require"]
 
-def get_state(conn: HTTPConnection) -> ServerState:
+
+async def get_state(conn: HTTPConnection) -> ServerState:
     return conn.app.state.seek  # type: ignore[no-any-return]
 
 
 StateDep = Annotated["ServerState", Depends(get_state)]
 
 
-def get_settings(conn: HTTPConnection) -> Settings:
-    return get_state(conn).settings
+async def get_settings(conn: HTTPConnection) -> Settings:
+    return conn.app.state.seek.settings  # type: ignore[no-any-return]
 
 
-def get_store(conn: HTTPConnection) -> Store:
-    return get_state(conn).store
+async def get_store(conn: HTTPConnection) -> Store:
+    return conn.app.state.seek.store  # type: ignore[no-any-return]
 
 
-def get_runner(conn: HTTPConnection) -> MissionRunner:
-    return get_state(conn).runner
-
-
-def get_bus(conn: HTTPConnection) -> EventBus:
-    return get_state(conn).bus
+async def get_bus(conn: HTTPConnection) -> EventBus:
+    return conn.app.state.seek.bus  # type: ignore[no-any-return]
 
 
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 StoreDep = Annotated["Store", Depends(get_store)]
-RunnerDep = Annotated[MissionRunner, Depends(get_runner)]
 BusDep = Annotated[EventBus, Depends(get_bus)]
+
+
+async def authenticate(conn: HTTPConnection, token: str | None, need: Role) -> Principal:
+    """The caller's principal, or HTTP 401 (no or unknown token) / 403 (role too low)."""
+    try:
+        return await _authenticate(conn.app.state.seek.verifier, token, need)
+    except AuthError as exc:
+        raise HTTPException(exc.status, exc.detail, headers=exc.headers or None) from None
+
 
 _bearer = HTTPBearer(
     auto_error=False,
     description="A token from `seek token create --role viewer|operator|admin`.",
 )
+"""Declares the bearer scheme in the OpenAPI (the /docs "Authorize" button)."""
 
 
-class Principal:
-    """The caller, as established from its bearer token."""
+def require(need: Role, *, query_token: bool = False):  # noqa: ANN201 - a FastAPI dependency
+    """A dependency that needs role `need`; `query_token` also accepts `?token=` (only for
+    the event streams, which browsers open without headers)."""
 
-    def __init__(self, role: str) -> None:
-        self.role = role
-
-    def __repr__(self) -> str:
-        return f"Principal(role={self.role!r})"
-
-
-def authenticate(conn: HTTPConnection, token: str | None, need: Role) -> Principal:
-    """The caller's principal, or 401 (no or unknown token) / 403 (role too low)."""
-    if not token:
-        raise HTTPException(
-            status.HTTP_401_UNAUTHORIZED,
-            "missing bearer token (Authorization: Bearer <token>)",
-            headers={"WWW-Authenticate": "Bearer"},
-        )
-    role = get_state(conn).verifier.role_of(token)
-    if role is None:
-        raise HTTPException(
-            status.HTTP_401_UNAUTHORIZED,
-            "unknown or revoked token",
-            headers={"WWW-Authenticate": 'Bearer error="invalid_token"'},
-        )
-    if not role_allows(role, need):
-        raise HTTPException(
-            status.HTTP_403_FORBIDDEN, f"this needs the {need} role; the token is {role}"
-        )
-    return Principal(role)
-
-
-def token_from(conn: HTTPConnection, creds: HTTPAuthorizationCredentials | None) -> str | None:
-    """The bearer token from the header, else the `token` query parameter.
-
-    Browsers cannot set headers on a WebSocket or an EventSource, hence the query form.
-    """
-    if creds is not None and creds.scheme.lower() == "bearer":
-        return creds.credentials
-    return conn.query_params.get("token") or None
-
-
-def require(need: Role):  # noqa: ANN201 - returns a FastAPI dependency
-    def dependency(
+    async def dependency(
         conn: HTTPConnection,
-        creds: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)],
+        _creds: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)],
     ) -> Principal:
-        return authenticate(conn, token_from(conn, creds), need)
+        found = conn.scope.get(PRINCIPAL_KEY)
+        if isinstance(found, Principal):
+            return found
+        # Not through the gate (e.g. an app built without it): authenticate here.
+        return await authenticate(conn, token_of(conn.scope, query_token), need)
 
     dependency.__name__ = f"require_{need}"
+    dependency.seek_role = need  # type: ignore[attr-defined]
+    dependency.seek_query_token = query_token  # type: ignore[attr-defined]
     return dependency
 
 
 Viewer = Annotated[Principal, Depends(require("viewer"))]
+StreamViewer = Annotated[Principal, Depends(require("viewer", query_token=True))]
 Operator = Annotated[Principal, Depends(require("operator"))]
 Admin = Annotated[Principal, Depends(require("admin"))]

@@ -66,6 +66,7 @@ class MissionService:
         start_room: str | None,
         request: dict[str, Any],
         idempotency_key: str | None,
+        request_sha256: str | None = None,
     ) -> tuple[MissionPublic, bool, list[Event]]:
         """Store a queued mission and its `queued` event.
 
@@ -84,6 +85,7 @@ class MissionService:
                     method=method,
                     start_room=start_room,
                     idempotency_key=idempotency_key,
+                    request_sha256=request_sha256,
                 ),
                 first_event=queued,
             )

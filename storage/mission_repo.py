@@ -98,6 +98,8 @@ class MissionRepo(Database):
             ).first()
 
         def same_request(m: Mission) -> bool:
+            if data.request_sha256 is not None or m.request_sha256 is not None:
+                return m.request_sha256 == data.request_sha256
             return (m.site_id, m.query, m.target, m.method, m.start_room) == (
                 data.site_id,
                 data.query,

@@ -335,10 +335,14 @@ class MissionCreate(MissionBase):
     robot_id: int | None = None
     deployment_id: int | None = None
     idempotency_key: str | None = Field(default=None, max_length=200)
+    request_sha256: str | None = Field(default=None, max_length=64)
+    """Hash of the whole normalised request: an idempotency key replayed with another
+    request is refused."""
 
 
 class Mission(MissionBase, table=True):
     __tablename__ = "mission"
+    __table_args__ = (sa.Index("ix_mission_status_created", "status", "created_at"),)
 
     id: str = Field(primary_key=True, max_length=64)
     site_id: int = Field(foreign_key="site.id", index=True, ondelete="CASCADE")
@@ -348,6 +352,7 @@ class Mission(MissionBase, table=True):
         default=None, foreign_key="deployment.id", ondelete="SET NULL"
     )
     idempotency_key: str | None = Field(default=None, max_length=200, unique=True)
+    request_sha256: str | None = Field(default=None, max_length=64)
     status: str = Field(default="queued", max_length=20, index=True)
     reason: str | None = Field(default=None, max_length=2000)
     result: dict[str, Any] | None = _json(nullable=True)
@@ -361,6 +366,12 @@ class Mission(MissionBase, table=True):
     created_at: datetime = _ts()
     started_at: datetime | None = _ts(nullable=True)
     finished_at: datetime | None = _ts(nullable=True)
+    cancel_requested: bool = Field(default=False, sa_column_kwargs={"server_default": sa.false()})
+    """Set by the API; the worker running the mission stops at its next check."""
+    worker_id: str | None = Field(default=None, max_length=64)
+    """The worker that claimed the mission (None while queued)."""
+    lease_expires_at: datetime | None = _ts(nullable=True)
+    """The claim holds until then; the worker's heartbeat renews it."""
 
 
 class MissionPublic(MissionBase):
@@ -381,6 +392,9 @@ class MissionPublic(MissionBase):
     created_at: datetime
     started_at: datetime | None
     finished_at: datetime | None
+    cancel_requested: bool = False
+    worker_id: str | None = None
+    lease_expires_at: datetime | None = None
 
 
 class MissionStepBase(SQLModel):

@@ -46,6 +46,30 @@ def _check_site_json(site_json: dict[str, Any]) -> int:
     return len(site.rooms)
 
 
+MAX_SITE_NAME_CHARS = 200
+
+
+def check_site_name(name: str) -> str:
+    """A site name as stored: 1-200 characters, none of them a control, format (bidi
+    overrides, zero-width marks) or line/paragraph separator character, not blank.
+    Raises `ValueError` naming the problem (the same on SQLite and PostgreSQL)."""
+    import unicodedata
+
+    if not isinstance(name, str) or not name.strip():
+        raise ValueError("the site name is empty")
+    if len(name) > MAX_SITE_NAME_CHARS:
+        raise ValueError(
+            f"the site name is {len(name)} characters, the limit is {MAX_SITE_NAME_CHARS}"
+        )
+    for ch in name:
+        if unicodedata.category(ch) in ("Cc", "Cf", "Cs", "Co", "Cn", "Zl", "Zp"):
+            raise ValueError(
+                f"the site name contains U+{ord(ch):04X} ({unicodedata.name(ch, 'unnamed')}), "
+                "a control or formatting character"
+            )
+    return name
+
+
 class SiteRepo(Database):
     """Sites, revisions and DSG snapshots."""
 
@@ -60,6 +84,7 @@ class SiteRepo(Database):
         dsg: dict[str, Any] | None = None,
     ) -> SitePublic:
         """A new site with revision 1 holding `site_json` (validated); name must be new."""
+        check_site_name(name)
         rooms = _check_site_json(site_json)
 
         def tx(s: Session) -> SitePublic:

@@ -87,6 +87,9 @@ def run_uvicorn(app: Any, settings: Any, on_started: Any = None, access_log: boo
         lifespan="on",
         timeout_graceful_shutdown=5,
     )
+    from server.access_log import redact_access_log
+
+    redact_access_log()  # after uvicorn.Config set up its loggers
     server = uvicorn.Server(config)
     if on_started is not None:
 

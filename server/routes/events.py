@@ -24,7 +24,7 @@ from starlette.concurrency import run_in_threadpool
 from starlette.websockets import WebSocketDisconnect
 
 from server.auth import parse_bearer
-from server.deps import StateDep, Viewer, authenticate
+from server.deps import StateDep, StreamViewer, authenticate
 from server.models import ErrorOut, EventOut
 
 log = logging.getLogger(__name__)
@@ -105,7 +105,7 @@ async def mission_events(
     mission_id: str,
     request: Request,
     state: StateDep,
-    _: Viewer,
+    _: StreamViewer,
     after: AfterSeq = 0,
 ) -> Any:
     if len(mission_id) > 64 or not await run_in_threadpool(_exists, state, mission_id):
@@ -137,7 +137,7 @@ async def mission_events_ws(websocket: WebSocket, mission_id: str, after: int = 
         "token"
     )
     try:
-        await run_in_threadpool(authenticate, websocket, token, "viewer")
+        await authenticate(websocket, token, "viewer")
         if after < 0:
             raise HTTPException(422, "after must be >= 0")
         if len(mission_id) > 64 or not await run_in_threadpool(_exists, state, mission_id):

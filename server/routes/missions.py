@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import hashlib
+import json
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Header, HTTPException, Path, Query, Response
@@ -53,7 +55,7 @@ def _get(state: Any, mission_id: str) -> Any:
 )
 def create_mission(
     state: StateDep,
-    _: Operator,
+    who: Operator,
     body: MissionCreate,
     response: Response,
     idempotency_key: IdempotencyKey = None,
@@ -101,10 +103,17 @@ def create_mission(
             method=body.method,
             start_room=start_room,
             request=request,
-            idempotency_key=idempotency_key,
+            idempotency_key=_scoped_key(who, idempotency_key),
+            request_sha256=_request_sha256(body),
         )
     except ConflictError as exc:
-        raise HTTPException(422, [{"field": "Idempotency-Key", "msg": str(exc)}]) from None
+        msg = str(exc)
+        if "idempotency key" in msg:  # storage names the scoped hash; name the caller's key
+            msg = (
+                f"Idempotency-Key {idempotency_key!r} was used for another request "
+                "(a different body); use a new key for a new mission"
+            )
+        raise HTTPException(422, [{"field": "Idempotency-Key", "msg": msg}]) from None
     except NotFoundError as exc:
         raise HTTPException(404, str(exc)) from None
     if created:
@@ -115,6 +124,20 @@ def create_mission(
         return _out(state, mission)
     response.status_code = 200
     return _out(state, _get(state, mission.id))
+
+
+def _scoped_key(who: Any, key: str | None) -> str | None:
+    """Idempotency keys are per token: the same key from two tokens is two missions."""
+    if key is None:
+        return None
+    return hashlib.sha256(f"{who.scope_key}\n{key}".encode()).hexdigest()
+
+
+def _request_sha256(body: MissionCreate) -> str:
+    """Hash of the whole normalised request (every field, defaults filled in): a key
+    replayed with any other field, e.g. another seed or start pose, is a 422."""
+    doc = json.dumps(body.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(doc.encode("utf-8")).hexdigest()
 
 
 def _inside_building(site: Any, x: float, y: float) -> bool:

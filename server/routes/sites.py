@@ -55,6 +55,7 @@ def upload_site(
     from mission.site import SiteError, site_from_dict
     from server.site_limits import SiteLimitError, check_site_limits
     from server.sites import put_site, warnings_of
+    from storage.site_repo import check_site_name
 
     limits = state.settings.site_limits()
     try:  # before any work on the document: its size alone may be the problem
@@ -72,6 +73,10 @@ def upload_site(
                 if i.level == "error"
             ],
         ) from None
+    try:
+        check_site_name(site.name)
+    except ValueError as exc:
+        raise HTTPException(422, [{"field": "name", "msg": str(exc)}]) from None
     try:
         rec, created = put_site(state.store, site, limits)
     except SiteLimitError as exc:

@@ -99,9 +99,9 @@ def test_auth_401_and_403(live: Any) -> None:
         assert (
             c.post("/api/missions", json={"site_id": site_id, "target": "mug"}).status_code == 201
         )
-    # ?token= for browsers (EventSource cannot set headers)
+    # ?token= is for the event streams only (tests/server/test_security.py)
     r = httpx.get(srv.url + "/api/sites", params={"token": srv.tokens["viewer"]})
-    assert r.status_code == 200
+    assert r.status_code == 401
     # revoked tokens stop working (cache is off in the test settings)
     store = srv.app.state.seek.store
     plain, rec = store.create_token("temp", "viewer")
