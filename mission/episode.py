@@ -491,12 +491,18 @@ def planner_context(
     target: str,
     seed: int,
     semantic_distance: Callable[[str, str], float] | None = None,
+    perception: str = "geometric",
 ) -> PlannerContext:
-    """The context a planner factory gets for one episode (Oracle's goal from ground truth)."""
+    """The context a planner factory gets for one episode (Oracle's goal from ground truth).
+
+    Under reveal-on-entry perception a baseline's arrival in a room is a reveal (no tour);
+    under any other it searches the room it chose (`PlannerContext.arrival`).
+    """
     return PlannerContext(
         seed=seed,
         semantic_distance=semantic_distance,
         oracle_goal=world.oracle_goal(normalize_label(target), start_room),
+        arrival="reveal" if perception == "reveal-on-entry" else "search",
     )
 
 

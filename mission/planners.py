@@ -3,19 +3,32 @@
 A planner maps the planning problem (rooms, labels, cost table, target) and the search
 state (current room, belief, rooms visited and searched) to the next global action. The
 episode simulator and the mission executor call `plan` after every global action, so
-every planner runs in a receding-horizon loop; only SEEK uses the belief.
+every planner runs in a receding-horizon loop; only the SEEK planners use the belief.
 
-- `seek`: value iteration on the room MDP (`mission.mdp`), action of the current room.
-- `room_coverage`: search the current room if not yet searched, else move to the nearest
-  unsearched room (no semantics).
-- `random`: rooms in a random order (seeded per episode), each moved to and searched.
-- `semantic_utility`: the unsearched room maximising 1 / (dist_sem(y_G, room) * dist(x, room))
-  (after Chen et al. 2023), dist_sem an injected text-embedding distance; then search it.
+- `seek`: the project's default. Value iteration on the room MDP (`mission.mdp`) with two
+  deviations from the paper, both `MdpParams` fields: a failed search hands over to the
+  expected cost of a greedy base policy (`continuation="rollout"`), and each room's entry
+  look counts once (`reveal_model="first-entry"`). With first-entry reveals the sweeps
+  propagate moves at stay factor 1, so the decision is in effect the rollout's value of
+  searching each room plus one Bellman backup crediting the next room's entry look.
+- `seek_paper`: the paper's MDP exactly (section V.C): value iteration to convergence on its
+  stationary model (a failed search self-loops, every entry of a room is a look with the
+  current belief), no memory of visited rooms inside the solve, receding horizon.
+
+The baselines choose rooms only (section VI-A). What happens on arrival is the same for
+every method and set by the perception model through `PlannerContext.arrival`: under
+reveal-on-entry (`arrival="reveal"`) entering a room shows everything in it, so a baseline
+moves there (no tour); under geometric perception (`arrival="search"`) arriving at the room
+it chose runs the same coverage tour SEEK's Search action runs. Any room entered, also when
+passed through, counts as visited, the start room included. When every room has been
+visited, the baselines search the rooms not yet searched, nearest first.
+
+- `room_coverage`: the nearest unvisited room by path distance (no semantics).
+- `random`: unvisited rooms in a random order fixed per episode (seeded).
+- `semantic_utility`: the unvisited room maximising 1 / (dist_sem(y_G, room) * dist(x, room))
+  (Chen et al. 2023, as the paper adapts it), dist_sem the cosine distance of text
+  embeddings; the paper used BERT, we use the project's encoder (all-MiniLM-L6-v2).
 - `oracle`: knows the nearest instance and goes straight to it (the SPL = 1 reference).
-- `room_visit`: a cheaper coverage variant (ours, not the paper's): move to the nearest
-  room not yet entered, searching only once every room has been entered. Under
-  reveal-on-entry perception this is the fair geometric baseline, since a search there
-  cannot see more than entering did.
 
 `PLANNERS` is a plain dict from name to a factory taking a `PlannerContext`.
 
@@ -30,10 +43,8 @@ from __future__ import annotations
 import random as _random
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
-from typing import Protocol
-
-import numpy as np
+from dataclasses import dataclass, field, replace
+from typing import Literal, Protocol
 
 from mission.actions import GlobalAction, Move, Search
 from mission.belief import RoomBelief, update_entered, update_searched, update_seen
@@ -41,6 +52,7 @@ from mission.mdp import GlobalPolicy, MdpParams, value_iteration
 from mission.scene_graph import RoomCosts, SceneGraph
 
 SemanticDistance = Callable[[str, str], float]
+Arrival = Literal["reveal", "search"]
 
 
 @dataclass(frozen=True)
@@ -97,8 +109,11 @@ class PlannerContext:
     seed: for planners with randomness (Random).
     semantic_distance: (object label, room label) -> distance in embedding space.
     oracle_goal: (room id, node id) of the nearest instance, for the Oracle only.
-    mdp: SEEK's MDP parameters.
+    mdp: SEEK's MDP parameters (`seek`; `seek_paper` always uses `PAPER_MDP`).
     chat: an OpenAI-compatible chat function (messages -> reply text), for `llm` only.
+    arrival: what a baseline does on reaching the room it chose: "reveal" (move in; under
+        reveal-on-entry perception entering shows the whole room) or "search" (run the room's
+        coverage tour, as SEEK's Search does; the default, since a real camera looks ahead).
     """
 
     seed: int = 0
@@ -106,6 +121,7 @@ class PlannerContext:
     oracle_goal: tuple[str, str] | None = None
     mdp: MdpParams = field(default_factory=MdpParams)
     chat: Callable[[list[dict[str, str]]], str] | None = None
+    arrival: Arrival = "search"
 
 
 class PlannerUnavailable(RuntimeError):
@@ -118,84 +134,86 @@ def _timed(fn: Callable[[], tuple[GlobalAction, GlobalPolicy | None]]) -> Plan:
     return Plan(action, policy, (time.perf_counter() - t0) * 1000.0)
 
 
+PAPER_MDP = MdpParams(continuation="stationary", reveal_model="stationary")
+"""The paper's MDP (section V.C): self-looping search, a look at every entry."""
+
+
 @dataclass
 class SeekPlanner:
-    """SEEK's semantic-guided global planner: value iteration, receding horizon."""
+    """SEEK's semantic-guided global planner: value iteration, receding horizon.
+
+    `use_visited`: tell the solve which rooms were entered this mission (their entry look
+    is spent). The paper's stationary MDP has no such memory (`seek_paper` sets False); the
+    belief update after each entry is all it knows of the past.
+    """
 
     params: MdpParams = field(default_factory=MdpParams)
     name: str = "seek"
+    use_visited: bool = True
 
     def plan(self, problem: PlanningProblem, state: SearchState) -> Plan:
         def solve() -> tuple[GlobalAction, GlobalPolicy | None]:
-            policy = value_iteration(problem.costs, state.belief, self.params, state.visited)
+            visited = state.visited if self.use_visited else frozenset()
+            policy = value_iteration(problem.costs, state.belief, self.params, visited)
             return policy.actions[state.room], policy
 
         return _timed(solve)
 
 
-def _nearest_unsearched(problem: PlanningProblem, state: SearchState) -> str | None:
+def _go(room: str, arrival: Arrival) -> GlobalAction:
+    """A baseline's action for the room it chose: move in, or move in and search it."""
+    return Move(room) if arrival == "reveal" else Search(room)
+
+
+def _unvisited(problem: PlanningProblem, state: SearchState) -> list[str]:
+    seen = state.visited | {state.room}
+    return [r for r in problem.rooms if r not in seen]
+
+
+def _fallback(problem: PlanningProblem, state: SearchState) -> GlobalAction:
+    """Every room visited and nothing found: search the unsearched rooms, nearest first.
+
+    Once every room has been searched too, a new sweep starts at the nearest other room.
+    """
     i = problem.rooms.index(state.room)
-    best, best_d = None, np.inf
-    for j, r in enumerate(problem.rooms):
-        if r in state.searched or r == state.room:
-            continue
-        d = float(problem.costs.travel[i, j])
-        if d < best_d:
-            best, best_d = r, d
-    return best
 
+    def dist(r: str) -> float:
+        return float(problem.costs.travel[i, problem.rooms.index(r)])
 
-def _search_or(problem: PlanningProblem, state: SearchState, nxt: str | None) -> GlobalAction:
     if state.room not in state.searched:
         return Search(state.room)
-    if nxt is None:
-        # Everything has been searched once: start another sweep from the nearest room.
-        others = [r for r in problem.rooms if r != state.room]
-        if not others:
-            return Search(state.room)
-        i = problem.rooms.index(state.room)
-        nxt = min(others, key=lambda r: float(problem.costs.travel[i, problem.rooms.index(r)]))
-    return Move(nxt)
+    rest = [r for r in problem.rooms if r not in state.searched and r != state.room]
+    if rest:
+        return Search(min(rest, key=dist))
+    others = [r for r in problem.rooms if r != state.room]
+    return Move(min(others, key=dist)) if others else Search(state.room)
 
 
 @dataclass
 class RoomCoveragePlanner:
-    """Greedy coverage: search here, then the nearest room not yet searched."""
+    """The paper's Room Coverage: the nearest unvisited room by path distance."""
 
+    arrival: Arrival = "search"
     name: str = "room_coverage"
 
     def plan(self, problem: PlanningProblem, state: SearchState) -> Plan:
-        nxt = _nearest_unsearched(problem, state)
-        return _timed(lambda: (_search_or(problem, state, nxt), None))
-
-
-@dataclass
-class RoomVisitPlanner:
-    """Nearest room not yet entered; once all are entered, Room Coverage's searches."""
-
-    name: str = "room_visit"
-
-    def plan(self, problem: PlanningProblem, state: SearchState) -> Plan:
         def pick() -> tuple[GlobalAction, GlobalPolicy | None]:
+            fresh = _unvisited(problem, state)
+            if not fresh:
+                return _fallback(problem, state), None
             i = problem.rooms.index(state.room)
-            visited = state.visited | {state.room}
-            fresh = [
-                (float(problem.costs.travel[i, j]), r)
-                for j, r in enumerate(problem.rooms)
-                if r not in visited
-            ]
-            if fresh:
-                return Move(min(fresh)[1]), None
-            return _search_or(problem, state, _nearest_unsearched(problem, state)), None
+            best = min(fresh, key=lambda r: float(problem.costs.travel[i, problem.rooms.index(r)]))
+            return _go(best, self.arrival), None
 
         return _timed(pick)
 
 
 @dataclass
 class RandomPlanner:
-    """Rooms in a random order fixed per episode (seeded); each is moved to and searched."""
+    """The paper's Random: unvisited rooms in a random order fixed per episode (seeded)."""
 
     seed: int = 0
+    arrival: Arrival = "search"
     name: str = "random"
     _order: list[str] | None = None
 
@@ -204,35 +222,41 @@ class RandomPlanner:
             if self._order is None:
                 self._order = list(problem.rooms)
                 _random.Random(self.seed).shuffle(self._order)
-            nxt = next(
-                (r for r in self._order if r not in state.searched and r != state.room), None
-            )
-            return _search_or(problem, state, nxt), None
+            fresh = set(_unvisited(problem, state))
+            nxt = next((r for r in self._order if r in fresh), None)
+            if nxt is None:
+                return _fallback(problem, state), None
+            return _go(nxt, self.arrival), None
 
         return _timed(pick)
 
 
 @dataclass
 class SemanticUtilityPlanner:
-    """Chen et al. 2023 adapted to rooms: maximise 1 / (dist_sem * dist) over unsearched rooms."""
+    """Chen et al. 2023 adapted to rooms: maximise 1 / (dist_sem * dist) over unvisited rooms."""
 
     semantic_distance: SemanticDistance
+    arrival: Arrival = "search"
     name: str = "semantic_utility"
     eps: float = 1e-6
 
     def plan(self, problem: PlanningProblem, state: SearchState) -> Plan:
         def pick() -> tuple[GlobalAction, GlobalPolicy | None]:
+            fresh = set(_unvisited(problem, state))
+            if not fresh:
+                return _fallback(problem, state), None
             i = problem.rooms.index(state.room)
             best, best_u = None, -1.0
             for j, r in enumerate(problem.rooms):
-                if r in state.searched or r == state.room:
+                if r not in fresh:
                     continue
                 d_sem = max(self.semantic_distance(problem.target, problem.labels[j]), self.eps)
                 d_geo = max(float(problem.costs.travel[i, j]), self.eps)
                 u = 1.0 / (d_sem * d_geo)
                 if u > best_u:
                     best, best_u = r, u
-            return _search_or(problem, state, best), None
+            assert best is not None
+            return _go(best, self.arrival), None
 
         return _timed(pick)
 
@@ -327,10 +351,16 @@ def _make_seek(ctx: PlannerContext) -> Planner:
     return SeekPlanner(ctx.mdp)
 
 
+def _make_seek_paper(ctx: PlannerContext) -> Planner:
+    return SeekPlanner(
+        replace(PAPER_MDP, p_detect=ctx.mdp.p_detect), name="seek_paper", use_visited=False
+    )
+
+
 def _make_semantic_utility(ctx: PlannerContext) -> Planner:
     if ctx.semantic_distance is None:
         raise PlannerUnavailable("semantic_utility needs a semantic distance (the text encoder)")
-    return SemanticUtilityPlanner(ctx.semantic_distance)
+    return SemanticUtilityPlanner(ctx.semantic_distance, ctx.arrival)
 
 
 def _make_oracle(ctx: PlannerContext) -> Planner:
@@ -347,9 +377,9 @@ def _make_llm(ctx: PlannerContext) -> Planner:
 
 PLANNERS: dict[str, Callable[[PlannerContext], Planner]] = {
     "seek": _make_seek,
-    "room_coverage": lambda ctx: RoomCoveragePlanner(),
-    "room_visit": lambda ctx: RoomVisitPlanner(),
-    "random": lambda ctx: RandomPlanner(ctx.seed),
+    "seek_paper": _make_seek_paper,
+    "room_coverage": lambda ctx: RoomCoveragePlanner(ctx.arrival),
+    "random": lambda ctx: RandomPlanner(ctx.seed, ctx.arrival),
     "semantic_utility": _make_semantic_utility,
     "oracle": _make_oracle,
     "llm": _make_llm,

@@ -130,6 +130,10 @@ def make_sim_mission_body(  # noqa: ANN201
         site = site_from_dict(rev.site_json)
         target = str(m["target"])
         network = load_rsn()
+        from server.priors import prior_from_request
+
+        # the request's prior (a name or an uploaded table); missing pairs use the RSN
+        prior_fn = prior_from_request(req.get("prior"), network.prior_fn, "geometric").fn
         start = req.get("start") or {}
         start_room = m.get("start_room")
         s = SimSettings()
@@ -144,14 +148,14 @@ def make_sim_mission_body(  # noqa: ANN201
         s = replace(s, motion=replace(s.motion or MotionParams(), pace=pace))
         from mission.belief import prior_belief
 
-        prior = prior_belief(target, graph.room_ids(), graph.room_labels(), network.prior_fn)
+        prior = prior_belief(target, graph.room_ids(), graph.room_labels(), prior_fn)
         # The mission starts from what the site remembers (the belief route shows the same);
         # evidence rows take their RSN prior from `prior` for rooms never seen before.
         from storage.memory import next_prior
 
         start_belief = next_prior(
             store, int(m["site_id"]), target, graph.room_ids(), graph.room_labels(),
-            network.prior_fn,
+            prior_fn,
         )  # fmt: skip
         p_detect = s.mission.p_detect_search
         p_reject = getattr(s.mission, "p_detect_rejection", None)
@@ -171,7 +175,7 @@ def make_sim_mission_body(  # noqa: ANN201
         trace = run_sim_mission(
             site,
             target,
-            network.prior_fn,
+            prior_fn,
             start_room=start_room,
             method=str(m.get("method") or "seek"),
             seed=seed,

@@ -61,6 +61,21 @@ class StartPose(_Request):
     pose: Pose2DIn = Field(description="Start pose in the site frame (metres, radians).")
 
 
+MAX_PRIOR_ROWS = 20_000
+
+
+class PriorRow(_Request):
+    """One row of an uploaded prior table (ARCHITECTURE.md, Contract 3)."""
+
+    object: str = Field(min_length=1, max_length=MAX_LABEL_CHARS)
+    room: str = Field(min_length=1, max_length=MAX_LABEL_CHARS, description="Room label.")
+    p: float = Field(ge=0.0, le=1.0, allow_inf_nan=False)
+    p_visible: float = Field(default=1.0, ge=0.0, le=1.0, allow_inf_nan=False)
+
+
+MissionMethod = Literal["seek", "seek_paper", "room_coverage", "random", "semantic_utility"]
+
+
 class MissionCreate(_Request):
     site_id: int = Field(ge=1, le=2**31 - 1, description="Id of a stored site.")
     target: str = Field(
@@ -73,10 +88,35 @@ class MissionCreate(_Request):
         default=None, description="Start room or pose; default the site's first room."
     )
     robot: Literal["sim"] = Field(default="sim", description="Robot to use (only 'sim' here).")
-    method: Literal["seek", "room_coverage", "random", "semantic_utility"] = Field(
-        default="seek", description="Global planner."
+    method: MissionMethod = Field(
+        default="seek",
+        description="Global planner: seek (the project's default), seek_paper (the paper's "
+        "MDP exactly), or a paper baseline.",
+    )
+    prior: Literal["rsn", "uniform", "table"] | list[PriorRow] = Field(
+        default="rsn",
+        max_length=MAX_PRIOR_ROWS,
+        description="Room prior: rsn (default), uniform, table (the generator's placement "
+        "table), or an uploaded table of {object, room, p, p_visible} rows; pairs the table "
+        "lacks fall back to the RSN.",
     )
     seed: int = Field(default=0, ge=0, le=2**31 - 1, description="Seed of the simulation.")
+
+    @field_validator("prior")
+    @classmethod
+    def _prior(cls, v: Any) -> Any:
+        if isinstance(v, list):
+            if not v:
+                raise ValueError("an uploaded prior table needs at least one row")
+            seen: set[tuple[str, str]] = set()
+            from mission.prior_table import normalize_key
+
+            for i, row in enumerate(v):
+                key = (normalize_key(row.object), normalize_key(row.room))
+                if key in seen:
+                    raise ValueError(f"row {i}: duplicate pair ({row.object!r}, {row.room!r})")
+                seen.add(key)
+        return v
 
     @field_validator("target")
     @classmethod
@@ -91,6 +131,7 @@ class MissionOut(BaseModel):
     status: MissionStatus
     robot: str = "sim"
     method: str = "seek"
+    prior: str = "rsn"
     start: dict[str, Any] | None = None
     reason: str | None = None
     created_at: float | None = None

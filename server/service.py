@@ -164,6 +164,7 @@ class MissionService:
             "status": m.status,
             "robot": req.get("robot", "sim"),
             "method": m.method,
+            "prior": _prior_name(req.get("prior")),
             "start": start,
             "reason": m.reason,
             "created_at": _ts(m.created_at),
@@ -264,3 +265,12 @@ class MissionService:
                     mid, {"success": False, "path_length": 0.0, "reason": m.reason or reason}
                 )
         return ids
+
+
+def _prior_name(prior: Any) -> str:
+    """How a mission's prior is shown: its name, or "uploaded table (N rows)"."""
+    if prior is None:
+        return "rsn"
+    if isinstance(prior, str):
+        return prior
+    return f"uploaded table ({len(prior)} rows)"

@@ -221,7 +221,12 @@ def run_memory_study(
         def by_room(_obj: str, room_id: str, b: RoomBelief = b) -> tuple[float, float]:
             return b.prob(room_id), b.visible(room_id)
 
-        planner = PLANNERS[params.method](PlannerContext(seed=params.seed + k))
+        planner = PLANNERS[params.method](
+            PlannerContext(
+                seed=params.seed + k,
+                arrival="reveal" if params.perception == "reveal-on-entry" else "search",
+            )
+        )
         result = run_episode(
             world,
             start,

@@ -2,12 +2,18 @@
 
 One command runs, seeded and with a progress report:
 
-- Table I: SPL mean (std) per method, fixed vs movable objects, `episodes` episodes per
-  method per building set, on (a) the demo office, (b) the ProcTHOR houses of
-  `shared/data/procthor_houses` (imported), (c) generated houses and (d) generated offices,
-  once with `reveal-on-entry` perception (the paper's Habitat study) and once `geometric`.
-  SEEK uses the RSN prior, as deployed. The LLM planner gets a row saying "not run: no
-  endpoint" when none is configured. Oracle and our `room_visit` are reference rows.
+- Table I: SPL per method with bootstrap 95 % intervals, fixed vs movable objects,
+  `episodes` episodes per method per building set and evaluation seed (`seeds`, at least
+  three), on (a) the demo office, (b) the ProcTHOR houses of `shared/data/procthor_houses`
+  (imported), (c) generated houses and (d) generated offices (generated anew per seed), once
+  with `reveal-on-entry` perception (the paper's Habitat study) and once `geometric`. Both
+  SEEK rows run: `seek` (ours) and `seek_paper` (the paper's MDP). Every method uses the
+  RSN prior, as deployed, and runs on the same episodes, so each SEEK row is compared with
+  each other method by paired differences with 95 % intervals. The LLM planner gets a row
+  saying "not run: no endpoint" when none is configured. Oracle is the reference row.
+- Development set: `seek`, `seek_paper` and Room Coverage on the `dev` buildings
+  (`server.bench.sets`), the only data the planners' choices were made on; reported so the
+  choice of the default is visible.
 - Appendix B: one coffee mug in each of 18 rooms of the demo office (Fig. 9, Fig. 10).
 - Appendix C: the RSN table (held-out MSE per encoder, parameters, mean baseline).
 - Fig. 6: 12 consecutive coffee-mug missions with memory (Brier and SPL per run).
@@ -47,25 +53,48 @@ PAPER_APPENDIX_C = [
     ("bert-base-uncased", "110 M", 0.043),
 ]
 METHOD_NAMES = {
-    "seek": "SEEK (ours)",
+    "seek": "SEEK (ours, default)",
+    "seek_paper": "SEEK (paper's MDP)",
+    "seek_bs": "SEEK belief search",
     "semantic_utility": "Semantic Utility",
     "llm": "LLM Planner",
     "room_coverage": "Room Coverage",
     "random": "Random",
-    "room_visit": "Room Visit (extra)",
     "oracle": "Oracle (reference)",
 }
 TABLE1_METHODS = (
     "seek",
+    "seek_paper",
+    "seek_bs",
     "semantic_utility",
     "llm",
     "room_coverage",
     "random",
-    "room_visit",
     "oracle",
 )
+SEEK_ROWS = ("seek", "seek_paper")
+"""The rows compared (paired) with every other method."""
 SETS = ("demo-office", "procthor", "generated-houses", "generated-offices")
-PARTS = ("table1", "placement", "rsn", "memory", "sim")
+PARTS = ("dev", "table1", "placement", "rsn", "memory", "sim")
+DEV_METHODS = ("seek", "seek_paper", "seek_bs", "room_coverage")
+
+
+def default_procthor_dir() -> Path:
+    """`shared/data/procthor_houses` beside the checkout (or `SEEK_PROCTHOR_DIR`).
+
+    Looked for in the parents of this file, so a git worktree nested deeper finds it too.
+    """
+    import os
+
+    env = os.environ.get("SEEK_PROCTHOR_DIR")
+    if env:
+        return Path(env)
+    here = Path(__file__).resolve()
+    for parent in here.parents:
+        cand = parent / "shared" / "data" / "procthor_houses"
+        if cand.is_dir():
+            return cand
+    return here.parents[2].parent / "shared" / "data" / "procthor_houses"
 
 
 @dataclass(frozen=True)
@@ -75,6 +104,8 @@ class PaperParams:
     episodes: int = 50
     generated: int = 50
     seed: int = 0
+    seeds: tuple[int, ...] = (0, 1, 2)
+    dev_buildings: int = 40
     perceptions: tuple[str, ...] = ("reveal-on-entry", "geometric")
     sets: tuple[str, ...] = SETS
     parts: tuple[str, ...] = PARTS
@@ -83,11 +114,7 @@ class PaperParams:
     memory_runs: int = 12
     sim_starts: int = 7
     sim_seeds: int = 3
-    procthor_dir: Path = field(
-        default_factory=lambda: (
-            Path(__file__).resolve().parents[2].parent / "shared" / "data" / "procthor_houses"
-        )
-    )
+    procthor_dir: Path = field(default_factory=lambda: default_procthor_dir())
 
     @classmethod
     def quick(cls, **kw: Any) -> PaperParams:
@@ -95,6 +122,7 @@ class PaperParams:
         base = cls(
             episodes=6,
             generated=3,
+            dev_buildings=4,
             placement_seeds=1,
             placement_starts=("r-reception",),
             memory_runs=3,
@@ -107,10 +135,15 @@ class PaperParams:
 Progress = Callable[[str], None]
 
 
-def building_sets(p: PaperParams) -> dict[str, dict[str, tuple[Path, Site]]]:
-    """The building sets of Table I, keyed like `server.bench.runner.load_sites` returns."""
-    from mission.generate import generate_sites
+def building_sets(
+    p: PaperParams, seed: int | None = None
+) -> dict[str, dict[str, tuple[Path, Site]]]:
+    """The building sets of Table I for one evaluation seed (`p.seed` when None), keyed like
+    `server.bench.runner.load_sites` returns; generated buildings come from that seed."""
+    from server.bench.sets import generated_eval_sites
     from storage.files import load_site_named, resolve_site
+
+    seed = p.seed if seed is None else seed
 
     out: dict[str, dict[str, tuple[Path, Site]]] = {}
     if "demo-office" in p.sets:
@@ -135,8 +168,7 @@ def building_sets(p: PaperParams) -> dict[str, dict[str, tuple[Path, Site]]]:
     for kind in ("house", "office"):
         name = f"generated-{kind}s"
         if name in p.sets:
-            sites = generate_sites(p.generated, seed=p.seed, kind=kind)  # type: ignore[arg-type]
-            out[name] = {s.name: (Path(f"{s.name}.json"), s) for s in sites}
+            out[name] = generated_eval_sites(p.generated, seed, kind)
     return out
 
 
@@ -164,32 +196,128 @@ def llm_available() -> bool:
     return bool(os.environ.get("SEEK_LLM_URL"))
 
 
-def run_table1(p: PaperParams, out: Path, rsn: Any, progress: Progress) -> dict[str, Any]:
+def table1_methods(methods: tuple[str, ...] = TABLE1_METHODS) -> tuple[str, ...]:
+    """The Table I methods that can run here (registered; llm only with an endpoint)."""
     from mission.planners import PLANNERS
+
+    return tuple(m for m in methods if m in PLANNERS and (m != "llm" or llm_available()))
+
+
+def compare(rows: list[dict[str, Any]], methods: tuple[str, ...], seed: int) -> dict[str, Any]:
+    """Per-method SPL intervals (all, fixed, movable) and paired differences, from rows."""
+    from server.bench.classes import object_category
+    from server.bench.stats import by_episode, mean_ci, paired
+
+    cells: dict[str, Any] = {}
+    for m in methods:
+        mine = [r for r in rows if r["method"] == m]
+        if not mine:
+            continue
+        cell: dict[str, Any] = {"runs": len(mine), "successes": sum(r["success"] for r in mine)}
+        for key, sel in (
+            ("spl", mine),
+            ("spl_fixed", [r for r in mine if object_category(r["target"]) == "fixed"]),
+            ("spl_movable", [r for r in mine if object_category(r["target"]) == "movable"]),
+        ):
+            vals = [float(r["spl"]) for r in sel]
+            cell[key] = mean_ci(vals, seed=seed).to_dict() if vals else None
+        cells[m] = cell
+    table = by_episode(rows)
+    pairs: dict[str, dict[str, Any]] = {}
+    for a in SEEK_ROWS:
+        if a not in table:
+            continue
+        for b in methods:
+            if b == a or b == "oracle" or b not in table or (b in SEEK_ROWS and a != "seek"):
+                continue
+            pr = paired(table, a, b, seed=seed)
+            if pr is not None:
+                pairs.setdefault(a, {})[b] = pr.to_dict()
+    return {"methods": cells, "paired": pairs}
+
+
+def _run_seeded(
+    sets_for_seed: Callable[[int], dict[str, dict[str, tuple[Path, Site]]]],
+    seeds: tuple[int, ...],
+    episodes: int,
+    methods: tuple[str, ...],
+    perceptions: tuple[str, ...],
+    rsn: Any,
+    out: Path,
+    progress: Progress,
+    label: str,
+) -> dict[str, dict[str, Any]]:
+    """Run every set x perception x seed; rows tagged with their seed, then compared."""
     from server.bench.runner import BenchConfig, run_bench, write_outputs
 
-    sets = building_sets(p)
-    methods = tuple(m for m in TABLE1_METHODS if m in PLANNERS and (m != "llm" or llm_available()))
-    result: dict[str, Any] = {"methods": list(methods), "tables": {}}
-    for perception in p.perceptions:
-        for set_name, sites in sets.items():
-            eps = _episodes_for(sites, p.episodes, p.seed)
-            progress(f"Table I: {set_name}, {perception}, {len(eps)} episodes")
-            config = BenchConfig(
-                methods=methods,
-                perception=perception,  # type: ignore[arg-type]
-                prior="rsn",
-                seed=p.seed,
-            )
-            res = run_bench(sites, eps, config, rsn.prior_fn, rsn.semantic_distance)
-            folder = out / "table1" / perception / set_name
-            write_outputs(res, folder, [e for _, e in eps])
-            result["tables"].setdefault(perception, {})[set_name] = {
-                "sites": len(sites),
-                "episodes": len(eps),
-                "summary": res.summary,
-            }
-    return result
+    tables: dict[str, dict[str, Any]] = {}
+    rows: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    info: dict[tuple[str, str], dict[str, Any]] = {}
+    for seed in seeds:
+        sets = sets_for_seed(seed)
+        for perception in perceptions:
+            for set_name, sites in sets.items():
+                eps = _episodes_for(sites, episodes, seed)
+                progress(f"{label}: {set_name}, {perception}, seed {seed}, {len(eps)} episodes")
+                config = BenchConfig(
+                    methods=methods,
+                    perception=perception,  # type: ignore[arg-type]
+                    prior="rsn",
+                    seed=seed,
+                )
+                res = run_bench(sites, eps, config, rsn.prior_fn, rsn.semantic_distance)
+                write_outputs(res, out / perception / set_name / f"seed{seed}", [e for _, e in eps])
+                key = (perception, set_name)
+                rows.setdefault(key, []).extend({**r, "seed": seed} for r in res.rows)
+                i = info.setdefault(key, {"sites": 0, "episodes": 0, "problems": []})
+                i["sites"] += len(sites)
+                i["episodes"] += len({r["id"] for r in res.rows})
+                i["problems"] += res.summary["problems"]
+    for (perception, set_name), rs in rows.items():
+        entry = {
+            **info[(perception, set_name)],
+            "seeds": list(seeds),
+            **compare(rs, methods, seed=0),
+        }
+        tables.setdefault(perception, {})[set_name] = entry
+    return tables
+
+
+def run_table1(p: PaperParams, out: Path, rsn: Any, progress: Progress) -> dict[str, Any]:
+    methods = table1_methods()
+    tables = _run_seeded(
+        lambda seed: building_sets(p, seed),
+        p.seeds,
+        p.episodes,
+        methods,
+        p.perceptions,
+        rsn,
+        out / "table1",
+        progress,
+        "Table I",
+    )
+    return {"methods": list(methods), "seeds": list(p.seeds), "tables": tables}
+
+
+def run_dev(p: PaperParams, out: Path, rsn: Any, progress: Progress) -> dict[str, Any]:
+    """The planners on the development buildings (where their choices were made)."""
+    from server.bench.sets import DEV_EPISODE_SEED, dev_sites
+
+    methods = table1_methods(DEV_METHODS)
+    sites = dev_sites(p.dev_buildings)
+    seeds = tuple(DEV_EPISODE_SEED + k for k in range(len(p.seeds)))
+    tables = _run_seeded(
+        lambda seed: {"dev": sites},
+        seeds,
+        p.episodes,
+        methods,
+        p.perceptions,
+        rsn,
+        out / "dev",
+        progress,
+        "dev set",
+    )
+    return {"methods": list(methods), "seeds": list(seeds), "tables": tables}
 
 
 def run_placement(p: PaperParams, out: Path, rsn: Any, progress: Progress) -> dict[str, Any]:
@@ -279,6 +407,7 @@ def run_paper(p: PaperParams, out: Path, progress: Progress | None = None) -> di
     t0 = time.perf_counter()
     report: dict[str, Any] = {"params": _params_dict(p), "parts": {}, "timings_s": {}}
     runners: dict[str, Callable[[], dict[str, Any]]] = {
+        "dev": lambda: run_dev(p, out, rsn, say),
         "table1": lambda: run_table1(p, out, rsn, say),
         "placement": lambda: run_placement(p, out, rsn, say),
         "rsn": lambda: run_rsn_table(p, out, say),
@@ -297,4 +426,5 @@ def run_paper(p: PaperParams, out: Path, progress: Progress | None = None) -> di
 def _params_dict(p: PaperParams) -> dict[str, Any]:
     d = {k: getattr(p, k) for k in p.__dataclass_fields__}
     d["procthor_dir"] = str(p.procthor_dir)
+    d["seeds"] = list(p.seeds)
     return d

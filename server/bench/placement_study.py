@@ -136,7 +136,11 @@ def run_placement_study(
             row.spl[method] = []
             for start in p.starts:
                 for seed in range(p.seeds):
-                    ctx = PlannerContext(seed=seed, oracle_goal=world.oracle_goal(p.target, start))
+                    ctx = PlannerContext(
+                        seed=seed,
+                        oracle_goal=world.oracle_goal(p.target, start),
+                        arrival="reveal" if p.perception == "reveal-on-entry" else "search",
+                    )
                     res = run_episode(
                         world,
                         start,

@@ -19,76 +19,185 @@ SET_TITLES = {
     "procthor": "(b) ProcTHOR houses (shared/data, imported)",
     "generated-houses": "(c) generated houses",
     "generated-offices": "(d) generated offices",
+    "dev": "development buildings (generated, dev seed)",
 }
 
 
-def _cell(s: dict[str, Any] | None) -> str:
-    if not s or not s.get("n"):
+BASELINES = ("room_coverage", "random", "semantic_utility", "llm")
+"""The paper's baselines (section VI-A): what "SEEK leads" is measured against."""
+
+
+def _name(m: str) -> str:
+    return METHOD_NAMES.get(m, m)
+
+
+def _ci(c: dict[str, Any] | None) -> str:
+    if not c or not c.get("n"):
         return "n/a"
-    return f"{s['mean']:.2f} ({s['std']:.2f})"
+    return f"{c['mean']:.2f} [{c['lo']:.2f}, {c['hi']:.2f}]"
 
 
-def _mean(s: dict[str, Any] | None) -> float | None:
-    return None if not s or not s.get("n") else float(s["mean"])
+def _diff(c: dict[str, Any]) -> str:
+    return f"{c['mean']:+.3f} [{c['lo']:+.3f}, {c['hi']:+.3f}]"
 
 
-def _table1(report: dict[str, Any], perception: str) -> list[str]:
-    t1 = report["parts"]["table1"]
+def _table1(report: dict[str, Any], perception: str, part: str = "table1") -> list[str]:
+    t1 = report["parts"][part]
     tables = t1["tables"].get(perception, {})
-    lines = [f"### Table I, perception `{perception}`", ""]
+    seeds = ", ".join(str(x) for x in t1.get("seeds", []))
+    lines = [f"### Perception `{perception}`", ""]
     for set_name, entry in tables.items():
-        summ = entry["summary"]
+        cells = entry["methods"]
+        with_paper = part == "table1"
+        head = "| Method | Fixed | Movable | All | Success |"
+        rule = "|---|---|---|---|---|"
+        if with_paper:
+            head += " Fixed (paper) | Movable (paper) |"
+            rule += "---|---|"
         lines += [
             f"**{SET_TITLES.get(set_name, set_name)}**: {entry['episodes']} episodes per method "
-            f"on {entry['sites']} sites, prior RSN.",
+            f"over seeds {seeds} ({entry['sites']} building runs), prior RSN. SPL mean "
+            "[95 % bootstrap interval].",
             "",
-            "| Method | Fixed (ours) | Movable (ours) | Fixed (paper) | Movable (paper) |",
-            "|---|---|---|---|---|",
+            head,
+            rule,
         ]
-        for m in [*PAPER_TABLE1, "room_visit", "oracle"]:
+        extra = ["llm"] if with_paper and "llm" not in t1["methods"] else []
+        for m in [*t1["methods"], *extra]:
             paper = PAPER_TABLE1.get(m, ("-", "-"))
-            v = summ["methods"].get(m)
+            tail = f" {paper[0]} | {paper[1]} |" if with_paper else ""
+            v = cells.get(m)
             if v is None:
-                if m == "llm":
+                if m == "llm" and with_paper:
                     lines.append(
-                        f"| {METHOD_NAMES[m]} | not run: no endpoint | not run: no "
-                        f"endpoint | {paper[0]} | {paper[1]} |"
+                        f"| {_name(m)} | not run: no endpoint | not run: no endpoint | - | - |"
+                        + tail
                     )
                 continue
             lines.append(
-                f"| {METHOD_NAMES.get(m, m)} | {_cell(v['spl_fixed'])} | "
-                f"{_cell(v['spl_movable'])} | {paper[0]} | {paper[1]} |"
+                f"| {_name(m)} | {_ci(v['spl_fixed'])} | {_ci(v['spl_movable'])} | "
+                f"{_ci(v['spl'])} | {v['successes']}/{v['runs']} |" + tail
             )
-        lines.append("")
+        lines += ["", *_paired_table(entry), ""]
     return lines
 
 
-def _ranking_sentences(report: dict[str, Any]) -> list[str]:
+def _paired_table(entry: dict[str, Any]) -> list[str]:
+    pairs = entry.get("paired", {})
+    if not pairs:
+        return []
+    lines = [
+        "| Paired difference (same episodes) | SPL difference [95 %] | wins / losses / ties | "
+        "verdict |",
+        "|---|---|---|---|",
+    ]
+    for a, row in pairs.items():
+        for b, pr in row.items():
+            lines.append(
+                f"| {_name(a)} - {_name(b)} | {_diff(pr['diff'])} | "
+                f"{pr['wins']} / {pr['losses']} / {pr['ties']} | {_verdict_word(pr)} |"
+            )
+    return lines
+
+
+def _verdict_word(pr: dict[str, Any]) -> str:
+    return {"ahead": "ahead", "behind": "**behind**", "level": "level (interval spans 0)"}[
+        pr["verdict"]
+    ]
+
+
+def set_verdicts(report: dict[str, Any], a: str = "seek") -> list[dict[str, Any]]:
+    """Per (perception, set): does `a` lead every paper baseline, and who ties or beats it."""
     out = []
     for perception, tables in report["parts"]["table1"]["tables"].items():
         for set_name, entry in tables.items():
-            m = entry["summary"]["methods"]
-            seek = _mean(m.get("seek", {}).get("spl"))
-            others = {k: _mean(v["spl"]) for k, v in m.items() if k not in ("seek", "oracle")}
-            others = {k: v for k, v in others.items() if v is not None}
-            if seek is None or not others:
+            row = entry.get("paired", {}).get(a, {})
+            vs = {b: pr for b, pr in row.items() if b in BASELINES}
+            if not vs:
                 continue
-            best_k = max(others, key=lambda k: others[k])
-            if round(seek, 2) == round(others[best_k], 2):
-                verdict = (
-                    f"SEEK is level with {METHOD_NAMES.get(best_k, best_k)} "
-                    f"({seek:.2f} vs {others[best_k]:.2f})"
-                )
-            elif seek > others[best_k]:
-                verdict = f"SEEK is ahead of every baseline ({seek:.2f} vs {others[best_k]:.2f} "
-                verdict += f"for {METHOD_NAMES.get(best_k, best_k)})"
-            else:
-                verdict = (
-                    f"SEEK ({seek:.2f}) is NOT ahead: {METHOD_NAMES.get(best_k, best_k)} "
-                    f"scores {others[best_k]:.2f}"
-                )
-            out.append(f"- `{perception}`, {SET_TITLES.get(set_name, set_name)}: {verdict}.")
+            out.append(
+                {
+                    "perception": perception,
+                    "set": set_name,
+                    "leads": all(pr["verdict"] == "ahead" for pr in vs.values()),
+                    "level": [b for b, pr in vs.items() if pr["verdict"] == "level"],
+                    "behind": [b for b, pr in vs.items() if pr["verdict"] == "behind"],
+                    "pairs": vs,
+                }
+            )
     return out
+
+
+def summary_sentences(report: dict[str, Any]) -> list[str]:
+    """The headline claims, each computed from the paired intervals (never typed in)."""
+    if "table1" not in report["parts"]:
+        return []
+    lines = []
+    for a in ("seek", "seek_paper"):
+        vs = set_verdicts(report, a)
+        if not vs:
+            continue
+        lead = [v for v in vs if v["leads"]]
+        sentence = (
+            f"{_name(a)} leads every paper baseline (paired 95 % interval above zero) on "
+            f"{len(lead)} of {len(vs)} set x perception cells"
+        )
+        rest = [v for v in vs if not v["leads"]]
+        if rest:
+            parts = []
+            for v in rest:
+                who = []
+                for b in v["behind"]:
+                    who.append(f"{_name(b)} beats it ({_diff(v['pairs'][b]['diff'])})")
+                for b in v["level"]:
+                    who.append(f"{_name(b)} is level ({_diff(v['pairs'][b]['diff'])})")
+                parts.append(
+                    f"{SET_TITLES.get(v['set'], v['set'])}, `{v['perception']}`: " + "; ".join(who)
+                )
+            sentence += ". Where it does not: " + ". ".join(parts)
+        lines.append(f"- {sentence}.")
+    # ours against the paper's MDP
+    both = []
+    for perception, tables in report["parts"]["table1"]["tables"].items():
+        for set_name, entry in tables.items():
+            pr = entry.get("paired", {}).get("seek", {}).get("seek_paper")
+            if pr:
+                both.append((perception, set_name, pr))
+    if both:
+        counts = {k: sum(1 for *_, pr in both if pr["verdict"] == k) for k in ("ahead", "level")}
+        behind = [(pc, sn, pr) for pc, sn, pr in both if pr["verdict"] == "behind"]
+        sentence = (
+            f"{_name('seek')} against {_name('seek_paper')}: ahead on {counts['ahead']}, level "
+            f"on {counts['level']}, behind on {len(behind)} of {len(both)} cells"
+        )
+        if behind:
+            sentence += (
+                " (behind: "
+                + "; ".join(
+                    f"{SET_TITLES.get(sn, sn)}, `{pc}`, {_diff(pr['diff'])}"
+                    for pc, sn, pr in behind
+                )
+                + ")"
+            )
+        lines.append(f"- {sentence}.")
+    return lines
+
+
+def _dev(report: dict[str, Any]) -> list[str]:
+    if "dev" not in report["parts"]:
+        return []
+    dev = report["parts"]["dev"]
+    lines = [
+        "## Development set (where choices were made)",
+        "",
+        "The planners' parameters and the choice of the default planner were made on these "
+        "generated development buildings only (seeds disjoint from every evaluation seed; "
+        "`seek bench run --sites dev`). Every evaluation number below is reported, not tuned.",
+        "",
+    ]
+    for perception in dev["tables"]:
+        lines += _table1(report, perception, part="dev")
+    return lines
 
 
 def _placement(report: dict[str, Any]) -> list[str]:
@@ -196,11 +305,16 @@ def _memory(report: dict[str, Any]) -> list[str]:
         half = max(1, len(on) // 2)
         first = statistics.mean(r["spl"] for r in on[:half])
         last = statistics.mean(r["spl"] for r in on[half:]) if len(on) > 1 else first
+        b0, b1 = on[0]["brier"], mem["memory"]["brier_final"]
+        brier = "falls" if b1 < b0 else ("stays" if b1 == b0 else "rises")
+        spl_trend = "rises" if last > first else ("stays level" if last == first else "falls")
+        agree = brier == "falls" and spl_trend == "rises"
         lines += [
             "",
-            f"Brier falls from {on[0]['brier']:.3f} to {mem['memory']['brier_final']:.3f}; mean "
-            f"SPL of the first half {first:.2f}, of the second half {last:.2f}. The paper "
-            "shows the same trends (Brier falling, SPL rising over 12 runs).",
+            f"Brier {brier} from {b0:.3f} to {b1:.3f}; mean SPL {spl_trend} from the first "
+            f"half ({first:.2f}) to the second half ({last:.2f}). The paper reports Brier "
+            "falling and SPL rising over 12 runs: "
+            + ("ours shows both trends." if agree else "ours does not show both trends."),
             "",
             "![Fig. 6](results/memory.png)",
             "",
@@ -224,39 +338,62 @@ def _sim(report: dict[str, Any]) -> list[str]:
             f"| {k} | {v['runs']} | {v['spl_mean']:.2f} ({v['spl_std']:.2f}) | "
             f"{v['success_rate']:.2f} | {v['path_length_mean']:.1f} |"
         )
+    lines += ["", *_sim_sentence(m), ""]
     lines += [
-        "",
-        "Paper: SEEK's SPL is higher than SB2G's over 7 start rooms, with far less spread "
-        "across runs from the same start.",
-        "",
         "![SPL](results/sim_spl_boxplot.png) ![distance](results/sim_distance_over_time.png)",
         "",
     ]
     return lines
 
 
+def _sim_sentence(m: dict[str, Any]) -> list[str]:
+    seek, other = m.get("seek"), m.get("sb2g")
+    if not seek or not other:
+        return []
+    higher = seek["spl_mean"] > other["spl_mean"]
+    tighter = seek["spl_std"] < other["spl_std"]
+    return [
+        "Paper: SEEK's SPL is higher than SB2G's over 7 start rooms, with far less spread "
+        f"across runs from the same start. Ours: SEEK's SPL is "
+        f"{'higher' if higher else 'not higher'} ({seek['spl_mean']:.2f} vs "
+        f"{other['spl_mean']:.2f}) and its spread {'smaller' if tighter else 'not smaller'} "
+        f"(std {seek['spl_std']:.2f} vs {other['spl_std']:.2f})."
+    ]
+
+
 def results_markdown(report: dict[str, Any]) -> str:
     p = report["params"]
+    seeds = ", ".join(str(x) for x in p.get("seeds", [p["seed"]]))
     lines = [
         "# Results: the paper's evaluation, reproduced",
         "",
         "Generated by `seek bench paper` (do not edit by hand). Sizes: "
-        f"{p['episodes']} episodes per method per building set, {p['generated']} generated "
-        f"houses and {p['generated']} generated offices, seed {p['seed']}. Total run time "
-        f"{report['timings_s'].get('total', 0):.0f} s on this machine (2 cores).",
+        f"{p['episodes']} episodes per method per building set and seed, evaluation seeds "
+        f"{seeds}, {p['generated']} generated houses and {p['generated']} generated offices "
+        f"per seed. Total run time {report['timings_s'].get('total', 0):.0f} s on this "
+        "machine (2 cores).",
         "",
-        "Methods: SEEK = value iteration on the room MDP with the RSN prior, replanned after "
-        "every global action (docs/planner.md). The paper's numbers are from Matterport3D in "
-        "Habitat (Table I), their office in Gazebo and their GPT-4 data; ours are on our "
-        "buildings with our simulators, so compare orderings and gaps, not digits.",
-        "",
-        "## Table I: global planning",
+        "Methods (docs/planner.md): `SEEK (ours, default)` is value iteration on the room MDP "
+        "with two deviations from the paper (a failed search hands over to a greedy base "
+        "policy's expected cost; each room's entry look counts once), replanned after every "
+        "global action. `SEEK (paper's MDP)` is the paper's MDP exactly: value iteration to "
+        "convergence on its stationary search model, receding horizon. The baselines choose "
+        "rooms only, as in the paper (section VI-A); on arrival every method does what the "
+        "perception model gives: a reveal under `reveal-on-entry`, SEEK's search tour under "
+        "`geometric`. All methods use the RSN prior and run on the same episodes. The "
+        "paper's numbers are from Matterport3D in Habitat (Table I), their office in Gazebo "
+        "and their GPT-4 data; ours are on our buildings with our simulators, so compare "
+        "orderings and gaps, not digits.",
         "",
     ]
+    head = summary_sentences(report)
+    if head:
+        lines += ["## Summary", "", *head, ""]
+    lines += _dev(report)
     if "table1" in report["parts"]:
+        lines += ["## Table I: global planning (evaluation sets)", ""]
         for perception in report["parts"]["table1"]["tables"]:
             lines += _table1(report, perception)
-        lines += ["Where SEEK stands, set by set:", "", *_ranking_sentences(report), ""]
     lines += _placement(report)
     lines += _appendix_c(report)
     lines += _memory(report)
@@ -269,8 +406,10 @@ def results_markdown(report: dict[str, Any]) -> str:
         "generator's own table (not from the RSN's training data).",
         "- Perception: `reveal-on-entry` stands in for Habitat's ground-truth semantics; "
         "`geometric` adds range, field of view and size. Under reveal-on-entry a search "
-        "never sees more than entering did, which penalises Room Coverage's searches; our "
-        "extra `room_visit` row shows coverage without them.",
+        "never sees more than entering did, so no method tours a room there unless it "
+        "chooses to (SEEK's Search); the baselines move from room to room.",
+        "- Semantic Utility: the paper used BERT embeddings; we use the project's encoder "
+        "(all-MiniLM-L6-v2), the one we can ship offline.",
         "- LLM planner: needs an OpenAI-compatible endpoint; without one the row says so.",
         "- RSN: all-MiniLM-L6-v2 instead of bge-small, data distilled by another LLM.",
         "",
@@ -283,6 +422,42 @@ FIGURES = {
     "placement/fig10_least_expected.png": "fig10_least_expected.png",
     "memory/memory.png": "memory.png",
 }
+
+
+README_BEGIN = "<!-- results:begin -->"
+README_END = "<!-- results:end -->"
+
+
+def readme_block(report: dict[str, Any]) -> str:
+    """The README's results summary: the generated headline sentences and a link."""
+    p = report["params"]
+    seeds = ", ".join(str(x) for x in p.get("seeds", [p["seed"]]))
+    lines = [
+        README_BEGIN,
+        "<!-- generated by `seek bench paper --readme README.md`; do not edit by hand -->",
+        "",
+        f"SPL on the evaluation sets, {p['episodes']} episodes per method, set and seed "
+        f"(seeds {seeds}), RSN prior, paired 95 % intervals (from docs/RESULTS.md):",
+        "",
+        *summary_sentences(report),
+        "",
+        "The full tables, the development-set runs the choices were made on, and the paper's "
+        "numbers beside ours are in [docs/RESULTS.md](docs/RESULTS.md).",
+        README_END,
+    ]
+    return "\n".join(lines)
+
+
+def update_readme(report: dict[str, Any], readme: Path) -> None:
+    """Replace the README's generated results block; ValueError when its markers are missing."""
+    text = readme.read_text(encoding="utf-8")
+    i, j = text.find(README_BEGIN), text.find(README_END)
+    if i < 0 or j < i:
+        raise ValueError(f"{readme} has no {README_BEGIN} ... {README_END} block to rewrite")
+    new = text[:i] + readme_block(report) + text[j + len(README_END) :]
+    tmp = readme.with_suffix(readme.suffix + ".tmp")
+    tmp.write_text(new, encoding="utf-8")
+    tmp.replace(readme)
 
 
 def publish(report: dict[str, Any], out: Path, results_md: Path) -> list[Path]:

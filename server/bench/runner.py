@@ -91,7 +91,7 @@ class BenchConfig:
 
     methods: tuple[str, ...] = DEFAULT_METHODS
     perception: PerceptionName = "reveal-on-entry"
-    prior: PriorName = "table"
+    prior: str = "table"
     samples_per_site: int = 10
     seed: int = 0
     workers: int | None = None
@@ -327,7 +327,7 @@ def run_chunk(chunk: Chunk) -> list[dict[str, Any] | Problem]:
         s = episode_seed(chunk.seed, e.id)
         for m in chunk.methods:
             try:
-                ctx = planner_context(world, e.start_room, target, s, sem_fn)
+                ctx = planner_context(world, e.start_room, target, s, sem_fn, chunk.perception)
                 if m == "llm":
                     ctx = replace(ctx, chat=chat)
                 planner = make_planner(m, ctx)

@@ -34,7 +34,7 @@ from sim.session import SimSettings
 
 log = logging.getLogger(__name__)
 
-METHODS: dict[str, str] = {"seek": "seek", "sb2g": "room_coverage"}
+METHODS: dict[str, str] = {"seek": "seek", "seek_paper": "seek_paper", "sb2g": "room_coverage"}
 """Study method name -> `mission.planners` planner name."""
 
 DEFAULT_START_ROOMS = (

@@ -113,13 +113,20 @@ def _semantic_distance(rsn: Any) -> Any:
 
 @app.command("run")
 def run(
-    sites: Path = typer.Option(
-        ..., "--sites", help="A site file or a folder of *.json site files."
+    sites: str = typer.Option(
+        ...,
+        "--sites",
+        help="A site file, a folder of *.json site files, or 'dev' (generated development "
+        "buildings, seeds disjoint from every evaluation seed: the only set to tune on).",
+    ),
+    dev_count: int = typer.Option(
+        40, "--dev-count", min=2, help="With --sites dev: how many dev buildings (half offices)."
     ),
     methods: str = typer.Option(
-        "seek,room_coverage,random,semantic_utility,oracle",
+        "seek,seek_paper,room_coverage,random,semantic_utility,oracle",
         "--methods",
-        help="Comma-separated planners: seek, room_coverage, random, semantic_utility, oracle.",
+        help="Comma-separated planners: seek, seek_paper, room_coverage, random, "
+        "semantic_utility, oracle, llm (and any other registered planner).",
     ),
     perception: str = typer.Option(
         "reveal-on-entry", "--perception", help="reveal-on-entry or geometric."
@@ -140,7 +147,9 @@ def run(
         "rsn",
         "--prior",
         help="Planner prior: rsn (the trained RSN), table (the generator's own placement "
-        "table, an upper reference on generated buildings) or uniform.",
+        "table, an upper reference on generated buildings), uniform, or FILE: JSON lines "
+        '{"object", "room", "p", "p_visible"?}; pairs the file lacks fall back to the RSN '
+        "and are counted in summary.json.",
     ),
     workers: int = typer.Option(0, "--workers", min=0, help="Worker processes (0 = all cores)."),
     false_positive_rate: float = typer.Option(
@@ -172,7 +181,6 @@ def run(
         BenchConfig,
         check_episodes,
         load_sites,
-        make_prior_fn,
         read_episodes,
         run_bench,
         sample_episodes,
@@ -191,21 +199,32 @@ def run(
     if perception not in ("reveal-on-entry", "geometric"):
         _err.print(f"error: --perception must be reveal-on-entry or geometric, got {perception!r}")
         raise typer.Exit(2)
-    if prior not in ("rsn", "table", "uniform"):
-        _err.print(f"error: --prior must be rsn, table or uniform, got {prior!r}")
-        raise typer.Exit(2)
+    from mission.prior_table import PriorTableError
+    from server.priors import PRIOR_NAMES, read_prior_file
+
+    if prior not in PRIOR_NAMES:
+        try:  # a file: check it before any work
+            read_prior_file(Path(prior))
+        except PriorTableError as exc:
+            _err.print(f"error: {exc}")
+            raise typer.Exit(2) from None
     if executor not in ("process", "ray"):
         _err.print(f"error: --executor must be process or ray, got {executor!r}")
         raise typer.Exit(2)
     if address and executor != "ray":
         _err.print("error: --address only applies to --executor ray")
         raise typer.Exit(2)
-    try:
-        files = site_files(sites)
-    except FileNotFoundError as exc:
-        _err.print(f"error: {exc}")
-        raise typer.Exit(2) from None
-    loaded, problems = load_sites(files)
+    if sites == "dev":
+        from server.bench.sets import dev_sites
+
+        loaded, problems = dev_sites(dev_count), []
+    else:
+        try:
+            files = site_files(Path(sites))
+        except FileNotFoundError as exc:
+            _err.print(f"error: {exc}")
+            raise typer.Exit(2) from None
+        loaded, problems = load_sites(files)
     for p in problems:
         _err.print(f"[yellow]skipped site[/yellow] {p.id}: {p.message}", highlight=False)
     if not loaded:
@@ -229,19 +248,27 @@ def run(
         _err.print("error: no episode to run")
         raise typer.Exit(1)
 
-    rsn = None
-    if prior == "rsn":
-        try:
-            from server.cli.ui import load_rsn
+    from server.priors import resolve_prior
 
-            rsn = load_rsn()
-        except Exception as exc:
-            _err.print(
-                f"error: the RSN prior is not available here ({exc}); "
-                "use --prior table or --prior uniform"
-            )
-            raise typer.Exit(1) from None
-    prior_fn = make_prior_fn(prior, perception, rsn)  # type: ignore[arg-type]
+    rsn_cache: dict[str, Any] = {}
+
+    def get_rsn() -> Any:
+        if "rsn" not in rsn_cache:
+            try:
+                from server.cli.ui import load_rsn
+
+                rsn_cache["rsn"] = load_rsn()
+            except Exception as exc:
+                _err.print(
+                    f"error: the RSN is not available here ({exc}); "
+                    "use --prior table, uniform or a complete prior file"
+                )
+                raise typer.Exit(1) from None
+        return rsn_cache["rsn"]
+
+    resolved = resolve_prior(prior, perception, get_rsn)
+    prior_fn = resolved.fn
+    rsn = rsn_cache.get("rsn")
     sem = None
     if "semantic_utility" in method_list:
         try:
@@ -285,6 +312,16 @@ def run(
             raise typer.Exit(1) from None
     elapsed = time.perf_counter() - t0
     result.summary["elapsed_s"] = round(elapsed, 3)
+    result.summary["prior"] = resolved.name
+    if resolved.table is not None:
+        rep = resolved.report()
+        result.summary["prior_table"] = rep
+        if rep and rep["pairs_fallback"]:
+            _err.print(
+                f"[yellow]prior[/yellow]: {rep['pairs_fallback']} (object, room) pairs not in "
+                f"{prior} fell back to the RSN (see summary.json)",
+                highlight=False,
+            )
     for path in write_outputs(result, out, [e for _, e in pairs]):
         _err.print(f"wrote {path}")
     from server.bench.runner import summary_markdown

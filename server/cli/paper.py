@@ -16,8 +16,17 @@ def bench_paper(
     results: Path | None = typer.Option(
         None, "--results", help="Also write this RESULTS.md (e.g. docs/RESULTS.md) + figures."
     ),
+    readme: Path | None = typer.Option(
+        None,
+        "--readme",
+        help="Also rewrite the generated results block of this README (between its "
+        "<!-- results:begin --> and <!-- results:end --> markers).",
+    ),
     parts: str = typer.Option(
-        "table1,placement,rsn,memory,sim", "--parts", help="Comma-separated parts to run."
+        "dev,table1,placement,rsn,memory,sim", "--parts", help="Comma-separated parts to run."
+    ),
+    seeds: str = typer.Option(
+        "0,1,2", "--seeds", help="Evaluation seeds of Table I (at least three for a report)."
     ),
     episodes: int | None = typer.Option(
         None, "--episodes", min=1, help="Episodes per method per building set (default 50)."
@@ -27,8 +36,10 @@ def bench_paper(
     """Reproduce Table I, Appendix B and C, Fig. 6 and the Gazebo study in one run.
 
     Table I runs on the demo office, the 20 ProcTHOR houses of shared/data, and generated
-    houses and offices, under reveal-on-entry and geometric perception. The LLM planner
-    runs only when SEEK_LLM_URL names an endpoint (otherwise its row says "not run").
+    houses and offices, under reveal-on-entry and geometric perception, for every
+    evaluation seed, with paired differences and 95 % intervals. The dev part runs the
+    SEEK planners on the development buildings (the data their choices were made on). The
+    LLM planner runs only when SEEK_LLM_URL names an endpoint (else its row says "not run").
     """
     from server.bench.paper import PARTS, PaperParams, run_paper
     from server.bench.results_page import publish
@@ -39,10 +50,23 @@ def bench_paper(
     if bad or not chosen:
         err.print(f"error: unknown parts {bad}; known: {', '.join(PARTS)}")
         raise typer.Exit(2)
+    try:
+        seed_list = tuple(int(x) for x in seeds.split(",") if x.strip())
+    except ValueError:
+        err.print(f"error: --seeds must be comma-separated integers, got {seeds!r}")
+        raise typer.Exit(2) from None
+    from server.bench.sets import DEV_EPISODE_SEED, DEV_SEED
+
+    if not seed_list or {DEV_SEED, DEV_EPISODE_SEED} & set(seed_list):
+        err.print(f"error: --seeds must be evaluation seeds (not {DEV_SEED} / {DEV_EPISODE_SEED})")
+        raise typer.Exit(2)
+    if readme is not None and not readme.is_file():
+        err.print(f"error: --readme {readme}: no such file")
+        raise typer.Exit(2)
     p = (
-        PaperParams.quick(seed=seed, parts=chosen)
+        PaperParams.quick(seed=seed, parts=chosen, seeds=seed_list)
         if quick
-        else PaperParams(seed=seed, parts=chosen)
+        else PaperParams(seed=seed, parts=chosen, seeds=seed_list)
     )
     if episodes is not None:
         from dataclasses import replace
@@ -54,3 +78,12 @@ def bench_paper(
     if results is not None:
         for path in publish(report, out, results):
             err.print(f"wrote {path}")
+    if readme is not None:
+        from server.bench.results_page import update_readme
+
+        try:
+            update_readme(report, readme)
+        except ValueError as exc:
+            err.print(f"error: {exc}")
+            raise typer.Exit(1) from None
+        err.print(f"updated {readme}")

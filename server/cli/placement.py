@@ -49,7 +49,7 @@ def bench_placement(
     bad = [m for m in method_ids if m not in PLANNERS or m in ("oracle", "semantic_utility", "llm")]
     if bad or not method_ids:
         err.print(
-            f"error: methods {bad} cannot run here; use seek, room_coverage, room_visit, random"
+            f"error: methods {bad} cannot run here; use seek, seek_paper, room_coverage, random"
         )
         raise typer.Exit(2)
     if perception not in ("geometric", "reveal-on-entry"):

@@ -13,49 +13,73 @@ from server.cli.ui import err as _err
 PRIORS = ("rsn", "uniform", "table")
 
 
-def build_prior(kind: str, table: Path | None) -> Any:
-    """A `PriorFn` by name: the RSN (default), a uniform prior, or a JSON table file.
+def build_prior(kind: str, table: Path | None, perception: str | None = None) -> Any:
+    """A `PriorFn` by `--prior` value: rsn (default), table, uniform, or a prior FILE.
 
-    The table file maps object label -> room label -> [p_room, p_visible].
+    FILE is Contract 3's JSON lines (`mission.prior_table`); pairs it lacks fall back to
+    the RSN. `--prior table --prior-table FILE` still reads the older JSON map
+    (object label -> room label -> [p_room, p_visible]); `--prior table` alone is the
+    generator's placement table.
     """
-    if kind == "rsn":
-        try:
-            from server.cli.ui import load_rsn
-        except ImportError as exc:  # the RSN package is part of the `rsn` extra
-            raise typer.BadParameter(
-                f"the RSN is not installed here ({exc}); use --prior uniform"
-            ) from exc
-        return load_rsn().prior_fn
-    if kind == "uniform":
+    from mission.prior_table import PriorTableError
+    from server.priors import PRIOR_NAMES, resolve_prior
+
+    if kind == "table" and table is not None:
+        return _legacy_table(table)
+    if kind == "uniform" and perception is None:
         return lambda obj, room: (0.5, 0.5)
-    if kind == "table":
-        if table is None:
-            raise typer.BadParameter("--prior table needs --prior-table FILE")
-        data = json.loads(Path(table).read_text())
-        from mission.planners import normalize_label
+    if kind not in PRIOR_NAMES and not Path(kind).exists():
+        raise typer.BadParameter(
+            f"unknown prior {kind!r}; choose one of {', '.join(PRIOR_NAMES)} or a prior file"
+        )
+    try:
+        return resolve_prior(kind, perception, _load_rsn).fn
+    except PriorTableError as exc:
+        raise typer.BadParameter(str(exc)) from exc
 
-        norm = {
-            normalize_label(o): {normalize_label(r): v for r, v in rooms.items()}
-            for o, rooms in data.items()
-        }
 
-        def prior(obj: str, room: str) -> tuple[float, float]:
-            row = norm.get(normalize_label(obj), {})
-            p, v = row.get(normalize_label(room), (0.0, 0.5))
-            return float(p), float(v)
+def _load_rsn() -> Any:
+    try:
+        from server.cli.ui import load_rsn
+    except ImportError as exc:  # the RSN package is part of the `rsn` extra
+        raise typer.BadParameter(
+            f"the RSN is not installed here ({exc}); use --prior uniform"
+        ) from exc
+    return load_rsn()
 
-        return prior
-    raise typer.BadParameter(f"unknown prior {kind!r}; choose one of {', '.join(PRIORS)}")
+
+def _legacy_table(table: Path) -> Any:
+    data = json.loads(Path(table).read_text())
+    from mission.planners import normalize_label
+
+    norm = {
+        normalize_label(o): {normalize_label(r): v for r, v in rooms.items()}
+        for o, rooms in data.items()
+    }
+
+    def prior(obj: str, room: str) -> tuple[float, float]:
+        row = norm.get(normalize_label(obj), {})
+        p, v = row.get(normalize_label(room), (0.0, 0.5))
+        return float(p), float(v)
+
+    return prior
 
 
 def plan(
     site: str = typer.Option(..., "--site", help="Site file, or 'demo' for the demo office."),
     target: str = typer.Option(..., "--target", help="Object to find, e.g. 'fire extinguisher'."),
     start_room: str | None = typer.Option(None, "--start-room", help="Room id (default: first)."),
-    method: str = typer.Option("seek", "--method", help="Planner: seek, room_coverage, ..."),
-    prior: str = typer.Option("rsn", "--prior", help="Room prior: rsn, uniform or table."),
+    method: str = typer.Option(
+        "seek", "--method", help="Planner: seek, seek_paper, room_coverage, random, ..."
+    ),
+    prior: str = typer.Option(
+        "rsn",
+        "--prior",
+        help="Room prior: rsn, uniform, table (the generator's placement table) or FILE "
+        '(JSON lines {"object", "room", "p", "p_visible"?}; missing pairs use the RSN).',
+    ),
     prior_table: Path | None = typer.Option(
-        None, "--prior-table", help="JSON table for --prior table."
+        None, "--prior-table", help="Older JSON map for --prior table (object -> room -> [p, q])."
     ),
     json_out: bool = typer.Option(False, "--json", help="Print JSON instead of a table."),
 ) -> None:
@@ -96,7 +120,11 @@ def plan(
     if room not in problem.rooms:
         _err.print(f"error: unknown start room {room!r}; rooms: {', '.join(problem.rooms)}")
         raise typer.Exit(2)
-    prior_fn = build_prior(prior, prior_table)
+    try:
+        prior_fn = build_prior(prior, prior_table)
+    except typer.BadParameter as exc:
+        _err.print(f"error: --prior: {exc}")
+        raise typer.Exit(2) from None
     belief = prior_belief(target, problem.rooms, problem.labels, prior_fn)
     sem = None
     if method == "semantic_utility":
@@ -130,10 +158,12 @@ def plan(
     except RuntimeError as exc:  # the llm planner's endpoint failing or answering nonsense
         _err.print(f"error: {method}: {exc}")
         raise typer.Exit(1) from None
+    report = getattr(prior_fn, "report", None)
     out: dict[str, Any] = {
         "site": s.name,
         "target": target,
         "method": method,
+        "prior": prior,
         "start_room": room,
         "belief": belief.as_dict(),
         "p_visible": dict(zip(belief.rooms, belief.p_visible, strict=True)),
@@ -146,6 +176,8 @@ def plan(
         "planning_ms": round(result.plan_ms, 3),
         "dsg_ms": round(dsg_ms, 3),
     }
+    if callable(report):
+        out["prior_table"] = report()
     if json_out:
         typer.echo(json.dumps(out, indent=2))
         return

@@ -181,7 +181,9 @@ def bench_sim(
         help="Comma-separated start room ids (default: 7 rooms spread over the demo office).",
     ),
     runs: int = typer.Option(3, "--runs", min=1, help="Seeded runs per start room and method."),
-    methods: str = typer.Option("seek,sb2g", "--methods", help="Comma-separated: seek, sb2g."),
+    methods: str = typer.Option(
+        "seek,sb2g", "--methods", help="Comma-separated: seek, seek_paper (the paper's MDP), sb2g."
+    ),
     prior: str = typer.Option("rsn", "--prior", help="Room prior: rsn, uniform or table."),
     prior_table: Path | None = typer.Option(
         None, "--prior-table", help="JSON table for --prior table."
@@ -189,7 +191,8 @@ def bench_sim(
     reveal_model: str = typer.Option(
         "first-entry",
         "--reveal-model",
-        help="SEEK's MDP entry-reveal model: first-entry (default) or stationary (the paper's).",
+        help="`seek`'s entry-reveal model: first-entry (default) or stationary (every entry a "
+        "look; only half of the paper's MDP: for the paper's MDP use --methods seek_paper).",
     ),
     out: Path = typer.Option(
         Path("bench-sim"), "--out", help="Output folder (runs.jsonl, summary, two PNG plots)."

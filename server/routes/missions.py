@@ -94,7 +94,15 @@ def create_mission(
                 ],
             )
         start = {"pose": pose.model_dump()}
-    request = {"start": start, "robot": body.robot, "seed": body.seed, "revision": revision}
+    request = {
+        "start": start,
+        "robot": body.robot,
+        "seed": body.seed,
+        "revision": revision,
+        "prior": body.prior
+        if isinstance(body.prior, str)
+        else [r.model_dump() for r in body.prior],
+    }
     try:
         mission, created, stored = state.store_adapter.create(
             site_id=body.site_id,

@@ -83,17 +83,30 @@ def test_two_rooms_by_hand() -> None:
     assert pol.values["r0"] == pytest.approx(5.0 + 4.0 / 0.8)
 
 
-def test_action_space_is_two_per_room() -> None:
+def test_actions_are_the_bellman_argmin() -> None:
+    """Each room's action is the cheaper of Search(i) and the best Move(j), and J(i) is its
+    value: the policy and the cost-to-go satisfy the paper's Bellman equation."""
     c = line_costs([0, 3, 7, 12], [2, 2, 2, 2])
-    pol = value_iteration(c, belief(c, [0.1, 0.2, 0.3, 0.4]))
-    assert set(pol.q_values) == set(c.rooms)
-    assert all(set(q) == {"search", "move"} for q in pol.q_values.values())
-    for room, a in pol.actions.items():
-        assert isinstance(a, Search | Move)
-        if isinstance(a, Search):
-            assert a.room == room
+    p = [0.1, 0.2, 0.3, 0.4]
+    b = belief(c, p)
+    prm = MdpParams(continuation="stationary", reveal_model="stationary")
+    pol = value_iteration(c, b, prm)
+    v = b.p_visible
+    for i, room in enumerate(c.rooms):
+        q = pol.q_values[room]
+        assert q["search"] == pytest.approx(c.search[i] / (p[i] * prm.p_detect))
+        moves = {
+            c.rooms[j]: c.travel[i, j] + (1 - p[j] * v[j]) * pol.values[c.rooms[j]]
+            for j in range(len(c.rooms))
+            if j != i
+        }
+        assert q["move"] == pytest.approx(min(moves.values()), rel=1e-6)
+        assert pol.values[room] == pytest.approx(min(q["search"], q["move"]), rel=1e-6)
+        a = pol.actions[room]
+        if q["search"] <= q["move"]:
+            assert a == Search(room)
         else:
-            assert a.room != room
+            assert a == Move(min(moves, key=lambda r: moves[r]))
 
 
 def test_non_myopic_prefers_cluster_over_single_best() -> None:

@@ -1,4 +1,4 @@
-"""Planners behind one interface: SEEK, Room Coverage, Random, Semantic Utility, Oracle."""
+"""Planners behind one interface: SEEK, the paper's SEEK, the paper's baselines, Oracle."""
 
 from __future__ import annotations
 
@@ -37,7 +37,10 @@ def setup(three_room_site: Site) -> tuple[SceneGraph, PlanningProblem, SearchSta
 
 
 def test_registry_names() -> None:
-    assert {"seek", "room_coverage", "random", "semantic_utility", "oracle"} <= set(PLANNERS)
+    assert {"seek", "seek_paper", "room_coverage", "random", "semantic_utility", "oracle"} <= set(
+        PLANNERS
+    )
+    assert "room_visit" not in PLANNERS  # it became the paper's Room Coverage
     with pytest.raises(KeyError, match="known"):
         make_planner("nope", PlannerContext())
 
@@ -47,21 +50,56 @@ def test_seek_heads_for_the_kitchen(setup) -> None:
     plan = make_planner("seek", PlannerContext()).plan(prob, state)
     assert plan.policy is not None
     assert plan.policy.route("r-office")[-1] == "r-kitchen"
-    assert isinstance(plan.action, Move) and plan.action.room in {"r-hall", "r-kitchen"}
-    assert plan.plan_ms >= 0
+    # straight for the kitchen (p = 0.9): a stop in the hall (p = 0.02) only adds its look
+    assert plan.action == Move("r-kitchen")
+    assert plan.policy.actions["r-kitchen"] == Search("r-kitchen")
 
 
-def test_room_coverage_searches_then_nearest(setup) -> None:
+@pytest.mark.parametrize(
+    ("arrival", "kind"), [("reveal", Move), ("search", Search)], ids=["reveal", "search"]
+)
+def test_room_coverage_goes_to_nearest_unvisited(setup, arrival: str, kind: type) -> None:
+    """The paper's Room Coverage: the nearest unvisited room; arrival set by perception."""
     _, prob, state = setup
-    p = make_planner("room_coverage", PlannerContext())
-    assert p.plan(prob, state).action == Search("r-office")
-    s2 = SearchState("r-office", state.belief, searched=frozenset({"r-office"}))
-    assert p.plan(prob, s2).action == Move("r-hall")
+    p = make_planner("room_coverage", PlannerContext(arrival=arrival))  # type: ignore[arg-type]
+    # the start room counts as visited: no tour of it under either perception
+    assert p.plan(prob, state).action == kind("r-hall")
+    # rooms passed through count as visited: from the office via the hall to the kitchen
+    s2 = advance_state(state, kind("r-kitchen"), ["r-hall", "r-kitchen"], p_detect=0.9)
+    back = SearchState("r-hall", s2.belief, visited=s2.visited, searched=s2.searched)
+    if arrival == "reveal":
+        # all three entered and nothing found: search the unsearched rooms, nearest first
+        assert p.plan(prob, back).action == Search("r-hall")
+    else:
+        assert s2.searched == {"r-kitchen"}
+        assert p.plan(prob, back).action == Search("r-hall")
+        done = SearchState("r-hall", s2.belief, visited=s2.visited, searched=frozenset(prob.rooms))
+        assert p.plan(prob, done).action == Move("r-office")  # new sweep: the nearer room
+
+
+def test_room_coverage_never_tours_under_reveal(three_room_site: Site) -> None:
+    """Under reveal-on-entry a baseline never walks a coverage tour while rooms are unvisited."""
+    from mission.episode import EpisodeWorld, planner_context, run_episode
+    from mission.perception import RevealOnEntry
+
+    w = EpisodeWorld(three_room_site)
+    ctx = planner_context(w, "r-office", "fire extinguisher", 0, perception="reveal-on-entry")
+    res = run_episode(
+        w,
+        "r-office",
+        "fire extinguisher",
+        make_planner("room_coverage", ctx),
+        lambda o, r: (0.5, 1.0),
+        RevealOnEntry(),
+    )
+    assert res.success
+    assert all(s.action["kind"] == "move" for s in res.steps)
+    assert res.spl == pytest.approx(1.0)  # nearest-room order is the shortest path here
 
 
 def test_random_is_seeded(setup) -> None:
     _, prob, state = setup
-    s = SearchState("r-office", state.belief, searched=frozenset({"r-office"}))
+    s = SearchState("r-hall", state.belief, visited=frozenset({"r-hall"}))
     picks = {
         seed: make_planner("random", PlannerContext(seed=seed)).plan(prob, s).action
         for seed in range(20)
@@ -71,18 +109,24 @@ def test_random_is_seeded(setup) -> None:
         for seed in range(20)
     }
     assert picks == again
-    assert len(set(picks.values())) == 2  # both other rooms get picked first by some seed
+    # both unvisited rooms are picked first by some seed; the visited hall by none
+    assert set(picks.values()) == {Search("r-kitchen"), Search("r-office")}
 
 
 def test_semantic_utility_uses_distance(setup) -> None:
     _, prob, state = setup
-    s = SearchState("r-hall", state.belief, searched=frozenset({"r-hall"}))
+    s = SearchState("r-hall", state.belief, visited=frozenset({"r-hall"}))
 
     def sem(obj: str, room: str) -> float:
         return {"kitchen": 0.1, "office": 0.9, "Corridor 2.01": 0.5}[room]
 
-    p = make_planner("semantic_utility", PlannerContext(semantic_distance=sem))
+    def far_kitchen(obj: str, room: str) -> float:
+        return {"kitchen": 0.9, "office": 0.1, "Corridor 2.01": 0.5}[room]
+
+    p = make_planner("semantic_utility", PlannerContext(semantic_distance=sem, arrival="reveal"))
     assert p.plan(prob, s).action == Move("r-kitchen")
+    q = make_planner("semantic_utility", PlannerContext(semantic_distance=far_kitchen))
+    assert q.plan(prob, s).action == Search("r-office")
     with pytest.raises(PlannerUnavailable):
         make_planner("semantic_utility", PlannerContext())
 
@@ -134,9 +178,41 @@ def test_receding_horizon_finds_the_kitchen(setup) -> None:
         pytest.fail("SEEK never searched the kitchen")
 
 
-def test_room_visit_enters_before_searching(setup) -> None:
+def _paper_bellman(prob: PlanningProblem, belief, p_detect: float) -> dict[str, float]:
+    """The paper's MDP solved independently: plain synchronous value iteration."""
+    import numpy as np
+
+    n = len(prob.rooms)
+    p = np.clip(np.array(belief.p), 1e-3, 1.0)
+    v = np.array(belief.p_visible)
+    q_s = p * p_detect
+    s_cost = np.maximum(prob.costs.search, 1e-6)
+    J = np.zeros(n)
+    for _ in range(100_000):
+        new = np.empty(n)
+        for i in range(n):
+            best = s_cost[i] + (1 - q_s[i]) * J[i]
+            for j in range(n):
+                if j != i:
+                    best = min(best, prob.costs.travel[i, j] + (1 - p[j] * v[j]) * J[j])
+            new[i] = best
+        if np.max(np.abs(new - J)) < 1e-10:
+            break
+        J = new
+    return dict(zip(prob.rooms, J.tolist(), strict=True))
+
+
+def test_seek_paper_is_the_papers_mdp(setup) -> None:
+    """seek_paper's cost-to-go is the fixed point of the paper's Bellman equation."""
     _, prob, state = setup
-    p = make_planner("room_visit", PlannerContext())
-    assert p.plan(prob, state).action == Move("r-hall")
-    everywhere = SearchState("r-hall", state.belief, visited=frozenset(prob.rooms))
-    assert p.plan(prob, everywhere).action == Search("r-hall")
+    plan = make_planner("seek_paper", PlannerContext()).plan(prob, state)
+    assert plan.policy is not None
+    want = _paper_bellman(prob, state.belief, 0.9)
+    for r in prob.rooms:
+        assert plan.policy.values[r] == pytest.approx(want[r], rel=1e-4)
+    # the stationary model: searching the kitchen self-loops at q = 0.81
+    assert plan.policy.actions["r-kitchen"] == Search("r-kitchen")
+    # no memory of visited rooms: same policy whatever `visited` says
+    s2 = SearchState("r-office", state.belief, visited=frozenset(prob.rooms))
+    again = make_planner("seek_paper", PlannerContext()).plan(prob, s2)
+    assert again.policy is not None and again.policy.values == plan.policy.values

@@ -161,8 +161,10 @@ def test_subscribers_never_wait_for_a_slow_database() -> None:
     """A flush blocked in storage must not block the event loop (a subscriber joining)."""
     store = _Log()
     gate = threading.Event()
+    entered = threading.Event()
 
     def slow_persist(mission_id: str, events: list[dict[str, Any]]) -> None:
+        entered.set()
         gate.wait(5)
         store.persist(mission_id, events)
 
@@ -171,7 +173,7 @@ def test_subscribers_never_wait_for_a_slow_database() -> None:
     bus.publish("m1", "pose", {"x": 0})
     flusher = threading.Thread(target=bus.flush, args=("m1",))
     flusher.start()
-    time.sleep(0.05)  # the flush is now stuck in storage
+    assert entered.wait(5)  # the flush is now stuck in storage, whatever the scheduler does
 
     async def join() -> list[dict[str, Any]]:
         it = bus.subscribe("m1").__aiter__()

@@ -20,6 +20,7 @@ from typing import Any
 
 import httpx
 import pytest
+from websockets.exceptions import ConnectionClosedOK
 from websockets.sync.client import connect
 
 from tests.support import three_room_dict
@@ -34,7 +35,7 @@ def _ws(srv: Any, mission_id: str) -> list[dict[str, Any]]:
         while True:
             try:
                 out.append(json.loads(ws.recv(timeout=120)))
-            except Exception:
+            except ConnectionClosedOK:  # the server closes the stream after `result`
                 return out
 
 
@@ -89,6 +90,38 @@ def test_sim_mission_streams_every_event_and_updates_memory(live: Any, db_url: s
     remembered = [n for n in dsg["nodes"] if n["layer"] == "object"]
     assert [n["label"] for n in remembered] == ["fire extinguisher"]
     assert remembered[0]["room"] == "r-kitchen" and remembered[0]["remembered"] is True
+
+
+def test_paper_mdp_mission_with_an_uploaded_prior(live: Any) -> None:
+    """`method: seek_paper` and a `prior` table: the mission starts from the table's numbers."""
+    srv = live(mission_pace=0.0)
+    site_id = srv.add_site()
+    table = [
+        {"object": "Fire Extinguisher", "room": "kitchen", "p": 0.8, "p_visible": 0.9},
+        {"object": "fire extinguisher", "room": "corridor 2.01", "p": 0.05},
+    ]
+    m = _post(srv, site_id, method="seek_paper", prior=table)
+    assert m["method"] == "seek_paper" and m["prior"] == "uploaded table (2 rows)"
+    events = _ws(srv, m["id"])
+    first = next(e["payload"] for e in events if e["type"] == "belief")
+    assert first["rooms"]["r-kitchen"] == pytest.approx(0.8)
+    assert first["rooms"]["r-hall"] <= 0.05  # the table's 0.05 (less once the hall is seen)
+    assert events[-1]["type"] == "result" and events[-1]["payload"]["success"] is True
+    with srv.client("operator") as c:
+        bad = c.post(
+            "/api/missions",
+            json={"site_id": site_id, "target": "mug", "prior": [{"object": "mug", "p": 0.2}]},
+        )
+        assert bad.status_code == 422 and "room" in bad.text
+        dup = c.post(
+            "/api/missions",
+            json={"site_id": site_id, "target": "mug", "prior": [table[0], table[0]]},
+        )
+        assert dup.status_code == 422 and "duplicate" in dup.text
+        unknown = c.post(
+            "/api/missions", json={"site_id": site_id, "target": "mug", "method": "room_visit"}
+        )
+        assert unknown.status_code == 422
 
 
 def test_sim_mission_cancel_within_a_second(live: Any) -> None:

@@ -92,9 +92,15 @@ def test_trace_summary_is_json(demo: Site) -> None:
         demo, TARGET, prior_fn, start_room="r-corridor-101", seed=4, settings=SimSettings()
     )
     s = trace_summary(tr)
-    json.dumps(s)
-    json.dumps(tr.to_dict())
+    # JSON-safe means a lossless round trip (no tuples, numpy scalars or NaN survive it)
+    assert json.loads(json.dumps(s, allow_nan=False)) == s
+    full = tr.to_dict()
+    assert json.loads(json.dumps(full, allow_nan=False)) == full
     assert s["start_room"] == "r-corridor-101" and s["poses"] == len(tr.poses)
+    assert tr.result is not None
+    assert s["success"] == tr.result.success and s["spl"] == tr.result.payload()["spl"]
+    assert s["final_pose"]["t"] == tr.poses[-1][0] and s["final_pose"]["room"] == tr.poses[-1][5]
+    assert s["actions"] == tr.actions and len(s["controller"]) == len(tr.transitions)
 
 
 @pytest.mark.slow

@@ -88,5 +88,12 @@ def test_demo_office_doors_on_walls_and_connected() -> None:
 
 
 def test_demo_file_is_canonical_json() -> None:
-    data = json.loads((SITES_DIR / "demo-office.json").read_text())
+    """The shipped file is byte for byte its canonical form (1-space indent, newline) and
+    parses to a site that serialises back to the same data: no field is lost or added."""
+    text = (SITES_DIR / "demo-office.json").read_text()
+    data = json.loads(text)
+    assert text == json.dumps(data, indent=1) + "\n"
     assert data["schema"] == "seek.site/v1" and data["name"] == "demo-office"
+    from mission.site import parse_site_text
+
+    assert parse_site_text(text).to_dict() == data

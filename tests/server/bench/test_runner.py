@@ -288,3 +288,62 @@ def test_cli_generate(tmp_path: Path) -> None:
     assert len(files) == 4
     sites, problems = load_sites(files)
     assert len(sites) == 4 and not problems
+
+
+def test_cli_run_with_a_prior_file(site_dir: Path, tmp_path: Path) -> None:
+    """Contract 3: --prior FILE; the file's pairs are used, the rest fall back and are counted."""
+    from mission.generate import table_prior
+
+    sites, _ = load_sites(site_files(site_dir))
+    _, gen = sites["gen-0"]
+    table = table_prior(p_visible=1.0)
+    # a complete table for gen-0's classes and rooms, the generator's own numbers
+    lines = []
+    for o in {o.label for o in gen.objects}:
+        for r in {r.label for r in gen.rooms}:
+            p, q = table(o, r)
+            lines.append(json.dumps({"object": o.upper(), "room": r, "p": p, "p_visible": q}))
+    f = tmp_path / "prior.jsonl"
+    f.write_text("\n".join(lines) + "\n")
+    base = ["bench", "run", "--methods", "seek,seek_paper,room_coverage", "--perception",
+            "reveal-on-entry", "--samples-per-site", "4", "--seed", "1",
+            "--workers", "1"]  # fmt: skip
+    one = tmp_path / "gen0.json"
+    one.write_text((site_dir / "gen-0.json").read_text())
+    res = runner.invoke(
+        app, [*base, "--sites", str(one), "--prior", str(f), "--out", str(tmp_path / "a")]
+    )
+    assert res.exit_code == 0, res.output
+    summ = json.loads((tmp_path / "a" / "summary.json").read_text())
+    assert summ["prior"] == "file:prior.jsonl"
+    assert summ["prior_table"]["pairs_fallback"] == 0
+    assert summ["prior_table"]["pairs_from_table"] > 0
+    # the same numbers as the built-in table prior: the file is what the planner used
+    ref = runner.invoke(
+        app, [*base, "--sites", str(one), "--prior", "table", "--out", str(tmp_path / "b")]
+    )
+    assert ref.exit_code == 0, ref.output
+    rows_a = (tmp_path / "a" / "episodes.jsonl").read_text().splitlines()
+    rows_b = (tmp_path / "b" / "episodes.jsonl").read_text().splitlines()
+    assert _no_time([json.loads(x) for x in rows_a]) == _no_time([json.loads(x) for x in rows_b])
+    # a file missing one room label: its pairs fall back to the RSN and are counted
+    missing = next(iter({r.label for r in gen.rooms}))
+    part = [x for x in lines if json.loads(x)["room"] != missing]
+    f2 = tmp_path / "partial.jsonl"
+    f2.write_text("\n".join(part) + "\n")
+    res = runner.invoke(
+        app, [*base, "--sites", str(one), "--prior", str(f2), "--out", str(tmp_path / "c")]
+    )
+    assert res.exit_code == 0, res.output
+    rep = json.loads((tmp_path / "c" / "summary.json").read_text())["prior_table"]
+    n_classes = len({o.label for o in gen.objects})
+    assert 0 < rep["pairs_fallback"] <= n_classes
+    assert all(ex[1] == missing.lower() or ex[1] == " ".join(missing.lower().split())
+               for ex in rep["fallback_examples"])  # fmt: skip
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text('{"object": "mug"}\n')
+    res = runner.invoke(
+        app, [*base, "--sites", str(one), "--prior", str(bad), "--out", str(tmp_path / "d")]
+    )
+    assert res.exit_code == 2 and "line 1" in res.output
+    assert not (tmp_path / "d").exists()  # refused before any work

@@ -82,10 +82,38 @@ def test_plan_json_with_table_prior(tmp_path: Path) -> None:
     out = json.loads(res.stdout)
     assert out["belief"]["r-kitchen"] == 0.9
     assert set(out["policy"]) == {"r-kitchen", "r-hall", "r-office"}
-    assert out["next_action"]["kind"] == "move"
-    assert out["next_action"]["room"] in {"r-hall", "r-kitchen"}
-    assert out["route"][-1] == "r-kitchen"
-    assert out["planning_ms"] >= 0
+    # straight for the kitchen (p = 0.9) through the hall (p = 0.02)
+    assert out["next_action"] == {"kind": "move", "room": "r-kitchen"}
+    assert out["route"] == ["r-office", "r-kitchen"]
+    assert out["policy"]["r-kitchen"]["kind"] == "search"
+
+
+def test_plan_with_a_prior_file_counts_fallbacks(tmp_path: Path) -> None:
+    """Contract 3: --prior FILE (JSON lines); pairs it lacks fall back to the RSN."""
+    site = write(tmp_path, three_room_dict())
+    f = tmp_path / "prior.jsonl"
+    f.write_text(
+        '{"object": "Fire_Extinguisher", "room": "KITCHEN", "p": 0.9, "p_visible": 0.7}\n'
+        '{"object": "fire extinguisher", "room": "corridor  2.01", "p": 0.02}\n'
+    )
+    res = runner.invoke(
+        app,
+        ["plan", "--site", str(site), "--target", "fire extinguisher", "--start-room",
+         "r-office", "--method", "seek_paper", "--prior", str(f), "--json"],
+    )  # fmt: skip
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout)
+    assert out["belief"]["r-kitchen"] == 0.9 and out["belief"]["r-hall"] == 0.02
+    assert out["p_visible"]["r-hall"] == 1.0  # left out: 1.0
+    assert out["method"] == "seek_paper"
+    rep = out["prior_table"]
+    assert rep["pairs_from_table"] == 2 and rep["pairs_fallback"] == 1
+    assert rep["fallback_examples"] == [["fire extinguisher", "office"]]
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text('{"object": "x", "room": "kitchen", "p": 0.5}\n{"object": "x", "p": 2}\n')
+    res = runner.invoke(app, ["plan", "--site", str(site), "--target", "x", "--prior", str(bad)])
+    assert res.exit_code == 2
+    assert "line 2" in res.output and "room" in res.output
 
 
 def test_plan_rejects_bad_input(tmp_path: Path) -> None:
