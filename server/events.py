@@ -24,7 +24,9 @@ from typing import Any, Literal, get_args
 
 log = logging.getLogger(__name__)
 
-EventType = Literal["state", "pose", "policy", "belief", "detection", "controller", "result"]
+EventType = Literal[
+    "state", "pose", "policy", "belief", "detection", "controller", "camera", "progress", "result"
+]
 EVENT_TYPES: frozenset[str] = frozenset(get_args(EventType))
 FIRST_SEQ = 1
 """Events of a mission are numbered 1, 2, 3, ... (storage's `last_seq` 0 means none yet)."""

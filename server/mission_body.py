@@ -172,6 +172,10 @@ def make_sim_mission_body(  # noqa: ANN201
 
         seed = int(req.get("seed") or 0)
         context = PlannerContext(seed=seed, semantic_distance=network.semantic_distance)
+        from sim.camera_image import ImageParams, camera_event_hooks
+
+        # The operator's camera image (a `camera` event at settings.camera_fps).
+        on_world, on_event = camera_event_hooks(ctx.publish, ImageParams(fps=settings.camera_fps))
         trace = run_sim_mission(
             site,
             target,
@@ -182,7 +186,8 @@ def make_sim_mission_body(  # noqa: ANN201
             settings=s,
             planner_context=context,
             graph=graph,
-            on_event=ctx.publish,
+            on_event=on_event,
+            on_world=on_world,
             on_step=on_step,
             should_stop=ctx.should_stop,
             emit_lifecycle=False,

@@ -53,6 +53,13 @@ class Settings(BaseSettings):
         description="Real-time factor of simulated missions: 1 = real time, 10 = ten times "
         "faster, 0 = as fast as the machine allows.",
     )
+    camera_fps: float = Field(
+        default=1.5,
+        ge=0.0,
+        le=10.0,
+        description="Camera images per wall-clock second a simulated mission sends to the "
+        "console (a `camera` event: RGB and semantic JPEG, detections boxed); 0 = none.",
+    )
     max_concurrent_missions: int = Field(
         default=8, ge=1, le=64, description="Missions executed at once; more wait queued."
     )

@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -25,6 +26,8 @@ import numpy as np
 from mission.robot import Detection, MotionResult, Pose2D, TickFn, Waypoint, wrap_angle
 from sim.camera import CameraParams, SemanticCamera
 from sim.world import SimWorld
+
+RECENT_DETECTIONS_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -65,6 +68,7 @@ class SimRobot:
         self.tick_s = self.motion.tick_s
         self.camera = SemanticCamera(world, camera, seed=seed)
         self._pose = Pose2D(start.x, start.y, start.yaw, start.z, 0.0)
+        self._recent: deque[tuple[float, list[Detection]]] = deque()
         self._stop = threading.Event()
         self.odometer = 0.0
         self._wall_start: float | None = None
@@ -76,7 +80,16 @@ class SimRobot:
         return self._pose
 
     def observe(self) -> list[Detection]:
-        return self.camera.observe(self._pose)
+        dets = self.camera.observe(self._pose)
+        self._recent.append((self._pose.t, dets))
+        while self._recent and self._recent[0][0] < self._pose.t - RECENT_DETECTIONS_S:
+            self._recent.popleft()
+        return dets
+
+    def recent_detections(self) -> list[Detection]:
+        """Detections of the last `RECENT_DETECTIONS_S` of mission time (the operator's
+        camera image boxes them)."""
+        return [d for _, dets in self._recent for d in dets]
 
     def stop(self) -> None:
         self._stop.set()

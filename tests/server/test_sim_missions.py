@@ -7,6 +7,7 @@ with SIGKILL while a mission runs (restart marks it `interrupted`).
 
 from __future__ import annotations
 
+import base64
 import json
 import os
 import signal
@@ -57,6 +58,14 @@ def test_sim_mission_streams_every_event_and_updates_memory(live: Any, db_url: s
     types = [e["type"] for e in events]
     assert {"state", "pose", "policy", "belief", "controller", "detection", "result"} <= set(types)
     assert types[-1] == "result" and events[-2]["payload"]["status"] == "succeeded"
+    # The robot's camera: the first pose is followed by an image (then at most camera_fps
+    # per wall-clock second), a JPEG of the stated size.
+    first_pose = types.index("pose")
+    assert types[first_pose + 1] == "camera"
+    cam = events[first_pose + 1]["payload"]
+    jpeg = base64.b64decode(cam["rgb"])
+    assert jpeg[:2] == b"\xff\xd8" and cam["width"] > 0 and cam["height"] > 0
+    assert base64.b64decode(cam["semantic"])[:2] == b"\xff\xd8"
     result = events[-1]["payload"]
     assert result["success"] is True and 0 < result["spl"] <= 1.0
     assert result["rooms_visited"][0] == "r-office"
