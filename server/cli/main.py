@@ -29,7 +29,6 @@ app = typer.Typer(
     add_completion=False,
 )
 app.add_typer(site_cli.app, name="site")
-site_cli.app.command("export")(memory_cli.export)
 site_cli.app.command("import-memory")(memory_cli.import_memory)
 app.add_typer(rsn_cli.app, name="rsn")
 app.add_typer(db_cli.app, name="db")

@@ -83,7 +83,7 @@ def schema() -> None:
     typer.echo(json.dumps(site_json_schema(), indent=2))
 
 
-FORMATS = ("procthor", "ifc")
+FORMATS = ("procthor", "ifc", "spark-dsg")
 
 
 def _write_site(site: object, out: Path) -> None:
@@ -174,7 +174,7 @@ def _import_ifc(source: Path, name: str | None, building_type: str | None, room_
 def import_site(
     source: Path = typer.Argument(..., help="The file to import (.ifc, ProcTHOR JSON, ...)."),
     out: Path = typer.Argument(..., help="Where to write the seek.site/v1 JSON file."),
-    from_format: str = typer.Option(..., "--from", help="Input format: ifc, procthor."),
+    from_format: str = typer.Option(..., "--from", help="Input format: ifc, spark-dsg, procthor."),
     name: str | None = typer.Option(
         None, "--name", help="Site name (default: the building's name, else the file stem)."
     ),
@@ -194,7 +194,8 @@ def import_site(
 
     ifc: a BIM model (IFC2X3 or IFC4): storeys -> floors, spaces -> rooms (plan outline,
     plan names), doors/openings -> connections, stairs/elevators join floors, furniture and
-    terminals -> objects; prints what it found.
+    terminals -> objects; prints what it found. spark-dsg: a Hydra scene graph (.json or
+    binary): rooms with their semantic labels, places, objects.
     procthor: AI2-THOR / ProcTHOR house JSON (rooms from floorPolygon, connections from
     doors and open walls, objects typed by their id prefix, children included).
     """
@@ -207,11 +208,101 @@ def import_site(
     site: object
     if from_format == "procthor":
         site = _import_procthor(source, name or source.stem)
-    else:
+    elif from_format == "ifc":
         site = _import_ifc(source, name, building_type, room_ids)
+    else:
+        site = _import_spark_dsg(source, name)
     _write_site(site, out)
     _out.print(
         f"{out}: {len(site.rooms)} rooms, {len(site.connections)} connections, "  # type: ignore[attr-defined]
         f"{len(site.objects)} objects",  # type: ignore[attr-defined]
+        highlight=False,
+    )
+
+
+def _import_spark_dsg(source: Path, name: str | None) -> object:
+    from mission.importers.hydra import HydraGraphError, site_from_spark_dsg
+    from storage.scene_graph_files import SceneGraphFileError, load_spark_dsg
+
+    try:
+        graph = load_spark_dsg(source)
+        site = site_from_spark_dsg(graph, name)
+    except (SceneGraphFileError, HydraGraphError) as exc:
+        _err.print(
+            f"error: {source}: {exc}" if isinstance(exc, HydraGraphError) else f"error: {exc}",
+            highlight=False,
+        )
+        raise typer.Exit(1) from None
+    layers = {k: graph.get_layer(k).num_nodes() for k in (2, 3, 4) if graph.has_layer(k)}
+    _out.print(
+        f"{source}: {layers.get(4, 0)} rooms, {layers.get(3, 0)} places, "
+        f"{layers.get(2, 0)} objects in the scene graph",
+        highlight=False,
+    )
+    return site
+
+
+@app.command("export")
+def export_site(
+    site_file: str | None = typer.Argument(
+        None, help="--to spark-dsg: the site file (or 'demo') to export."
+    ),
+    out_file: Path | None = typer.Argument(
+        None, help="--to spark-dsg: the output file (.json for JSON, else binary .sparkdsg)."
+    ),
+    to: str = typer.Option(
+        "memory", "--to", help="memory (a stored site's memory, --site/--out) or spark-dsg."
+    ),
+    site: str | None = typer.Option(None, "--site", help="--to memory: site id or name."),
+    out: Path | None = typer.Option(None, "--out", help="--to memory: output file."),
+    db: str | None = typer.Option(None, "--db", help="--to memory: database URL."),
+    force: bool = typer.Option(False, "--force", help="--to spark-dsg: overwrite OUT."),
+) -> None:
+    """Export a site: its memory from the database, or its DSG as a Spark-DSG file.
+
+    seek site export --site ID|NAME --out FILE [--db URL]: the seek.memory/v1 file.
+    seek site export --to spark-dsg SITE OUT: building, rooms (labels, footprints, floors),
+    places and their edges, objects, room connections, as Hydra's Spark-DSG file.
+    """
+    if to == "memory":
+        from server.cli.memory import export as export_memory
+
+        if site_file is not None or out_file is not None or site is None or out is None:
+            _err.print("error: --to memory takes --site ID|NAME and --out FILE (no arguments)")
+            raise typer.Exit(2)
+        export_memory(site=site, out=out, db=db)
+        return
+    if to != "spark-dsg":
+        _err.print(f"error: --to must be memory or spark-dsg, got {to!r}")
+        raise typer.Exit(2)
+    if site_file is None or out_file is None:
+        _err.print("error: --to spark-dsg takes SITE OUT")
+        raise typer.Exit(2)
+    from mission.importers.hydra import spark_dsg_from_site
+    from mission.site import SiteError
+    from storage.files import load_site_named
+    from storage.scene_graph_files import SceneGraphFileError, save_spark_dsg
+
+    if out_file.exists() and not force:
+        _err.print(f"error: {out_file} exists (use --force to overwrite)")
+        raise typer.Exit(1)
+    try:
+        loaded = load_site_named(site_file)
+    except SiteError as exc:
+        _err.print(f"error: {site_file}: {exc}", highlight=False)
+        raise typer.Exit(1) from None
+    try:
+        graph = spark_dsg_from_site(loaded)
+    except SceneGraphFileError as exc:
+        _err.print(f"error: {exc}")
+        raise typer.Exit(1) from None
+    except ImportError:
+        _err.print("error: Spark-DSG export needs spark-dsg: pip install 'seek-mission[sparkdsg]'")
+        raise typer.Exit(1) from None
+    save_spark_dsg(graph, out_file)
+    n = {k: graph.get_layer(k).num_nodes() for k in (2, 3, 4, 5)}
+    _out.print(
+        f"{out_file}: Spark-DSG with {n[5]} building, {n[4]} rooms, {n[3]} places, "
+        f"{n[2]} objects, {graph.num_edges()} edges",
         highlight=False,
     )

@@ -9,7 +9,7 @@ from typer.testing import CliRunner
 
 from mission.site import Site
 from server.cli.main import app
-from storage.files import load_site
+from storage.files import load_site, load_site_named
 from tests.mission.importers.conftest import doorless_doc
 
 pytest.importorskip("ifcopenshell")
@@ -62,3 +62,31 @@ def test_model_without_spaces_names_what_is_missing(tmp_path: Path) -> None:
 def test_unknown_format_is_a_usage_error(tmp_path: Path) -> None:
     res = runner.invoke(app, ["site", "import", "--from", "dwg", "a", str(tmp_path / "o.json")])
     assert res.exit_code == 2 and "ifc" in res.output
+
+
+def test_spark_dsg_export_then_import(tmp_path: Path) -> None:
+    pytest.importorskip("spark_dsg")
+    graph = tmp_path / "demo.sparkdsg"
+    res = runner.invoke(app, ["site", "export", "--to", "spark-dsg", "demo", str(graph)])
+    assert res.exit_code == 0, res.output
+    assert "21 rooms" in res.output and "54 objects" in res.output
+    again = runner.invoke(app, ["site", "export", "--to", "spark-dsg", "demo", str(graph)])
+    assert again.exit_code == 1 and "exists" in again.output
+    out = tmp_path / "back.json"
+    res = runner.invoke(app, ["site", "import", "--from", "spark-dsg", str(graph), str(out)])
+    assert res.exit_code == 0, res.output
+    assert load_site(out).to_dict() == load_site_named("demo").to_dict()
+
+
+def test_spark_dsg_bad_input(tmp_path: Path) -> None:
+    pytest.importorskip("spark_dsg")
+    bad = tmp_path / "bad.json"
+    bad.write_text("[]")
+    out = tmp_path / "o.json"
+    res = runner.invoke(app, ["site", "import", "--from", "spark-dsg", str(bad), str(out)])
+    assert res.exit_code == 1 and "not a Spark-DSG scene graph" in res.output
+    assert not out.exists()
+    res = runner.invoke(app, ["site", "export", "--to", "svg", "demo", str(out)])
+    assert res.exit_code == 2 and "memory or spark-dsg" in res.output
+    res = runner.invoke(app, ["site", "export", "--to", "spark-dsg", "demo"])
+    assert res.exit_code == 2
