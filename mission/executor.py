@@ -381,6 +381,7 @@ class MissionExecutor:
             self._emit("state", {"status": "running"})
         state = SearchState(room=start_room, belief=self.initial_belief, node=start_node)
         self._emit_belief(state.belief)
+        self._emit_progress(state, 0.0)
         self._on_tick(pose0)
         distance = 0.0
         status: MissionStatus = "failed"
@@ -412,6 +413,7 @@ class MissionExecutor:
             distance += outcome.distance
             state, evidence = self._learn(state, action, outcome)
             self._emit_belief(state.belief)
+            self._emit_progress(state, distance)
             step = self._step_record(
                 index, plan.plan_ms, action, outcome, state, evidence, distance
             )
@@ -547,6 +549,29 @@ class MissionExecutor:
     def _emit_belief(self, b: RoomBelief) -> None:
         self.trace.beliefs.append(b.as_dict())
         self._emit("belief", {"target": b.target, "rooms": b.as_dict()})
+
+    def _emit_progress(self, state: SearchState, distance: float) -> None:
+        """The `progress` event after every step: rooms searched of all, distance and time
+        against their budgets, and `mass_left`, the share of the room belief (sum of
+        P(target in room)) that lies in rooms not yet searched."""
+        b = state.belief
+        rooms = list(b.rooms)
+        total = sum(b.prob(r) for r in rooms)
+        left = sum(b.prob(r) for r in rooms if r not in state.searched)
+        p = self.params
+        self._emit(
+            "progress",
+            {
+                "rooms_total": len(rooms),
+                "rooms_searched": sorted(state.searched),
+                "rooms_entered": sorted(state.visited | {state.room}),
+                "distance_m": distance,
+                "max_distance_m": p.max_distance_m,
+                "mission_time_s": self.robot.pose().t,
+                "max_time_s": p.max_time_s,
+                "mass_left": left / total if total > 0 else 0.0,
+            },
+        )
 
     def _room_text(self, room: str | None) -> str:
         """A room as an operator reads it: its label, with the id when they differ."""

@@ -112,6 +112,21 @@ def test_receding_horizon_replans_after_each_action(three_room_site) -> None:
     assert len(steps) == 5 == sum(1 for t, _ in events if t == "policy")
     # Evidence lowers the belief of the rooms searched.
     assert steps[-1].belief.prob("r-kitchen") < PRIOR["kitchen"]
+    # Progress after the start and after every step: rooms searched grow, the belief
+    # share left in unsearched rooms is 1 at the start and falls as rooms are searched.
+    progress = [pl for t, pl in events if t == "progress"]
+    assert len(progress) == 1 + len(steps)
+    assert progress[0]["mass_left"] == 1.0 and progress[0]["rooms_searched"] == []
+    assert all(pl["rooms_total"] == 3 and pl["max_distance_m"] == 1500.0 for pl in progress)
+    counts = [len(pl["rooms_searched"]) for pl in progress]
+    assert counts == sorted(counts) and counts[-1] >= 1
+    for pl, step in zip(progress[1:], steps, strict=True):
+        assert pl["distance_m"] == step.distance
+        b = step.belief
+        left = sum(b.prob(r) for r in b.rooms if r not in pl["rooms_searched"])
+        assert pl["mass_left"] == pytest.approx(left / sum(b.p))
+    masses = [pl["mass_left"] for pl in progress]
+    assert 0.0 <= masses[-1] < 1.0
 
 
 def test_false_positive_rejected_updates_room_belief(three_room_site) -> None:
