@@ -113,6 +113,8 @@ def _entries(text: str, where: str) -> tuple[float | None, tuple[tuple[str, floa
             raise SourceError(f"{where}: unknown room type {key!r}")
         if key.startswith("@") and key[1:] not in ROOM_GROUPS:
             raise SourceError(f"{where}: unknown room group {key!r}")
+        if key != "_" and not key.startswith("@") and any(k == key for k, _ in out):
+            raise SourceError(f"{where}: {key!r} is given twice on one line")
         out.append((key, _value(num, where)))
     return scale, tuple(out)
 

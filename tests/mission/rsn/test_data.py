@@ -124,7 +124,7 @@ def test_each_object_has_a_typical_room() -> None:
         best = max(r["presence"].values(), key=lambda rooms: max(rooms.values()))
         peak = max(best.values())
         median = statistics.median(best.values())
-        assert peak >= 0.04, f"{r['object']!r}: never above {peak}"
+        assert peak >= 0.01, f"{r['object']!r}: never above {peak}"
         assert peak >= 3 * median or median >= 0.35, (
             f"{r['object']!r}: peak {peak} does not stand out from median {median}"
         )

@@ -47,6 +47,7 @@ def test_scaling_up_is_capped() -> None:
         ("x | .5\n  all: kitchn .3\n", "unknown room type 'kitchn'"),
         ("x | .5\n  all: kitchen 1.3\n", "outside [0, 1]"),
         ("x | .5\n  all: kitchen lots\n", "not a number"),
+        ("x | .5\n  all: kitchen .3, gym .1, kitchen .4\n", "given twice"),
         ("x | .5\n  all: @nope .3\n", "unknown room group"),
         ("x | .5\n  home: kitchen .3\n", "has no 'all:' line"),
         ("x | .5\n  all: * .3\n", "only for building-type lines"),
