@@ -205,10 +205,11 @@ def create_app(
             )
         return await http_exception_handler(request, exc)
 
-    from server.routes import events, health, missions, rsn, sites
+    from server.routes import events, health, missions, rsn, site_import, sites
     from server.routes import metrics as metrics_routes
 
-    for module in (health, metrics_routes, sites, rsn, missions, events):
+    # site_import before sites: its /api/sites/import must not match /api/sites/{site_id}
+    for module in (health, metrics_routes, site_import, sites, rsn, missions, events):
         app.include_router(module.router)
         gate_routes.extend(module.router.routes)
     return app

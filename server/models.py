@@ -215,3 +215,28 @@ class EventOut(BaseModel):
         if self.seq < 0:
             raise ValueError("seq must be >= 0")
         return self
+
+
+class SiteImportReport(BaseModel):
+    """What an import found in the uploaded model (`POST /api/sites/import`)."""
+
+    schema_: str = Field(alias="schema", description="IFC schema of the model.")
+    length_unit: str
+    storeys: int
+    spaces: int
+    doors: int
+    door_connections: int = Field(description="Doors joining two imported rooms.")
+    openings: int
+    vertical_connections: int = Field(description="Stairs and elevators joining floors.")
+    unreached: list[str] = Field(description="Spaces no door, opening or stair reaches.")
+    joined_by_boundary: list[str] = Field(description="Unreached spaces joined by a boundary.")
+    left_out: list[str] = Field(description="Unreached spaces left out of the site.")
+    objects: int
+    building_type: str | None
+    building_type_source: str = Field(description="model, option (the query) or unknown.")
+
+    model_config = ConfigDict(populate_by_name=True)
+
+
+class SiteImportOut(SiteOut):
+    report: SiteImportReport

@@ -1,0 +1,137 @@
+"""Site import (admin): a BIM model (IFC) uploaded as the request body becomes a stored site.
+
+`POST /api/sites/import?format=ifc` does what `seek site import --from ifc` does, then
+stores the site like `POST /api/sites` (same name = new revision). The body is the IFC
+file itself (`Content-Type: application/x-step` or `application/octet-stream`), up to the
+server's body limit (`--max-body-bytes`). The answer is the stored site with the import's
+report: storeys, spaces, doors, unreached spaces, what was left out, warnings.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from fastapi import APIRouter, HTTPException, Query, Request, Response
+from starlette.concurrency import run_in_threadpool
+
+from server.deps import Admin, StateDep
+from server.models import ErrorOut, SiteImportOut
+
+router = APIRouter(prefix="/api/sites", tags=["sites"])
+
+
+@router.post(
+    "/import",
+    response_model=SiteImportOut,
+    status_code=201,
+    responses={
+        200: {"model": SiteImportOut, "description": "A new revision of an existing site."},
+        415: {"model": ErrorOut},
+        422: {"model": ErrorOut},
+        503: {"model": ErrorOut},
+    },
+    openapi_extra={
+        "requestBody": {
+            "required": True,
+            "content": {
+                "application/x-step": {"schema": {"type": "string", "format": "binary"}},
+                "application/octet-stream": {"schema": {"type": "string", "format": "binary"}},
+            },
+        }
+    },
+    summary="Import a BIM model (IFC2X3/IFC4 file as the body) as a site",
+)
+async def import_site(
+    state: StateDep,
+    _: Admin,
+    request: Request,
+    response: Response,
+    format: Annotated[Literal["ifc"], Query(description="The body's format.")],
+    name: Annotated[
+        str | None,
+        Query(min_length=1, max_length=200, description="Site name (default: the building's)."),
+    ] = None,
+    building_type: Annotated[
+        str | None,
+        Query(
+            min_length=1, max_length=200, description="Kind of building when the model is silent."
+        ),
+    ] = None,
+) -> Any:
+    ctype = request.headers.get("content-type", "").split(";")[0].strip().lower()
+    if ctype not in ("application/x-step", "application/octet-stream", "application/ifc"):
+        raise HTTPException(
+            415, "send the IFC file as the body with Content-Type application/x-step"
+        )
+    body = await request.body()
+
+    def work() -> Any:
+        try:
+            from mission.importers.ifc import IfcImportError, IfcImportParams, site_from_ifc
+            from storage.bim import BimFileError, ifc_model_from_bytes
+        except ImportError:  # pragma: no cover - the ifc extra is missing on this server
+            raise HTTPException(503, "IFC import needs the server's ifc extra") from None
+        from mission.site import SiteError
+        from server.site_limits import SiteLimitError, check_site_limits
+        from server.sites import put_site
+        from storage.site_repo import check_site_name
+
+        try:
+            model = ifc_model_from_bytes(body, "body")
+        except BimFileError as exc:
+            if "needs ifcopenshell" in str(exc):
+                raise HTTPException(503, str(exc)) from None
+            raise HTTPException(422, [{"field": "body", "msg": str(exc)}]) from None
+        site_name = name
+        if site_name is None:
+            buildings = model.by_type("IfcBuilding")
+            site_name = (buildings[0].Name if buildings and buildings[0].Name else None) or "IFC"
+        try:
+            res = site_from_ifc(model, site_name, IfcImportParams(building_type=building_type))
+        except (IfcImportError, SiteError) as exc:
+            raise HTTPException(422, [{"field": "body", "msg": str(exc)}]) from None
+        site = res.site
+        limits = state.settings.site_limits()
+        try:
+            check_site_limits(site.to_dict(), limits)
+            check_site_name(site.name)
+            rec, created = put_site(state.store, site, limits)
+        except SiteLimitError as exc:
+            raise HTTPException(422, [exc.detail()]) from None
+        except ValueError as exc:
+            raise HTTPException(422, [{"field": "name", "msg": str(exc)}]) from None
+        rev = state.store.get_revision(rec.id)
+        report = {
+            "schema": res.schema,
+            "length_unit": res.length_unit,
+            "storeys": res.storeys,
+            "spaces": res.spaces,
+            "doors": res.doors,
+            "door_connections": res.door_connections,
+            "openings": res.openings,
+            "vertical_connections": res.vertical_connections,
+            "unreached": list(res.unreached),
+            "joined_by_boundary": list(res.joined_by_boundary),
+            "left_out": list(res.left_out),
+            "objects": res.objects,
+            "building_type": res.building_type,
+            "building_type_source": res.building_type_source,
+        }
+        doc = rev.site_json if rev is not None else site.to_dict()
+        out = {
+            "id": rec.id,
+            "name": rec.name,
+            "revision": rec.current_revision,
+            "rooms": len(doc.get("rooms", [])),
+            "connections": len(doc.get("connections", [])),
+            "objects": len(doc.get("objects", [])),
+            "site": doc,
+            "warnings": list(res.warnings),
+            "report": report,
+        }
+        return out, created
+
+    out, created = await run_in_threadpool(work)
+    if not created:
+        response.status_code = 200
+    return out

@@ -1,0 +1,74 @@
+"""`POST /api/sites/import?format=ifc` over real HTTP: admin only, the model stored as a site."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pytest
+
+from mission.site import Site
+from tests.mission.importers.conftest import doorless_doc, two_storey_doc
+from tests.server.conftest import scripted_body
+
+pytest.importorskip("ifcopenshell")
+
+from server.bench.bim_model import BimWriteParams, write_bim_model  # noqa: E402
+
+STEP = {"Content-Type": "application/x-step"}
+
+
+def _ifc(doc: dict[str, Any], **kw: Any) -> bytes:
+    return str(write_bim_model(Site.model_validate(doc), BimWriteParams(**kw)).to_string()).encode()
+
+
+def test_admin_imports_a_model_and_gets_the_report(live: Any) -> None:
+    srv = live(mission_body=scripted_body())
+    body = _ifc(doorless_doc(), wall=0.0, unit="millimetre")
+    with srv.client("admin") as c:
+        r = c.post("/api/sites/import?format=ifc&building_type=office", content=body, headers=STEP)
+        assert r.status_code == 201, r.text
+        out = r.json()
+        assert out["name"] == "doorless" and out["rooms"] == 3
+        rep = out["report"]
+        assert rep["schema"] == "IFC4" and rep["spaces"] == 4 and rep["storeys"] == 1
+        assert len(rep["unreached"]) == 2 and len(rep["left_out"]) == 1
+        assert rep["building_type"] == "office" and rep["building_type_source"] == "option"
+        assert any("JAN CLO" in w for w in out["warnings"])
+        assert out["site"]["building_type"] == "office"
+        got = c.get(f"/api/sites/{out['id']}").json()
+        assert got["site"] == out["site"]
+        again = c.post(
+            "/api/sites/import?format=ifc&building_type=office", content=body, headers=STEP
+        )
+        assert again.status_code == 200 and again.json()["id"] == out["id"]
+        named = c.post(
+            "/api/sites/import?format=ifc&name=Zwei", content=_ifc(two_storey_doc()), headers=STEP
+        )
+        assert named.status_code == 201 and named.json()["name"] == "Zwei"
+        assert named.json()["report"]["vertical_connections"] == 1
+
+
+def test_refusals(live: Any) -> None:
+    srv = live(mission_body=scripted_body())
+    body = _ifc(two_storey_doc())
+    with srv.client("operator") as c:
+        assert c.post("/api/sites/import?format=ifc", content=body, headers=STEP).status_code == 403
+    with srv.client(None) as c:
+        assert c.post("/api/sites/import?format=ifc", content=body, headers=STEP).status_code == 401
+    with srv.client("admin") as c:
+        r = c.post("/api/sites/import?format=ifc", content=b"not ifc", headers=STEP)
+        assert r.status_code == 422 and "not an IFC file" in r.json()["detail"][0]["msg"]
+        r = c.post(
+            "/api/sites/import?format=ifc", content=body, headers={"Content-Type": "text/plain"}
+        )
+        assert r.status_code == 415
+        r = c.post("/api/sites/import?format=dwg", content=body, headers=STEP)
+        assert r.status_code == 422
+        import ifcopenshell.api.project
+        import ifcopenshell.api.root
+
+        f = ifcopenshell.api.project.create_file(version="IFC4")
+        ifcopenshell.api.root.create_entity(f, ifc_class="IfcProject", name="P")
+        r = c.post("/api/sites/import?format=ifc", content=f.to_string().encode(), headers=STEP)
+        assert r.status_code == 422 and "no IfcSpace" in r.json()["detail"][0]["msg"]
+        assert c.get("/api/sites").json() == []  # nothing stored by any refusal
