@@ -23,7 +23,7 @@ from mission.rsn.room_types import EXTENDED_ROOM_TYPES
 DATA = Path(__file__).resolve().parents[3] / "mission" / "rsn" / "data"
 SOURCES = sorted((DATA / "sources").glob("*.txt"))
 OBJECT_FILES = sorted((DATA / "objects").glob("*.jsonl"))
-MIN_OBJECTS = 150
+MIN_OBJECTS = 750
 
 
 def _load() -> list[dict[str, Any]]:
@@ -41,9 +41,9 @@ BY_NAME = {r["object"]: r for r in RECORDS}
 
 
 def _key(name: str) -> str:
-    """Vocabulary name -> our key: CamelCase split, '_' to space, lower case."""
-    name = re.sub(r"(?<=[a-z])(?=[A-Z])", " ", name)
-    return " ".join(name.replace("_", " ").replace("-", " ").lower().split())
+    """A name's comparison key: lower case, letters and digits only ("TVStand", "tv_stand"
+    and "tv stand" are one name; so are "coat rack" and "coatrack")."""
+    return re.sub(r"[^a-z0-9]", "", name.lower())
 
 
 NAMES_AND_ALIASES = {_key(r["object"]) for r in RECORDS} | {
@@ -254,3 +254,25 @@ def test_large_objects_are_visible_small_ones_less() -> None:
     for small in ("pen", "key", "credit card", "battery", "usb stick", "ring"):
         if small in BY_NAME:
             assert BY_NAME[small]["p_visible"] <= 0.5, small
+
+
+@pytest.mark.parametrize(
+    "vocabulary",
+    [
+        "COCO_80",
+        "MPCAT40",
+        "NYU_40",
+        "AI2THOR",
+        "SCANNET_200",
+        "OBJECTS365_INDOOR",
+        "LVIS_INDOOR",
+    ],
+)
+def test_detector_vocabularies_are_covered(vocabulary: str) -> None:
+    from tests.mission.rsn import vocabularies
+
+    names = getattr(vocabularies, vocabulary)
+    missing = [
+        n for n in names if n not in vocabularies.NOT_OBJECTS and _key(n) not in NAMES_AND_ALIASES
+    ]
+    assert not missing, f"{vocabulary}: no object or alias for {missing}"
