@@ -118,10 +118,13 @@ def _edges(site: Site) -> list[tuple[str, float, float, float, float, float, flo
 def door_segments(
     site: Site, items: list[Passage] | None = None
 ) -> list[tuple[float, float, float, float, float]]:
-    """Each door as a segment on its wall line: (x0, y0, x1, y1, floor z).
+    """Each door as segments on its wall lines: (x0, y0, x1, y1, floor z).
 
-    The wall line is the boundary edge of either of the door's rooms nearest the door point
-    (within 0.6 m); the segment is centred on the door's projection and `width` long.
+    A wall line is the boundary edge of one of the door's rooms nearest the door point
+    (within 0.6 m); the segment is centred on the door's projection and `width` long. Each
+    room gets its own segment, so rooms drawn with a wall's thickness between them (BIM
+    models: outlines at the inner face of each wall) get an opening in both walls; rooms
+    sharing a wall line get two coincident segments (cut once).
     """
     items = passages(site) if items is None else items
     edges = _edges(site)
@@ -129,7 +132,7 @@ def door_segments(
     for p in items:
         if p.portal:
             continue
-        best: tuple[float, float, float, float, float] | None = None
+        best: dict[str, tuple[float, float, float, float, float]] = {}
         for room, ax, ay, bx, by, z, _h in edges:
             if room not in (p.a, p.b) or abs(z - p.z) > 1e-6:
                 continue
@@ -137,13 +140,11 @@ def door_segments(
             ux, uy = (bx - ax) / length, (by - ay) / length
             s = min(max((p.x - ax) * ux + (p.y - ay) * uy, 0.0), length)
             d = math.hypot(ax + ux * s - p.x, ay + uy * s - p.y)
-            if d <= 0.6 and (best is None or d < best[0]):
-                best = (d, ax + ux * s, ay + uy * s, ux, uy)
-        if best is None:
-            continue
-        _d, cx, cy, ux, uy = best
+            if d <= 0.6 and (room not in best or d < best[room][0]):
+                best[room] = (d, ax + ux * s, ay + uy * s, ux, uy)
         h = p.width / 2
-        out.append((cx - ux * h, cy - uy * h, cx + ux * h, cy + uy * h, p.z))
+        for _d, cx, cy, ux, uy in best.values():
+            out.append((cx - ux * h, cy - uy * h, cx + ux * h, cy + uy * h, p.z))
     return out
 
 

@@ -215,3 +215,24 @@ def test_sim_robot_implements_the_robot_protocol(three_room_world: SimWorld) -> 
     assert robot.tick_s == pytest.approx(0.1)
     robot.stop()  # stopping a robot at rest is harmless
     assert robot.follow_path([Waypoint(2.0, 2.0)]).status == "reached"  # stop() is not sticky
+
+
+def test_door_between_rooms_a_wall_apart_opens_both_walls() -> None:
+    """BIM outlines stop at each wall's inner face: two rooms 0.2 m apart, a door between."""
+    d = {
+        "schema": "seek.site/v1",
+        "name": "gap",
+        "rooms": [
+            {"id": "a", "label": "A", "polygon": [[0, 0], [4, 0], [4, 3], [0, 3]]},
+            {"id": "b", "label": "B", "polygon": [[4.2, 0], [8, 0], [8, 3], [4.2, 3]]},
+        ],
+        "connections": [{"rooms": ["a", "b"], "position": [4.1, 1.5], "width": 0.9}],
+    }
+    walls = wall_pieces(site_from_dict(d))
+    for room, x in (("a", 4.0), ("b", 4.2)):
+        on_line = sorted(
+            (min(w.y0, w.y1), max(w.y0, w.y1))
+            for w in walls
+            if w.room == room and abs(w.x0 - x) < 1e-9 and abs(w.x1 - x) < 1e-9
+        )
+        assert on_line == [pytest.approx((0.0, 1.05)), pytest.approx((1.95, 3.0))], room
