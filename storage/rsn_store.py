@@ -9,13 +9,15 @@ use. `load_rsn()` returns a ready `RelationalSemanticNetwork`, cached per proces
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import os
 import threading
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -44,12 +46,39 @@ def default_checkpoint() -> Path:
     return data_dir() / "rsn-minilm.pt"
 
 
+def resolve_dataset(name: str) -> Path:
+    """Path of the shipped `train` or `heldout` set, or `name` itself if it is a .jsonl."""
+    return Path(name) if name.endswith(".jsonl") else data_dir() / f"{name}.jsonl"
+
+
 def load_dataset(name: str) -> list[ObjectRecord]:
     """The shipped `train` or `heldout` set (or a path to a JSON-lines file)."""
-    p = Path(name) if name.endswith(".jsonl") else data_dir() / f"{name}.jsonl"
+    p = resolve_dataset(name)
     if not p.is_file():
         raise FileNotFoundError(f"no data set file {p}")
     return parse_jsonl(p.read_text(encoding="utf-8"), str(p))
+
+
+def file_sha256(path: str | os.PathLike[str]) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+class HeldoutChanged(RsnUnavailable):
+    """The held-out file is not the frozen one (`mission.rsn.splits.HELDOUT_SHA256`)."""
+
+
+def load_heldout() -> list[ObjectRecord]:
+    """The frozen held-out set; `HeldoutChanged` if the file differs from the frozen one."""
+    from mission.rsn.splits import HELDOUT_SHA256
+
+    p = resolve_dataset("heldout")
+    digest = file_sha256(p)
+    if digest != HELDOUT_SHA256:
+        raise HeldoutChanged(
+            f"{p} has SHA-256 {digest}, not the frozen {HELDOUT_SHA256}: the held-out set "
+            "changed; a new held-out set is a new release (update HELDOUT_SHA256 with it)"
+        )
+    return load_dataset("heldout")
 
 
 class SentenceTransformerEncoder:
@@ -140,7 +169,7 @@ class Checkpoint:
     prototype_type: np.ndarray
     label_head: LearnedLabelMapper
     mapper: MapperName
-    info: dict[str, Any]
+    info: Mapping[str, Any]
 
     def network(self, encoder: TextEncoder) -> RelationalSemanticNetwork:
         mapper = (
@@ -158,7 +187,7 @@ def save_checkpoint(path: str | os.PathLike[str], ckpt: Checkpoint) -> None:
     import torch
 
     def t(a: np.ndarray) -> Any:
-        return torch.from_numpy(np.ascontiguousarray(a))
+        return torch.from_numpy(np.array(a, order="C"))  # a writable copy
 
     obj = {
         "format": CHECKPOINT_FORMAT,
@@ -170,12 +199,18 @@ def save_checkpoint(path: str | os.PathLike[str], ckpt: Checkpoint) -> None:
         "prototype_type": t(ckpt.prototype_type),
         "label_head": [t(ckpt.label_head.w), t(ckpt.label_head.b)],
         "mapper": ckpt.mapper,
-        "info": ckpt.info,
+        "info": dict(ckpt.info),
     }
     p = Path(path)
     tmp = p.with_name(p.name + ".tmp")
     torch.save(obj, tmp)
     os.replace(tmp, p)
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    """Read-only: one loaded RSN serves every request, so no caller may write into it."""
+    a.setflags(write=False)
+    return a
 
 
 def load_checkpoint(path: str | os.PathLike[str]) -> Checkpoint:
@@ -192,19 +227,19 @@ def load_checkpoint(path: str | os.PathLike[str]) -> Checkpoint:
         raise RsnUnavailable(f"{p} is not a {CHECKPOINT_FORMAT} checkpoint")
 
     def n(x: Any, dtype: Any = np.float32) -> np.ndarray:
-        return x.numpy().astype(dtype)
+        return _frozen(x.numpy().astype(dtype))
 
     head_w, head_b = obj["label_head"]
     return Checkpoint(
         encoder=str(obj["encoder"]),
         mlp=MlpWeights(tuple((n(w), n(b)) for w, b in obj["layers"])),
         train_objects=tuple(obj["train_objects"]),
-        train_embeddings=l2_normalize(n(obj["train_embeddings"])),
-        prototypes=l2_normalize(n(obj["prototypes"])),
+        train_embeddings=_frozen(l2_normalize(n(obj["train_embeddings"]))),
+        prototypes=_frozen(l2_normalize(n(obj["prototypes"]))),
         prototype_type=n(obj["prototype_type"], np.int64),
         label_head=LearnedLabelMapper(n(head_w), n(head_b)),
         mapper="learned" if obj["mapper"] == "learned" else "similarity",
-        info=dict(obj.get("info", {})),
+        info=MappingProxyType(dict(obj.get("info", {}))),
     )
 
 

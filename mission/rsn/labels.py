@@ -11,9 +11,10 @@ Two mappers, both over the label's text embedding (after `normalize_label`):
   (`ROOM_TYPE_SYNONYMS`), max per type, softmax with a temperature.
 - `LearnedLabelMapper`: a softmax-regression head trained on the same prototype phrases.
 
-`EVAL_LABELS` are held-out labels (none of them is a prototype phrase) with the types a
-person would accept; `seek rsn eval` measures both mappers on them and the checkpoint
-records which one is used.
+`EVAL_LABELS` are labels that are not prototype phrases, with the types a person would
+accept. They are cut in two by a seeded hash of the label (`VALIDATION_LABELS`,
+`TEST_LABELS`): `seek rsn train` chooses the mapper and the label head's L2 weight on the
+validation labels only; `seek rsn eval` reports both mappers on the test labels.
 """
 
 from __future__ import annotations
@@ -249,4 +250,19 @@ EVAL_LABELS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("bedrm 3", ("bedroom",)),
     ("Games room 1", ("game room",)),
     ("Shower 2.04", ("bathroom", "spa")),
+)
+
+
+def _label_part(label: str) -> bool:
+    from mission.rsn.splits import SPLIT_SEED, in_validation
+
+    return in_validation(f"label:{label}", SPLIT_SEED, 0.5)
+
+
+# Validation labels choose the mapper and its L2 weight; test labels are for reporting only.
+VALIDATION_LABELS: tuple[tuple[str, tuple[str, ...]], ...] = tuple(
+    x for x in EVAL_LABELS if _label_part(x[0])
+)
+TEST_LABELS: tuple[tuple[str, tuple[str, ...]], ...] = tuple(
+    x for x in EVAL_LABELS if not _label_part(x[0])
 )

@@ -7,6 +7,7 @@ loaded network needs no torch graph and stays fast; training uses torch, importe
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -56,8 +57,21 @@ class MlpWeights:
         return (1.0 / (1.0 + np.exp(-np.clip(h, -60.0, 60.0)))).astype(np.float32)
 
 
-def train_mlp(x: np.ndarray, y: np.ndarray, params: TrainParams = TrainParams()) -> MlpWeights:
+Monitor = Callable[[int, MlpWeights], None]
+
+
+def train_mlp(
+    x: np.ndarray,
+    y: np.ndarray,
+    params: TrainParams = TrainParams(),
+    monitor: Monitor | None = None,
+    monitor_every: int = 100,
+) -> MlpWeights:
     """Fit the MLP to targets `y` (n, out) in [0, 1] with MSE loss; seeded, deterministic.
+
+    `monitor(epoch, weights)` is called every `monitor_every` epochs and after the last
+    (how `seek rsn train` reads the validation curve to choose the number of epochs); it
+    does not change the training.
 
     Runs on one thread: on these small matrices more threads only add overhead (13x slower
     with two threads on a busy 2-core machine), and one thread keeps results bit-identical.
@@ -67,12 +81,31 @@ def train_mlp(x: np.ndarray, y: np.ndarray, params: TrainParams = TrainParams())
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        return _train(x, y, params)
+        return _train(x, y, params, monitor, monitor_every)
     finally:
         torch.set_num_threads(threads)
 
 
-def _train(x: np.ndarray, y: np.ndarray, params: TrainParams) -> MlpWeights:
+def _weights(net: object) -> MlpWeights:
+    import torch
+
+    assert isinstance(net, torch.nn.Sequential)
+    return MlpWeights(
+        layers=tuple(
+            (m.weight.detach().numpy().T.copy(), m.bias.detach().numpy().copy())
+            for m in net
+            if isinstance(m, torch.nn.Linear)
+        )
+    )
+
+
+def _train(
+    x: np.ndarray,
+    y: np.ndarray,
+    params: TrainParams,
+    monitor: Monitor | None = None,
+    monitor_every: int = 100,
+) -> MlpWeights:
     import torch
 
     torch.manual_seed(params.seed)
@@ -96,7 +129,7 @@ def _train(x: np.ndarray, y: np.ndarray, params: TrainParams) -> MlpWeights:
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(params.seed)
         net.train()
-        for _ in range(params.epochs):
+        for epoch in range(1, params.epochs + 1):
             xin = xt
             if params.noise_std > 0:
                 noise = torch.randn(xt.shape, generator=gen) * params.noise_std
@@ -105,10 +138,7 @@ def _train(x: np.ndarray, y: np.ndarray, params: TrainParams) -> MlpWeights:
             loss = (((torch.sigmoid(net(xin)) - yt) ** 2) * w_out).mean()
             loss.backward()
             opt.step()
+            if monitor is not None and (epoch % monitor_every == 0 or epoch == params.epochs):
+                monitor(epoch, _weights(net))
     net.eval()
-    layers = tuple(
-        (m.weight.detach().numpy().T.copy(), m.bias.detach().numpy().copy())
-        for m in net
-        if isinstance(m, torch.nn.Linear)
-    )
-    return MlpWeights(layers=layers)
+    return _weights(net)

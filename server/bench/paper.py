@@ -114,6 +114,8 @@ class PaperParams:
     memory_runs: int = 12
     sim_starts: int = 7
     sim_seeds: int = 3
+    # Most epochs of the encoder-free RSN row's validation curve (Appendix C).
+    rsn_max_epochs: int = 2500
     procthor_dir: Path = field(default_factory=lambda: default_procthor_dir())
 
     @classmethod
@@ -128,6 +130,7 @@ class PaperParams:
             memory_runs=3,
             sim_starts=1,
             sim_seeds=1,
+            rsn_max_epochs=200,
         )
         return replace(base, **kw)
 
@@ -338,7 +341,7 @@ def run_rsn_table(p: PaperParams, out: Path, progress: Progress) -> dict[str, An
     from server.bench.rsn_eval import appendix_c
 
     progress("Appendix C: RSN evaluation")
-    res = appendix_c(seed=p.seed)
+    res = appendix_c(seed=p.seed, max_epochs=p.rsn_max_epochs)
     rows = [
         {
             "name": r.model,

@@ -11,19 +11,26 @@ def appendix_c(
     checkpoint: Path | None = None,
     seed: int = 0,
     on_phase: Callable[[str], None] | None = None,
+    max_epochs: int = 2500,
 ) -> dict[str, Any]:
     """Held-out MSE per offline encoder plus baselines, and the label-mapping comparison.
 
-    Rows: the shipped checkpoint (all-MiniLM-L6-v2 + MLP), an MLP on character trigrams
-    (no pretrained knowledge, trained here with `seed`), 3-NN on the MiniLM embeddings, and
-    the training mean. Raises `storage.rsn_store.RsnUnavailable` when the model is missing.
+    The held-out set is the frozen one (`storage.rsn_store.load_heldout` checks its
+    SHA-256). Rows: the shipped checkpoint (all-MiniLM-L6-v2 + MLP), an MLP on character
+    trigrams (no pretrained knowledge; trained here with `seed` and the same validation
+    choices as `seek rsn train`), k-NN on the MiniLM embeddings (k chosen on the validation
+    split), and the training mean. Label mapping: both mappers on the test labels x
+    held-out objects. Raises `storage.rsn_store.RsnUnavailable` when the model is missing.
     """
     from mission.rsn.encoder import CharTrigramEncoder
+    from mission.rsn.labels import TEST_LABELS
     from mission.rsn.mlp import TrainParams
     from mission.rsn.training import (
+        ChoiceGrid,
         FitResult,
+        choose_and_fit,
+        choose_knn_k,
         evaluate,
-        fit,
         knn_baseline,
         label_mapping_report,
         mean_baseline,
@@ -34,16 +41,19 @@ def appendix_c(
         load_checkpoint,
         load_dataset,
         load_encoder,
+        load_heldout,
     )
 
-    tr, ho = load_dataset("train"), load_dataset("heldout")
+    say = on_phase or (lambda _m: None)
+    tr, ho = load_dataset("train"), load_heldout()
     ckpt = load_checkpoint(checkpoint or default_checkpoint())
     enc = load_encoder()
     rows = [evaluate(f"{ENCODER_NAME} (checkpoint)", enc, ckpt.mlp, ho)]
-    if on_phase:
-        on_phase("training the encoder-free comparison (char trigrams)")
+    say("training the encoder-free comparison (char trigrams), choices on validation")
     tri = CharTrigramEncoder()
-    rows.append(evaluate(tri.name, tri, fit(tri, tr, TrainParams(seed=seed)).mlp, ho))
+    grid = ChoiceGrid(max_epochs=max_epochs, epoch_step=min(100, max_epochs))
+    tri_fit, _, _ = choose_and_fit(tri, tr, grid, TrainParams(seed=seed), on_phase=say)
+    rows.append(evaluate(tri.name, tri, tri_fit.mlp, ho))
     fitted = FitResult(
         mlp=ckpt.mlp,
         train_objects=ckpt.train_objects,
@@ -54,7 +64,8 @@ def appendix_c(
         params=TrainParams(),
     )
     mapping = label_mapping_report(enc, fitted, ho)
-    rows.append(knn_baseline(enc, tr, ho))
+    k = choose_knn_k(enc, tr)
+    rows.append(knn_baseline(enc, tr, ho, k=k))
     rows.append(mean_baseline(tr, ho))
     return {
         "heldout_objects": len(ho),
@@ -62,4 +73,7 @@ def appendix_c(
         "rows": rows,
         "label_mapping": mapping,
         "mapper_in_use": ckpt.mapper,
+        "knn_k": k,
+        "test_labels": len(TEST_LABELS),
+        "checkpoint_choices": ckpt.info.get("choices", {}),
     }

@@ -155,34 +155,69 @@ def predict(
         _out.print(f"[yellow]not in the training set[/yellow]; nearest training objects: {near}")
 
 
+def _floats(text: str, what: str) -> tuple[float, ...]:
+    try:
+        vals = tuple(float(x) for x in text.split(",") if x.strip())
+    except ValueError:
+        _fail(f"{what}: expected comma-separated numbers, got {text!r}", 2)
+    if not vals or any(v <= 0 for v in vals):
+        _fail(f"{what}: expected positive numbers, got {text!r}", 2)
+    return vals
+
+
 @app.command()
 def train(
     seed: int = typer.Option(0, "--seed", help="Random seed (same seed, same weights)."),
-    epochs: int = typer.Option(1500, "--epochs", min=1, help="Full-batch training epochs."),
+    epochs: int = typer.Option(
+        2500, "--epochs", min=1, help="Most epochs tried; the number used is chosen on validation."
+    ),
+    epoch_step: int = typer.Option(
+        100, "--epoch-step", min=1, help="Validation MSE is read every this many epochs."
+    ),
+    lrs: str = typer.Option(
+        "1e-3,2e-3,4e-3", "--lrs", help="Learning rates tried (chosen on validation)."
+    ),
+    label_l2: str = typer.Option(
+        "1e-4,1e-3,1e-2", "--label-l2", help="L2 weights of the label head tried (validation)."
+    ),
+    validation_fraction: float = typer.Option(
+        0.2, "--validation-fraction", min=0.05, max=0.5, help="Share of training objects."
+    ),
+    split_seed: int = typer.Option(0, "--split-seed", help="Seed of the validation split."),
     out: Path | None = typer.Option(
         None, "--out", help="Checkpoint to write (default: the shipped mission/rsn/data one)."
     ),
     train_set: str = typer.Option("train", "--train", help="Training set: 'train' or a .jsonl."),
-    heldout_set: str = typer.Option(
-        "heldout", "--heldout", help="Held-out set for the mapper choice: 'heldout' or a .jsonl."
-    ),
 ) -> None:
-    """Train the MLP on the distilled set with all-MiniLM-L6-v2 and write the checkpoint."""
+    """Train the MLP with all-MiniLM-L6-v2; every choice on a validation split of training.
+
+    The held-out set is not read: `seek rsn eval` scores it.
+    """
     from mission.rsn.dataset import DatasetError
     from mission.rsn.mlp import TrainParams
-    from mission.rsn.training import evaluate, fit, label_mapping_report
+    from mission.rsn.training import ChoiceGrid, choose_and_fit
     from storage.rsn_store import (
         ENCODER_NAME,
         Checkpoint,
         RsnUnavailable,
         default_checkpoint,
+        file_sha256,
         load_dataset,
         load_encoder,
+        resolve_dataset,
         save_checkpoint,
     )
 
+    grid = ChoiceGrid(
+        learning_rates=_floats(lrs, "--lrs"),
+        max_epochs=epochs,
+        epoch_step=min(epoch_step, epochs),
+        label_l2=_floats(label_l2, "--label-l2"),
+        split_seed=split_seed,
+        validation_fraction=validation_fraction,
+    )
     try:
-        tr, ho = load_dataset(train_set), load_dataset(heldout_set)
+        tr = load_dataset(train_set)
     except (FileNotFoundError, DatasetError) as exc:
         _fail(str(exc), 2)
     t0, c0 = time.perf_counter(), time.process_time()
@@ -190,19 +225,25 @@ def train(
         enc = load_encoder()
     except RsnUnavailable as exc:
         _fail(str(exc), 2)
-    with _err.status(f"training on {len(tr)} objects ({epochs} epochs, seed {seed})"):
-        fitted = fit(enc, tr, TrainParams(epochs=epochs, seed=seed))
-        row = evaluate(ENCODER_NAME, enc, fitted.mlp, ho)
-        mapping = label_mapping_report(enc, fitted, ho)
-    best = min(mapping, key=lambda r: r.mse_end_to_end)
+    try:
+        with _err.status(f"training on {len(tr)} objects (seed {seed})") as status:
+            fitted, choices, split = choose_and_fit(
+                enc, tr, grid, TrainParams(seed=seed), on_phase=status.update
+            )
+    except ValueError as exc:
+        _fail(str(exc), 2)
     path = out or default_checkpoint()
     info = {
         "seed": seed,
-        "epochs": epochs,
+        "epochs": choices.epochs,
+        "lr": choices.lr,
         "train_objects": len(tr),
-        "heldout_mse": row.mse,
-        "mlp_params": row.mlp_params,
-        "label_mapping": [m.as_dict() for m in mapping],
+        "fit_objects": len(split.fit),
+        "validation_objects": [r.name for r in split.validation],
+        "train_sha256": file_sha256(resolve_dataset(train_set)),
+        "validation_mse": choices.validation_mse,
+        "mlp_params": fitted.mlp.n_params,
+        "choices": choices.as_dict(),
         "train_seconds": round(time.perf_counter() - t0, 2),
         "train_cpu_seconds": round(time.process_time() - c0, 2),
     }
@@ -216,15 +257,17 @@ def train(
             prototypes=fitted.prototypes,
             prototype_type=fitted.prototype_type,
             label_head=fitted.label_head,
-            mapper="learned" if best.mapper == "learned" else "similarity",
+            mapper=choices.mapper,
             info=info,
         ),
     )
     _out.print(
-        f"wrote {path} ({path.stat().st_size // 1024} KiB): held-out MSE {row.mse:.4f}, "
-        f"{row.mlp_params} MLP parameters, label mapper '{best.mapper}' "
-        f"(top-1 {best.top1_accuracy:.2f}), {info['train_seconds']} s wall, "
-        f"{info['train_cpu_seconds']} s CPU"
+        f"wrote {path} ({path.stat().st_size // 1024} KiB); chosen on the {choices.chosen_on}: "
+        f"learning rate {choices.lr:g}, {choices.epochs} epochs (validation MSE "
+        f"{choices.validation_mse:.4f}), label mapper '{choices.mapper}'"
+        f"{f' (L2 {choices.label_l2:g})' if choices.mapper == 'learned' else ''}; "
+        f"refit on all {len(tr)} training objects; {fitted.mlp.n_params} MLP parameters, "
+        f"{info['train_seconds']} s wall, {info['train_cpu_seconds']} s CPU"
     )
 
 
@@ -257,6 +300,8 @@ def eval_(
                     "paper": [{"model": m, "params": p, "mse": e} for m, p, e in PAPER_TABLE],
                     "label_mapping": [m.as_dict() for m in mapping],
                     "mapper_in_use": res["mapper_in_use"],
+                    "knn_k": res["knn_k"],
+                    "test_labels": res["test_labels"],
                 }
             )
         )
@@ -283,7 +328,10 @@ def eval_(
     for m, p, e in PAPER_TABLE:
         t.add_row(m, p, "", f"{e:.3f}", "", "")
     _out.print(t)
-    lt = Table(title="Room-label mapping on held-out labels x held-out objects")
+    lt = Table(
+        title=f"Room-label mapping on {res['test_labels']} test labels x held-out objects"
+        " (mapper chosen on the validation labels)"
+    )
     for c in ("mapper", "top-1 accuracy", "MSE mapping only", "MSE end to end", "in use"):
         lt.add_column(c)
     for m in mapping:

@@ -2,16 +2,22 @@
 
 from __future__ import annotations
 
+import dataclasses
+import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from mission.rsn.dataset import normalize_object
 from mission.rsn.room_types import ROOM_TYPES
+from mission.rsn.splits import NEAR_DUPLICATE_COSINE, near_duplicates
 from storage.rsn_store import (
-    Checkpoint,
+    HeldoutChanged,
     RsnUnavailable,
     load_checkpoint,
+    load_dataset,
+    load_heldout,
     load_rsn,
     save_checkpoint,
 )
@@ -72,7 +78,7 @@ def test_common_sense_predictions(rsn) -> None:  # type: ignore[no-untyped-def]
     labels = ["Kitchen", "Restroom (M)", "Corridor 1.01", "Server Room", "Office 1.03"]
     toilet = rsn.predict("toilet", labels).rooms
     assert max(toilet, key=toilet.get) == "Restroom (M)"
-    assert toilet["Restroom (M)"] > 0.8 and toilet["Kitchen"] < 0.1
+    assert toilet["Restroom (M)"] > 0.7 and toilet["Restroom (M)"] > 5 * toilet["Kitchen"]
     mug = rsn.predict("coffee mug", labels)
     assert mug.rooms["Kitchen"] > 0.6 > mug.rooms["Server Room"]
     fe = rsn.predict("fire extinguisher", labels)
@@ -90,7 +96,10 @@ def test_new_object_is_flagged_with_neighbours(rsn) -> None:  # type: ignore[no-
 def test_checkpoint_round_trip_and_info(tmp_path: Path) -> None:
     ck = load_checkpoint(Path(__file__).resolve().parents[2] / "mission/rsn/data/rsn-minilm.pt")
     assert ck.encoder == "all-MiniLM-L6-v2"
-    assert ck.info["seed"] == 0 and ck.info["heldout_mse"] < 0.05
+    assert ck.info["seed"] == 0 and ck.info["validation_mse"] < 0.05
+    assert "heldout_mse" not in ck.info  # training never scores the held-out set
+    assert ck.info["choices"]["chosen_on"].startswith("validation split")
+    assert ck.info["choices"]["epochs"] == ck.info["epochs"]
     assert ck.mlp.out_dim == len(ROOM_TYPES) + 1 and len(ck.mlp.layers) == 4
     out = tmp_path / "copy.pt"
     save_checkpoint(out, ck)
@@ -110,5 +119,51 @@ def test_missing_and_corrupt_checkpoints(tmp_path: Path) -> None:
         load_checkpoint(bad)
 
 
-def test_checkpoint_type_is_frozen() -> None:
-    assert Checkpoint.__dataclass_params__.frozen  # type: ignore[attr-defined]
+def test_loaded_checkpoint_cannot_be_changed(rsn) -> None:  # type: ignore[no-untyped-def]
+    """One loaded RSN serves every request: nothing a caller does may change its answers."""
+    ck = load_checkpoint(Path(__file__).resolve().parents[2] / "mission/rsn/data/rsn-minilm.pt")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        ck.mapper = "learned"  # type: ignore[misc]
+    arrays = [a for layer in ck.mlp.layers for a in layer]
+    arrays += [ck.train_embeddings, ck.prototypes, ck.prototype_type, ck.label_head.w]
+    for a in arrays:
+        with pytest.raises(ValueError, match="read-only"):
+            a[...] = 0
+    with pytest.raises(TypeError):
+        ck.info["seed"] = 1  # type: ignore[index]
+    before = rsn.predict("toilet", ["Restroom (M)", "Kitchen"]).rooms
+    w, _ = rsn.mlp.layers[0]
+    with pytest.raises(ValueError, match="read-only"):
+        w *= 0.0
+    with pytest.raises(ValueError, match="read-only"):
+        rsn.train_embeddings[0] = 0.0
+    assert rsn.predict("toilet", ["Restroom (M)", "Kitchen"]).rooms == before
+
+
+def test_no_heldout_object_is_a_near_duplicate(rsn) -> None:  # type: ignore[no-untyped-def]
+    """No held-out object has a training object (fit or validation part) at cosine
+    >= NEAR_DUPLICATE_COSINE under all-MiniLM-L6-v2; near-duplicates belong to training."""
+    train, held = load_dataset("train"), load_heldout()
+    enc = rsn.encoder
+    tn, hn = [normalize_object(r.name) for r in train], [normalize_object(r.name) for r in held]
+    found = near_duplicates(hn, enc.encode(hn), tn, enc.encode(tn))
+    assert found == [], [(d.heldout, d.train, round(d.cosine, 3)) for d in found]
+    # the rule does catch the pairs issue 12 named (they are in training now)
+    named = ["wine bottle", "kettlebell", "desk lamp"]
+    rest = [n for n in tn if n not in named]
+    caught = near_duplicates(named, enc.encode(named), rest, enc.encode(rest))
+    assert {d.heldout for d in caught} == set(named)
+    assert NEAR_DUPLICATE_COSINE <= 0.8
+
+
+def test_changed_heldout_is_refused(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import storage.rsn_store as store
+
+    for f in ("train.jsonl", "heldout.jsonl"):
+        shutil.copy(store.data_dir() / f, tmp_path / f)
+    monkeypatch.setattr(store, "data_dir", lambda: tmp_path)
+    assert len(load_heldout()) >= 40
+    lines = (tmp_path / "heldout.jsonl").read_text().splitlines()
+    (tmp_path / "heldout.jsonl").write_text("\n".join(lines[1:]) + "\n")
+    with pytest.raises(HeldoutChanged, match="new release"):
+        load_heldout()

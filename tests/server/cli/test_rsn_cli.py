@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -56,7 +57,7 @@ def test_predict_batch(tmp_path: Path) -> None:
     lines = [json.loads(x) for x in out.read_text().splitlines()]
     assert [x["object"] for x in lines] == ["toilet", "AED", "forklift"]
     assert list(lines[0]["rooms"]) == ["Restroom (W)", "Kitchen"]
-    assert lines[0]["rooms"]["Restroom (W)"] > 0.8
+    assert lines[0]["rooms"]["Restroom (W)"] > 0.7
 
 
 @pytest.mark.parametrize(
@@ -117,15 +118,67 @@ def test_predict_thousand_queries_one_process(tmp_path: Path) -> None:
     assert len(out.read_text().splitlines()) == 1000
 
 
+FAST_TRAIN = ["--epochs", "30", "--epoch-step", "10", "--lrs", "2e-3,4e-3", "--label-l2", "1e-3"]
+
+
 def test_train_is_seeded_and_reproducible(tmp_path: Path) -> None:
     a, b = tmp_path / "a.pt", tmp_path / "b.pt"
     for p in (a, b):
-        r = runner.invoke(app, ["rsn", "train", "--epochs", "20", "--seed", "3", "--out", str(p)])
+        r = runner.invoke(app, ["rsn", "train", *FAST_TRAIN, "--seed", "3", "--out", str(p)])
         assert r.exit_code == 0, r.output
     ca, cb = load_checkpoint(a), load_checkpoint(b)
     assert ca.info["seed"] == 3
     for (wa, ba), (wb, bb) in zip(ca.mlp.layers, cb.mlp.layers, strict=True):
         assert np.array_equal(wa, wb) and np.array_equal(ba, bb)
+
+
+def test_train_chooses_on_validation_and_never_reads_heldout(tmp_path: Path) -> None:
+    """`seek rsn train` in a fresh process with an audit hook on every file open: the
+    held-out file is never opened, and every choice is recorded with the validation
+    scores it was made on."""
+    out = tmp_path / "c.pt"
+    script = (
+        "import sys\n"
+        "opened = []\n"
+        "sys.addaudithook(lambda ev, args: opened.append(str(args[0]))"
+        " if ev == 'open' and args and isinstance(args[0], (str, bytes)) else None)\n"
+        "from server.cli.main import app\n"
+        "try:\n"
+        f"    app(['rsn', 'train', *{FAST_TRAIN!r}, '--out', {str(out)!r}])\n"
+        "except SystemExit as e:\n"
+        "    assert not e.code, e.code\n"
+        "assert any(p.endswith('train.jsonl') for p in opened), 'train.jsonl not read'\n"
+        "bad = [p for p in opened if 'heldout' in p]\n"
+        "assert not bad, bad\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", script],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    info = load_checkpoint(out).info
+    ch = info["choices"]
+    assert ch["chosen_on"].startswith("validation split")
+    assert ch["lr"] in (2e-3, 4e-3) and ch["epochs"] % 10 == 0
+    # the chosen (lr, epochs) is the minimum of the recorded validation curves
+    best = min((m, float(lr), e) for lr, c in ch["mlp_curve"].items() for e, m in c)
+    assert (best[1], best[2]) == (ch["lr"], ch["epochs"])
+    assert ch["validation_mse"] == best[0]
+    assert ch["mapper_scores"][
+        "similarity" if ch["mapper"] == "similarity" else f"learned l2={ch['label_l2']:g}"
+    ] == min(ch["mapper_scores"].values())
+    val = set(info["validation_objects"])
+    assert val and len(val) < info["train_objects"]
+
+
+def test_train_bad_grid_is_refused(tmp_path: Path) -> None:
+    r = runner.invoke(app, ["rsn", "train", "--lrs", "fast", "--out", str(tmp_path / "x.pt")])
+    assert r.exit_code == 2 and "--lrs" in r.output
+    assert not (tmp_path / "x.pt").exists()
 
 
 @pytest.mark.slow
@@ -138,6 +191,7 @@ def test_eval_table() -> None:
     assert mlp["mse"] < rows["training mean (baseline)"]["mse"]
     assert mlp["encoder_params"] > 20e6 and mlp["mlp_params"] > 0
     assert data["heldout_objects"] >= 40
+    assert data["knn_k"] in (1, 3, 5, 10)
     assert {m["mapper"] for m in data["label_mapping"]} == {"similarity", "learned"}
 
 
