@@ -442,7 +442,9 @@ def readme_block(report: dict[str, Any]) -> str:
         *summary_sentences(report),
         "",
         "The full tables, the development-set runs the choices were made on, and the paper's "
-        "numbers beside ours are in [docs/RESULTS.md](docs/RESULTS.md).",
+        "numbers beside ours are in [docs/RESULTS.md](docs/RESULTS.md). The whole run "
+        f"(`seek bench paper`) took {report['timings_s'].get('total', 0):.0f} s on this "
+        "machine (2 cores, shared).",
         README_END,
     ]
     return "\n".join(lines)

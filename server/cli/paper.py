@@ -28,6 +28,12 @@ def bench_paper(
     seeds: str = typer.Option(
         "0,1,2", "--seeds", help="Evaluation seeds of Table I (at least three for a report)."
     ),
+    from_report: Path | None = typer.Option(
+        None,
+        "--from-report",
+        help="Do not run anything: regenerate --results / --readme from this paper.json "
+        "(its figures are looked for beside it).",
+    ),
     episodes: int | None = typer.Option(
         None, "--episodes", min=1, help="Episodes per method per building set (default 50)."
     ),
@@ -42,9 +48,21 @@ def bench_paper(
     LLM planner runs only when SEEK_LLM_URL names an endpoint (else its row says "not run").
     """
     from server.bench.paper import PARTS, PaperParams, run_paper
-    from server.bench.results_page import publish
 
     err = Console(stderr=True, soft_wrap=True)
+    if from_report is not None:
+        import json
+
+        if not from_report.is_file():
+            err.print(f"error: --from-report {from_report}: no such file")
+            raise typer.Exit(2)
+        try:
+            report = json.loads(from_report.read_text())
+        except json.JSONDecodeError as exc:
+            err.print(f"error: --from-report {from_report}: not JSON ({exc.msg})")
+            raise typer.Exit(2) from None
+        _publish(report, from_report.parent, results, readme, err)
+        return
     chosen = tuple(x.strip() for x in parts.split(",") if x.strip())
     bad = [x for x in chosen if x not in PARTS]
     if bad or not chosen:
@@ -75,6 +93,17 @@ def bench_paper(
     with err.status("seek bench paper") as status:
         report = run_paper(p, out, progress=lambda msg: (status.update(msg), err.print(msg)))
     err.print(f"wrote {out / 'paper.json'} ({report['timings_s']['total']} s)")
+    _publish(report, out, results, readme, err)
+
+
+def _publish(
+    report: dict, out: Path, results: Path | None, readme: Path | None, err: Console
+) -> None:
+    from server.bench.results_page import publish
+
+    if readme is not None and not readme.is_file():
+        err.print(f"error: --readme {readme}: no such file")
+        raise typer.Exit(2)
     if results is not None:
         for path in publish(report, out, results):
             err.print(f"wrote {path}")

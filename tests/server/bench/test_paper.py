@@ -44,11 +44,18 @@ def test_quick_paper_run_writes_every_part_and_the_results_page(tmp_path: Path) 
     for fig in ("fig9_placement_spl.png", "fig10_least_expected.png", "memory.png"):
         assert (results.parent / "results" / fig).stat().st_size > 1000
     # the README block is generated from the same report
-    from server.bench.results_page import summary_sentences, update_readme
+    from server.bench.results_page import summary_sentences
 
     readme = tmp_path / "README.md"
     readme.write_text("# x\n<!-- results:begin -->\nstale\n<!-- results:end -->\ntail\n")
-    update_readme(report, readme)
+    again = tmp_path / "again.md"
+    res = CliRunner().invoke(
+        app,
+        ["bench", "paper", "--out", str(out), "--from-report", str(out / "paper.json"),
+         "--readme", str(readme), "--results", str(again)],
+    )  # fmt: skip
+    assert res.exit_code == 0, res.output
+    assert again.read_text() == page  # regenerated from paper.json alone: the same page
     text = readme.read_text()
     assert "stale" not in text and text.endswith("tail\n")
     for sentence in summary_sentences(report):
