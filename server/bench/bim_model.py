@@ -67,7 +67,14 @@ _IFC2X3_CLASS = {
 
 @dataclass(frozen=True)
 class BimWriteParams:
-    """How to write the model (see the module docstring)."""
+    """How to write the model (see the module docstring).
+
+    space_body: spaces as extruded profiles, or as faceted boundary representations (as
+        some exporters write them).
+    walls: doors sit in `IfcOpeningElement`s that void an `IfcWall` and that the door
+        fills, space boundaries name the opening (not the door), and openings are unfilled
+        wall openings (not virtual elements), as ArchiCAD-style exports do.
+    """
 
     schema: Literal["IFC4", "IFC2X3"] = "IFC4"
     unit: Unit = "metre"
@@ -77,6 +84,8 @@ class BimWriteParams:
     rotation_deg: float = 0.0
     building_type: str | None = None
     objects: bool = True
+    space_body: Literal["extrusion", "brep"] = "extrusion"
+    walls: bool = False
 
 
 class _Writer:
@@ -147,6 +156,22 @@ class _Writer:
             float(depth),
         )
         rep = f.createIfcShapeRepresentation(self.body, "Body", "SweptSolid", [solid])
+        return f.createIfcProductDefinitionShape(None, None, [rep])
+
+    def brep(self, pts: list[tuple[float, float]], depth: float) -> Any:
+        """A prism as an `IfcFacetedBrep`: bottom, top and one quad per side."""
+        f = self.f
+        lo = [f.createIfcCartesianPoint((float(x), float(y), 0.0)) for x, y in pts]
+        hi = [f.createIfcCartesianPoint((float(x), float(y), float(depth))) for x, y in pts]
+        n = len(pts)
+
+        def face(loop: list[Any]) -> Any:
+            return f.createIfcFace([f.createIfcFaceOuterBound(f.createIfcPolyLoop(loop), True)])
+
+        faces = [face(list(reversed(lo))), face(hi)]
+        faces += [face([lo[i], lo[(i + 1) % n], hi[(i + 1) % n], hi[i]]) for i in range(n)]
+        solid = f.createIfcFacetedBrep(f.createIfcClosedShell(faces))
+        rep = f.createIfcShapeRepresentation(self.body, "Body", "Brep", [solid])
         return f.createIfcProductDefinitionShape(None, None, [rep])
 
     def aggregate(self, parent: Any, children: list[Any]) -> None:
@@ -232,9 +257,13 @@ def write_bim_model(site: Site, params: BimWriteParams = BimWriteParams()) -> An
         number, long_name = _split_label(r.label)
         sp = w.entity("IfcSpace", Name=number, LongName=long_name)
         sp.ObjectPlacement = w.placement(storeys[fid].ObjectPlacement, (0.0, 0.0, 0.0))
-        sp.Representation = w.extrusion(
-            [local(x, y) for x, y in shrunk.exterior.coords[:-1]], heights[fid] * k
-        )
+        ring = [local(x, y) for x, y in shrunk.exterior.coords[:-1]]
+        if params.space_body == "brep":
+            if Polygon(ring).exterior.is_ccw is False:
+                ring.reverse()
+            sp.Representation = w.brep(ring, heights[fid] * k)
+        else:
+            sp.Representation = w.extrusion(ring, heights[fid] * k)
         spaces[r.id] = sp
         per_storey[fid].append(sp)
     for fid, sps in per_storey.items():
@@ -279,18 +308,36 @@ def write_bim_model(site: Site, params: BimWriteParams = BimWriteParams()) -> An
         ang = math.atan2(p1.y - p0.y, p1.x - p0.x) - theta
         width = c.width or 0.9
         lx, ly = local(*pos)
-        el_cls = "IfcDoor" if c.kind != "opening" else "IfcVirtualElement"
+        if c.kind != "opening":
+            el_cls = "IfcDoor"
+        else:
+            el_cls = "IfcOpeningElement" if params.walls else "IfcVirtualElement"
         el = w.entity(el_cls, Name="Door" if el_cls == "IfcDoor" else "Opening")
         el.ObjectPlacement = w.placement(storeys[fa].ObjectPlacement, (lx, ly, 0.0), ang)
+        hw, ht = width / 2 * k, max(params.wall, 0.1) / 2 * k
+        if el_cls != "IfcVirtualElement":
+            el.Representation = w.extrusion([(-hw, -ht), (hw, -ht), (hw, ht), (-hw, ht)], 2.1 * k)
+        named = el
+        if params.walls:
+            # a wall piece around the passage, voided by an opening the door (if any) fills
+            wall = w.entity("IfcWall", Name="Wall")
+            wall.ObjectPlacement = w.placement(storeys[fa].ObjectPlacement, (lx, ly, 0.0), ang)
+            contained[fa].append(wall)
+            opening = el if el_cls == "IfcOpeningElement" else w.entity("IfcOpeningElement")
+            if opening is not el:
+                opening.ObjectPlacement = w.placement(wall.ObjectPlacement, (0.0, 0.0, 0.0))
+            w.f.createIfcRelVoidsElement(w.guid(), None, None, None, wall, opening)
+            if el_cls == "IfcDoor":
+                w.f.createIfcRelFillsElement(w.guid(), None, None, None, opening, el)
+            named = opening
         if el_cls == "IfcDoor":
             el.OverallWidth = width * k
             el.OverallHeight = 2.1 * k
-            hw, ht = width / 2 * k, max(params.wall, 0.1) / 2 * k
-            el.Representation = w.extrusion([(-hw, -ht), (hw, -ht), (hw, ht), (-hw, ht)], 2.1 * k)
-        contained[fa].append(el)
+        if el_cls != "IfcOpeningElement":
+            contained[fa].append(el)
         if params.boundaries:
             for rid in (a, b):
-                w.boundary(spaces[rid], el, virtual=el_cls == "IfcVirtualElement")
+                w.boundary(spaces[rid], named, virtual=el_cls == "IfcVirtualElement")
     if params.objects:
         for o in site.objects:
             room = site.room(o.room)

@@ -67,16 +67,27 @@ CASES = [
     BimWriteParams(schema="IFC4", unit="metre", boundaries=False, rotation_deg=-90),
     BimWriteParams(schema="IFC2X3", unit="foot", rotation_deg=12.5, offset=(3.0, 4.0, 0)),
     BimWriteParams(schema="IFC2X3", unit="millimetre", boundaries=False),
+    BimWriteParams(schema="IFC4", unit="millimetre", walls=True, space_body="brep"),
+    BimWriteParams(schema="IFC2X3", unit="foot", walls=True, boundaries=False, rotation_deg=45),
 ]
 
 
 @pytest.mark.parametrize(
-    "params", CASES, ids=lambda p: f"{p.schema}-{p.unit}-{'bnd' if p.boundaries else 'pos'}"
+    "params",
+    CASES,
+    ids=lambda p: (
+        f"{p.schema}-{p.unit}-{'bnd' if p.boundaries else 'pos'}"
+        + ("-walls" if p.walls else "")
+        + ("-brep" if p.space_body == "brep" else "")
+    ),
 )
 def test_generated_building_round_trips(params: BimWriteParams, tmp_path: Path) -> None:
     truth = generate_site(GeneratorParams(kind="office", n_rooms=24, floors=2, seed=5))
     model = _reopen(write_bim_model(truth, params), tmp_path)
-    res = site_from_ifc(model, "gen", IfcImportParams(building_type="office"))
+    # with boundaries, a door reach below the half wall (0.1 m) proves the doors are found
+    # through IfcRelSpaceBoundary (and the openings they fill), not by their position
+    reach = 0.05 if params.boundaries else IfcImportParams().door_reach
+    res = site_from_ifc(model, "gen", IfcImportParams(building_type="office", door_reach=reach))
     got = res.site
     assert res.schema == params.schema
     assert res.storeys == 2 and res.spaces == len(truth.rooms)
