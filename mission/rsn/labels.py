@@ -22,11 +22,13 @@ from __future__ import annotations
 import difflib
 import functools
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal, Protocol
 
 import numpy as np
 
+from mission.rsn.encoder import TextEncoder
 from mission.rsn.room_types import N_ROOM_TYPES, ROOM_TYPE_INDEX, ROOM_TYPE_SYNONYMS, ROOM_TYPES
 
 MapperName = Literal["similarity", "learned"]
@@ -266,3 +268,319 @@ VALIDATION_LABELS: tuple[tuple[str, tuple[str, ...]], ...] = tuple(
 TEST_LABELS: tuple[tuple[str, tuple[str, ...]], ...] = tuple(
     x for x in EVAL_LABELS if not _label_part(x[0])
 )
+
+
+# ---- Plan labels onto the extended room types (issue 13 point 3, issue 18 point 2) --------
+# `canonical_label` reads a plan's own words: IFC escapes decoded, accents folded, room
+# numbers and codes dropped, German/French/Spanish/Dutch room words translated and plan
+# abbreviations expanded ("CONF RM 2.14" -> "conference room", "K\X2\00FC\X0\che" ->
+# "kitchen"). `PlanLabelMapper` then scores each of the 51 `EXTENDED_ROOM_TYPES`: the
+# label's best cosine similarity to the type's prototype phrases, plus `phrase_bonus` times
+# the share of the label's words that a prototype phrase of the type covers (1 for an exact
+# prototype), so "small meeting room north" goes to conference room. Which variant ships
+# (with or without canonicalisation, which bonus) is chosen on the validation labels only
+# (`choose_plan_mapper`); `label_accuracy` reports top-1 / top-3 on any label set.
+
+_APOSTROPHES = str.maketrans({"\u2019": "'", "\u2018": "'", "`": "'", "\u00b4": "'"})
+_SEPARATORS = re.compile(r"[_\-/\\,;:()\[\]{}#+&|*\"<>=~]+")
+_CODE = re.compile(r"^(?:[a-z]{0,3}\d[\w.']*|\d+[a-z]{0,2}|[ivx]+|[a-z])$")
+_KEEP_SHORT = frozenset({"wc", "rr", "or", "lr", "dr", "br", "fr", "ba", "el", "cl", "it", "tv"})
+
+
+def _fold(text: str) -> str:
+    import unicodedata
+
+    decomposed = unicodedata.normalize("NFKD", text.casefold())
+    return "".join(ch for ch in decomposed if not unicodedata.combining(ch))
+
+
+def _phrase_table() -> tuple[tuple[str, str], ...]:
+    from mission.rsn.room_types import FOREIGN_ROOM_WORDS
+
+    multi = [(k, v) for k, v in FOREIGN_ROOM_WORDS.items() if " " in k]
+    return tuple(sorted(multi, key=lambda kv: -len(kv[0])))
+
+
+_FOREIGN_PHRASES = _phrase_table()
+
+
+def _extended_vocabulary() -> frozenset[str]:
+    from mission.rsn.room_types import (
+        EXTENDED_ROOM_TYPE_SYNONYMS,
+        FOREIGN_ROOM_WORDS,
+        PLAN_ABBREVIATIONS,
+    )
+
+    words = {w for syn in EXTENDED_ROOM_TYPE_SYNONYMS.values() for p in syn for w in p.split()}
+    words |= {w for v in PLAN_ABBREVIATIONS.values() for w in v.split()}
+    words |= {w for v in FOREIGN_ROOM_WORDS.values() for w in v.split()}
+    words |= {w for k in FOREIGN_ROOM_WORDS for w in k.split()}
+    return frozenset(w.replace("'", "") for w in words)
+
+
+_EXT_VOCAB = _extended_vocabulary()
+
+
+def _correct_extended(word: str) -> str:
+    if len(word) < 5 or word in _EXT_VOCAB:
+        return word
+    match = difflib.get_close_matches(word, _EXT_VOCAB, n=1, cutoff=0.84)
+    return match[0] if match else word
+
+
+@functools.lru_cache(maxsize=8192)
+def canonical_label(label: str) -> str:
+    """A plan's room label as plain English plan words (see the section comment).
+
+    Returns "room" when nothing is left (a label that is only a number or a code).
+    """
+    from mission.ifc_text import decode_ifc_text
+    from mission.rsn.room_types import FOREIGN_ROOM_WORDS, PLAN_ABBREVIATIONS
+
+    text = _fold(decode_ifc_text(label)).translate(_APOSTROPHES)
+    text = _SEPARATORS.sub(" ", text)
+    tokens = [w.replace(".", "") if not any(ch.isdigit() for ch in w) else w for w in text.split()]
+    # phrases first: "salle a manger" holds a one-letter word that is not a wing mark
+    joined = " " + " ".join(w.strip(".'") for w in tokens) + " "
+    for phrase, english in _FOREIGN_PHRASES:
+        joined = joined.replace(f" {phrase} ", f" {english} ")
+    kept = [
+        w
+        for w in joined.split()
+        if not (_CODE.match(w) and w not in _KEEP_SHORT and w not in PLAN_ABBREVIATIONS)
+    ]
+    words: list[str] = []
+    for w in kept:
+        if w in PLAN_ABBREVIATIONS:
+            words.extend(PLAN_ABBREVIATIONS[w].split())
+        elif w in FOREIGN_ROOM_WORDS:
+            words.extend(FOREIGN_ROOM_WORDS[w].split())
+        else:
+            words.append(_correct_extended(w.replace("'", "")) if "'" not in w else w)
+    # a translated or corrected word may itself be a plan word ("buro" -> "office")
+    out = [
+        FOREIGN_ROOM_WORDS.get(w, w) if " " not in FOREIGN_ROOM_WORDS.get(w, w) else w
+        for w in words
+    ]
+    return " ".join(out) if out else "room"
+
+
+def extended_prototypes() -> tuple[list[str], np.ndarray]:
+    """The extended prototype phrases (canonicalised) and the index of each one's type."""
+    from mission.rsn.room_types import EXTENDED_ROOM_TYPE_INDEX, EXTENDED_ROOM_TYPE_SYNONYMS
+
+    phrases: list[str] = []
+    idx: list[int] = []
+    for t, syn in EXTENDED_ROOM_TYPE_SYNONYMS.items():
+        for s in syn:
+            phrases.append(canonical_label(s))
+            idx.append(EXTENDED_ROOM_TYPE_INDEX[t])
+    return phrases, np.asarray(idx, dtype=np.int64)
+
+
+@dataclass(frozen=True)
+class PlanLabelMapper:
+    """Plan label -> scores and weights over `EXTENDED_ROOM_TYPES` (see the section comment).
+
+    `canonicalize=False` is the plain variant (only `normalize_label`, no translation or
+    abbreviations), kept as the baseline of the validation comparison.
+    """
+
+    phrases: tuple[str, ...]
+    prototypes: np.ndarray  # (m, dim) embeddings of `phrases`, normalised
+    prototype_type: np.ndarray  # (m,)
+    canonicalize: bool = True
+    phrase_bonus: float = 0.5
+    temperature: float = 0.05
+    top_k: int = 3
+
+    @property
+    def name(self) -> str:
+        form = "canonical" if self.canonicalize else "plain"
+        return f"plan-{form}-bonus{self.phrase_bonus:g}"
+
+    def prepare(self, labels: Sequence[str]) -> list[str]:
+        return [canonical_label(x) if self.canonicalize else normalize_label(x) for x in labels]
+
+    def scores(self, labels: Sequence[str], encoder: TextEncoder) -> np.ndarray:
+        """(n, 51) scores, higher is more likely; argsort gives the ranking."""
+        from mission.rsn.room_types import N_EXTENDED_ROOM_TYPES
+
+        texts = self.prepare(labels)
+        emb = encoder.encode(texts) if texts else np.zeros((0, self.prototypes.shape[1]))
+        sims = emb @ self.prototypes.T
+        out = np.full((len(texts), N_EXTENDED_ROOM_TYPES), -1.0, dtype=np.float32)
+        for t in range(N_EXTENDED_ROOM_TYPES):
+            cols = self.prototype_type == t
+            if cols.any():
+                out[:, t] = sims[:, cols].max(axis=1)
+        if self.phrase_bonus:
+            for i, text in enumerate(texts):
+                words = text.split()
+                padded = f" {text} "
+                for phrase, t in zip(self.phrases, self.prototype_type, strict=True):
+                    if f" {phrase} " in padded:
+                        cover = len(phrase.split()) / max(len(words), 1)
+                        out[i, t] = max(out[i, t], float(sims[i].max()) + self.phrase_bonus * cover)
+        return out
+
+    def weights(self, labels: Sequence[str], encoder: TextEncoder) -> np.ndarray:
+        """(n, 51) type weights: softmax of the scores over the `top_k` best, rows sum to 1."""
+        return _top_k_softmax(self.scores(labels, encoder), self.temperature, self.top_k)
+
+    def matterport_weights(self, labels: Sequence[str], encoder: TextEncoder) -> np.ndarray:
+        """(n, 27) weights over the Matterport types, through `MATTERPORT_FALLBACK`, for a
+        model that predicts the 27 types only (the current checkpoint)."""
+        return extended_to_matterport(self.weights(labels, encoder))
+
+
+def extended_to_matterport(weights: np.ndarray) -> np.ndarray:
+    """(n, 51) extended-type weights -> (n, 27) Matterport-type weights (rows keep their sum)."""
+    from mission.rsn.room_types import EXTENDED_ROOM_TYPES, matterport_weights
+
+    proj = np.zeros((len(EXTENDED_ROOM_TYPES), N_ROOM_TYPES), dtype=np.float32)
+    for i, t in enumerate(EXTENDED_ROOM_TYPES):
+        for m, w in matterport_weights(t).items():
+            proj[i, ROOM_TYPE_INDEX[m]] += w
+    return np.asarray(weights, dtype=np.float32) @ proj
+
+
+def build_plan_mapper(
+    encoder: TextEncoder,
+    canonicalize: bool = True,
+    phrase_bonus: float = 0.5,
+    temperature: float = 0.05,
+) -> PlanLabelMapper:
+    """A `PlanLabelMapper` with the extended prototypes embedded by `encoder`."""
+    phrases, idx = extended_prototypes()
+    if not canonicalize:
+        from mission.rsn.room_types import EXTENDED_ROOM_TYPE_SYNONYMS
+
+        phrases = [normalize_label(s) for syn in EXTENDED_ROOM_TYPE_SYNONYMS.values() for s in syn]
+    return PlanLabelMapper(
+        phrases=tuple(phrases),
+        prototypes=encoder.encode(phrases),
+        prototype_type=idx,
+        canonicalize=canonicalize,
+        phrase_bonus=phrase_bonus,
+        temperature=temperature,
+    )
+
+
+@dataclass(frozen=True)
+class RoomLabel:
+    """One real-world room label with the type it is meant as."""
+
+    label: str
+    type: str
+    source: str
+
+
+class LabelSetError(ValueError):
+    """A room-label file that does not parse, naming the line."""
+
+
+def parse_room_labels(text: str, where: str = "labels") -> list[RoomLabel]:
+    """JSON lines `{"label", "type", "source"}`; the type must be an extended room type."""
+    import json
+
+    from mission.rsn.room_types import EXTENDED_ROOM_TYPE_INDEX
+
+    out: list[RoomLabel] = []
+    for n, line in enumerate(text.splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            d = json.loads(line)
+        except json.JSONDecodeError as e:
+            raise LabelSetError(f"{where}:{n}: not JSON ({e.msg})") from e
+        if not isinstance(d, dict) or set(d) != {"label", "type", "source"}:
+            raise LabelSetError(f"{where}:{n}: need exactly the keys label, type, source")
+        if not all(isinstance(d[k], str) and d[k].strip() for k in d):
+            raise LabelSetError(f"{where}:{n}: label, type and source must be non-empty text")
+        if d["type"] not in EXTENDED_ROOM_TYPE_INDEX:
+            raise LabelSetError(f"{where}:{n}: unknown room type {d['type']!r}")
+        out.append(RoomLabel(d["label"], d["type"], d["source"]))
+    return out
+
+
+@dataclass(frozen=True)
+class LabelAccuracy:
+    """Top-1 / top-3 accuracy of a mapper on a label set, with the misses (label, got, want)."""
+
+    mapper: str
+    n: int
+    top1: float
+    top3: float
+    misses: tuple[tuple[str, str, str], ...]
+
+
+def label_accuracy(
+    mapper: PlanLabelMapper, labels: Sequence[RoomLabel], encoder: TextEncoder
+) -> LabelAccuracy:
+    """Share of labels whose intended type is the mapper's first / among its first three."""
+    from mission.rsn.room_types import EXTENDED_ROOM_TYPE_INDEX, EXTENDED_ROOM_TYPES
+
+    if not labels:
+        raise ValueError("no labels to score")
+    scores = mapper.scores([x.label for x in labels], encoder)
+    order = np.argsort(-scores, axis=1, kind="stable")[:, :3]
+    gold = np.asarray([EXTENDED_ROOM_TYPE_INDEX[x.type] for x in labels])
+    hit1 = order[:, 0] == gold
+    hit3 = (order == gold[:, None]).any(axis=1)
+    misses = tuple(
+        (x.label, EXTENDED_ROOM_TYPES[int(o[0])], x.type)
+        for x, o, h in zip(labels, order, hit1, strict=True)
+        if not h
+    )
+    return LabelAccuracy(mapper.name, len(labels), float(hit1.mean()), float(hit3.mean()), misses)
+
+
+# The variants compared on the validation labels (nothing else is tried).
+PLAN_MAPPER_GRID: tuple[tuple[bool, float], ...] = (
+    (False, 0.0),
+    (True, 0.0),
+    (True, 0.25),
+    (True, 0.5),
+    (True, 1.0),
+)
+
+
+def choose_plan_mapper(
+    validation: Sequence[RoomLabel], encoder: TextEncoder
+) -> tuple[PlanLabelMapper, list[LabelAccuracy]]:
+    """The grid variant with the best validation top-1 (ties: top-3, then the earlier, simpler
+    one), and every variant's validation accuracy."""
+    results: list[tuple[PlanLabelMapper, LabelAccuracy]] = []
+    for canon, bonus in PLAN_MAPPER_GRID:
+        m = build_plan_mapper(encoder, canonicalize=canon, phrase_bonus=bonus)
+        results.append((m, label_accuracy(m, validation, encoder)))
+    best = max(range(len(results)), key=lambda i: (results[i][1].top1, results[i][1].top3, -i))
+    return results[best][0], [r for _, r in results]
+
+
+@dataclass(frozen=True)
+class RoomLabelReport:
+    """The room-label table of `seek rsn eval`: every variant on validation, the chosen one
+    on validation and test."""
+
+    chosen: str
+    validation: tuple[LabelAccuracy, ...]
+    test: LabelAccuracy
+
+    def rows(self) -> list[dict[str, object]]:
+        out: list[dict[str, object]] = [
+            {"split": "validation", "mapper": a.mapper, "n": a.n, "top1": a.top1, "top3": a.top3}
+            for a in self.validation
+        ]
+        t = self.test
+        out.append({"split": "test", "mapper": t.mapper, "n": t.n, "top1": t.top1, "top3": t.top3})
+        return out
+
+
+def room_label_report(
+    encoder: TextEncoder, validation: Sequence[RoomLabel], test: Sequence[RoomLabel]
+) -> RoomLabelReport:
+    """Choose the plan mapper on `validation`, then score it once on `test`."""
+    mapper, val = choose_plan_mapper(validation, encoder)
+    return RoomLabelReport(mapper.name, tuple(val), label_accuracy(mapper, test, encoder))
