@@ -58,6 +58,16 @@ def test_export_has_hydras_layers_and_parents() -> None:
     places = g.get_layer(spark_dsg.DsgLayers.PLACES)
     assert places.num_edges() > places.num_nodes() / 2
     assert all(e.info.weighted and e.info.weight > 0 for e in places.edges)
+    # Spark-DSG's own tools read it: its networkx conversion sees every node and edge
+    from spark_dsg.networkx import graph_to_networkx
+
+    nx_graph = graph_to_networkx(g)
+    assert (
+        nx_graph.number_of_nodes()
+        == g.num_nodes()
+        == 1 + len(site.rooms) + len(site.objects) + places.num_nodes()
+    )
+    assert nx_graph.number_of_edges() == g.num_edges()
 
 
 def _hydra_like() -> object:
