@@ -52,7 +52,7 @@ Mapping:
   space on its storey that contains (or lies nearest, within `door_reach`) its centre.
 - text: ifcopenshell already decodes the STEP string encodings; `plan_text` decodes any
   `\\X2\\...\\X0\\`, `\\X\\hh` and `\\S\\c` sequences left in a string by exporters that
-  escape twice, and is the one place to swap for the RSN label mapper's decoder.
+  escape twice, with `mission.ifc_text.decode_ifc_text` (the RSN label mapper's decoder).
 
 A model without an `IfcSpace` (or none with a geometry) raises `IfcImportError` naming what
 is missing; nothing is half-imported: the result is a whole validated `Site` or an error.
@@ -71,6 +71,7 @@ import shapely
 from shapely.geometry import LineString, MultiPoint, Point, Polygon
 from shapely.ops import linemerge, nearest_points
 
+from mission.ifc_text import decode_ifc_text
 from mission.site import Site, SiteError, site_from_dict
 
 
@@ -123,25 +124,17 @@ class IfcImport:
 
 # -- text ----------------------------------------------------------------------------------
 
-_X2 = re.compile(r"\\X2\\((?:[0-9A-Fa-f]{4})+)\\X0\\")
-_X4 = re.compile(r"\\X4\\((?:[0-9A-Fa-f]{8})+)\\X0\\")
-_X1 = re.compile(r"\\X\\([0-9A-Fa-f]{2})")
-_S = re.compile(r"\\S\\(.)")
-
 
 def plan_text(text: str | None) -> str:
     """A plan string with any IFC (ISO 10303-21) character escapes decoded, trimmed.
 
     ifcopenshell decodes the file's encoding when it reads; escapes still present were
-    escaped twice by the exporter and are decoded here. Swap point for the RSN decoder.
+    escaped twice by the exporter and are decoded by the RSN data's decoder
+    (`mission.ifc_text.decode_ifc_text`), the one decoder of the project.
     """
     if not text:
         return ""
-    s = _X2.sub(lambda m: bytes.fromhex(m.group(1)).decode("utf-16-be", "replace"), text)
-    s = _X4.sub(lambda m: bytes.fromhex(m.group(1)).decode("utf-32-be", "replace"), s)
-    s = _X1.sub(lambda m: bytes([int(m.group(1), 16)]).decode("latin-1"), s)
-    s = _S.sub(lambda m: chr(ord(m.group(1)) + 128), s)
-    return " ".join(s.split())
+    return " ".join(decode_ifc_text(text).split())
 
 
 def room_label(name: str | None, long_name: str | None) -> str:

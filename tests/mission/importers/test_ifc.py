@@ -333,3 +333,16 @@ def test_object_classes() -> None:
     assert object_class("IfcFlowTerminal", "USERDEFINED") == "flow terminal"
     assert object_class("IfcSensor", "SMOKESENSOR") == "smoke detector"
     assert object_class("IfcElectricAppliance", "ROBOTARM") == "robotarm"
+
+
+def test_plan_words_reach_the_rsn_label_mapper(two_storey_site: Site, tmp_path: Path) -> None:
+    """German plan names, one escaped twice by its exporter, become the RSN's room words."""
+    from mission.rsn.labels import canonical_label
+
+    model = write_bim_model(two_storey_site)
+    kitchen = next(s for s in model.by_type("IfcSpace") if s.LongName == "Küche")
+    kitchen.LongName = "K\\X2\\00FC\\X0\\che"  # stored literally: the file has it escaped twice
+    site = site_from_ifc(_reopen(model, tmp_path), "zwei").site
+    labels = sorted(r.label for r in site.rooms)
+    assert labels == ["Büro 1.02", "Flur 0.01", "Flur 1.01", "Küche 0.02"]
+    assert sorted({canonical_label(x) for x in labels}) == ["hallway", "kitchen", "office"]
