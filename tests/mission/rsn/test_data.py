@@ -23,7 +23,7 @@ from mission.rsn.room_types import EXTENDED_ROOM_TYPES
 DATA = Path(__file__).resolve().parents[3] / "mission" / "rsn" / "data"
 SOURCES = sorted((DATA / "sources").glob("*.txt"))
 OBJECT_FILES = sorted((DATA / "objects").glob("*.jsonl"))
-MIN_OBJECTS = 900
+MIN_OBJECTS = 1000
 
 
 def _load() -> list[dict[str, Any]]:
