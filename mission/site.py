@@ -388,12 +388,14 @@ def check_site(site: Site) -> list[SiteIssue]:
         if a == b:
             err(where, "a connection must join two different rooms")
 
+    grown: dict[str, Polygon] = {}  # each room's footprint + 5 cm, built once per room
     for o in site.objects:
         if o.room not in room_ids:
             err(f"object {o.id!r}", f"unknown room {o.room!r}")
         elif o.room in footprints:
-            fp = footprints[o.room]
-            if not fp.buffer(0.05).contains(Point(o.position[0], o.position[1])):
+            if o.room not in grown:
+                grown[o.room] = footprints[o.room].buffer(0.05)
+            if not grown[o.room].contains(Point(o.position[0], o.position[1])):
                 warn(f"object {o.id!r}", f"position {o.position[:2]} lies outside room {o.room!r}")
 
     # Reachability: every room must be reachable from the first through connections.

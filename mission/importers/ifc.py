@@ -68,7 +68,7 @@ from typing import Any, Literal
 
 import numpy as np
 import shapely
-from shapely.geometry import LineString, MultiPoint, Point, Polygon
+from shapely.geometry import LineString, MultiPoint, Point, Polygon, box
 from shapely.ops import linemerge, nearest_points
 
 from mission.ifc_text import decode_ifc_text
@@ -280,14 +280,27 @@ def _outline(verts: np.ndarray, faces: np.ndarray) -> Polygon | None:
     tri = verts[faces][:, :, :2]  # (m, 3, 2)
     a = tri[:, 1] - tri[:, 0]
     b = tri[:, 2] - tri[:, 0]
-    area = np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]) / 2
-    tri = tri[area > 1e-8]
-    if len(tri) == 0:
-        return None
-    polys = shapely.polygons(np.concatenate([tri, tri[:, :1]], axis=1))
-    merged = shapely.union_all(polys, grid_size=1e-6)
-    # close the hair cracks float noise leaves between triangles of one face
-    merged = merged.buffer(1e-4, join_style="mitre").buffer(-1e-4, join_style="mitre")
+    signed = (a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]) / 2
+    # The upward-facing triangles of a closed solid (counter-clockwise seen from above)
+    # usually tile its footprint exactly once: a coverage, whose union is cheap. Where
+    # they overlap (an overhang) the general union is used.
+    up = tri[signed > 1e-8]
+    merged = None
+    if len(up):
+        polys = shapely.polygons(np.concatenate([up, up[:, :1]], axis=1))
+        cover = shapely.coverage_union_all(polys)
+        if cover.is_valid and abs(cover.area - float(signed[signed > 1e-8].sum())) < 1e-6 * max(
+            cover.area, 1.0
+        ):
+            merged = cover
+    if merged is None:
+        tri = tri[np.abs(signed) > 1e-8]
+        if len(tri) == 0:
+            return None
+        polys = shapely.polygons(np.concatenate([tri, tri[:, :1]], axis=1))
+        merged = shapely.union_all(polys, grid_size=1e-6)
+        # close the hair cracks float noise leaves between triangles of one face
+        merged = merged.buffer(1e-4, join_style="mitre").buffer(-1e-4, join_style="mitre")
     pieces = [merged] if isinstance(merged, Polygon) else list(getattr(merged, "geoms", []))
     pieces = [p for p in pieces if isinstance(p, Polygon) and p.area > 1e-6]
     if not pieces:
@@ -395,6 +408,36 @@ class _Space:
     zmax: float
 
 
+class _SpaceIndex:
+    """Spaces by plan position (an STRtree), so that models with thousands of objects and
+    doors do not test every one against every space."""
+
+    def __init__(self, spaces: Sequence[_Space]) -> None:
+        self.spaces = list(spaces)
+        self.tree = shapely.STRtree([sp.outline for sp in self.spaces])
+        self._margins: dict[int, tuple[Polygon, Polygon]] = {}
+
+    def near(self, p: Point, reach: float, floor: str | None) -> list[tuple[float, int, _Space]]:
+        """(distance, index, space) of the spaces within `reach` of `p`, nearest first."""
+        idx = self.tree.query(box(p.x - reach, p.y - reach, p.x + reach, p.y + reach))
+        out = []
+        for i in sorted(int(k) for k in idx):
+            sp = self.spaces[i]
+            if floor is None or sp.floor == floor:
+                d = sp.outline.distance(p)
+                if d <= reach:
+                    out.append((d, i, sp))
+        return sorted(out, key=lambda t: t[:2])
+
+    def margins(self, i: int) -> tuple[Polygon, Polygon]:
+        """The space's outline grown by 4 cm (on its wall) and shrunk by 5 cm (just inside)."""
+        if i not in self._margins:
+            o = self.spaces[i].outline
+            inner = o.buffer(-0.05)
+            self._margins[i] = (o.buffer(0.04), inner if isinstance(inner, Polygon) else o)
+        return self._margins[i]
+
+
 def _choose_ids(spaces: Sequence[Any], how: str) -> list[str]:
     names = [plan_text(s.Name) for s in spaces]
     distinct = all(names) and len(set(names)) == len(names)
@@ -489,8 +532,9 @@ def site_from_ifc(model: Any, name: str, params: IfcImportParams = IfcImportPara
 
     # -- spaces -> rooms
     with_geom = [s for s in spaces_in if s.id() in shapes and shapes[s.id()].outline is not None]
+    geom_ids = {s.id() for s in with_geom}
     for s in spaces_in:
-        if s not in with_geom:
+        if s.id() not in geom_ids:
             warnings.append(
                 f"space {s.GlobalId} ({room_label(s.Name, s.LongName)!r}) has no body geometry "
                 "with a plan outline; left out"
@@ -569,6 +613,8 @@ def site_from_ifc(model: Any, name: str, params: IfcImportParams = IfcImportPara
     conns: list[dict[str, Any]] = []
     joined: dict[str, set[str]] = {sp.id: set() for sp in spaces}
 
+    all_index = _SpaceIndex(spaces)
+
     def connect(a: _Space, b: _Space, conn: dict[str, Any]) -> None:
         conns.append({"rooms": [a.id, b.id], **conn})
         joined[a.id].add(b.id)
@@ -592,13 +638,7 @@ def site_from_ifc(model: Any, name: str, params: IfcImportParams = IfcImportPara
         else:
             st = storey_for(el, cz)
             pfid = floor_of_storey.get(st.id()) if st is not None else None
-            near = [
-                (sp.outline.distance(pt), k, sp)
-                for k, sp in enumerate(spaces)
-                if pfid is None or sp.floor == pfid
-            ]
-            near = sorted(t for t in near if t[0] <= params.door_reach)
-            pair = [t[2] for t in near[:2]]
+            pair = [t[2] for t in all_index.near(pt, params.door_reach, pfid)[:2]]
         if len(pair) < 2 or pair[0].id == pair[1].id:
             continue  # reaches one space: an exterior door
         conn: dict[str, Any] = {"position": [round(cx, 4), round(cy, 4)], "kind": kind}
@@ -743,7 +783,8 @@ def site_from_ifc(model: Any, name: str, params: IfcImportParams = IfcImportPara
                 obj_els.append(e)
     oshapes = _shapes(model, obj_els)
     objects: list[dict[str, Any]] = []
-    kept_by_elem = {sp.element.id(): sp for sp in kept}
+    kept_index = _SpaceIndex(kept)
+    kept_by_elem = {sp.element.id(): k for k, sp in enumerate(kept)}
     lost_objects = 0
     for e in obj_els:
         osh = oshapes.get(e.id())
@@ -756,27 +797,24 @@ def site_from_ifc(model: Any, name: str, params: IfcImportParams = IfcImportPara
                 continue
             pos, size = xyz, (0.3, 0.3, 0.3)
         container = ue.get_container(e)
-        room: _Space | None = None
+        p = Point(pos[0], pos[1])
+        ri: int | None = None
         if container is not None and container.id() in kept_by_elem:
-            room = kept_by_elem[container.id()]
+            ri = kept_by_elem[container.id()]
         else:
             st = storey_for(e, pos[2])
             ofid = floor_of_storey.get(st.id()) if st is not None else None
-            p = Point(pos[0], pos[1])
-            cands = [sp for sp in kept if ofid is None or sp.floor == ofid]
-            inside = [sp for sp in cands if sp.outline.covers(p)]
-            if inside:
-                room = inside[0]
-            elif cands:
-                nearest = min(cands, key=lambda sp: sp.outline.distance(p))
-                if nearest.outline.distance(p) <= params.door_reach:
-                    room = nearest
-        if room is None:
+            near = kept_index.near(p, params.door_reach, ofid)
+            inside = [t for t in near if t[0] == 0.0]  # covers: inside or on the outline
+            ri = (inside or near)[0][1] if near else None
+        if ri is None:
             lost_objects += 1
             continue
-        if not room.outline.buffer(0.04).covers(Point(pos[0], pos[1])):
+        room = kept[ri]
+        on_wall, just_inside = kept_index.margins(ri)
+        if not on_wall.covers(p):
             # an object on a wall or under a door swing: keep it, just inside its room
-            q, _ = nearest_points(room.outline.buffer(-0.05) or room.outline, Point(pos[:2]))
+            q, _ = nearest_points(just_inside, p)
             pos = (q.x, q.y, pos[2])
         typ = ue.get_type(e)
         objects.append(
