@@ -52,6 +52,12 @@ and value iteration propagates the moves:  J(i) = min( Search(i),  min_j c_ij + 
 with stay_j = 1 - q_m(j) ("stationary" reveals) or 1 ("first-entry", before the final
 backup). The paper-literal solve is `MdpParams(continuation="stationary",
 reveal_model="stationary")`.
+
+Cost. With stay factor 1 (the default) the sweeps have a closed form, J_i = min_j (travel_ij
++ Search(j)), because the travel table holds shortest paths (`_sweeps`); value iteration
+and its policy-iteration polish only run for the stationary reveals, where they act. The
+rollout ranks every room's search index once and scans each start room's ranking
+(`rollout_after_search`); it gives exactly the picks of the plain O(n^3) scan.
 """
 
 from __future__ import annotations
@@ -175,33 +181,7 @@ def value_iteration(
     stay_reveal = gamma * (1.0 - q_m)
     # "first-entry": iterate the MDP without entry reveals, then credit one (see docstring).
     stay = stay_reveal if params.reveal_model == "stationary" else np.full(n, gamma)
-    J = j_search.copy()
-    residual = math.inf
-    it = 0
-    for it in range(1, params.max_iterations + 1):  # noqa: B007
-        move_q = travel + (stay * J)[None, :]
-        J_new = np.minimum(j_search, move_q.min(axis=1))
-        residual = float(np.max(np.abs(J_new - J)))
-        J = J_new
-        if residual <= params.tolerance * max(1.0, float(np.max(J))):
-            break
-    # Polish with exact policy evaluation + improvement (policy iteration) when value
-    # iteration was slow (> polish_after sweeps): it crawls when cheap moves form loops with
-    # tiny goal probability, and a small residual then does not mean J is near the fixed
-    # point. Typical sites converge in well under a hundred sweeps and skip this.
-    for _ in range(params.max_policy_iterations if it >= params.polish_after else 0):
-        move_q = travel + (stay * J)[None, :]
-        best = move_q.argmin(axis=1)
-        use_search = j_search <= move_q[np.arange(n), best]
-        J_pi = _evaluate(j_search, travel, stay, best, use_search)
-        if J_pi is None:
-            break
-        J = np.minimum(J, J_pi) if np.all(J_pi >= 0) else J
-        move_q = travel + (stay * J)[None, :]
-        best2 = move_q.argmin(axis=1)
-        use2 = j_search <= move_q[np.arange(n), best2]
-        if np.array_equal(use2, use_search) and np.array_equal(best2[~use2], best[~use_search]):
-            break
+    J, it = _sweeps(j_search, travel, stay, params)
     move_q = travel + (stay * J)[None, :]
     residual = float(np.max(np.abs(np.minimum(j_search, move_q.min(axis=1)) - J)))
     if params.reveal_model == "first-entry" and params.move_reveals:
@@ -227,6 +207,50 @@ def value_iteration(
         solve_ms=(time.perf_counter() - t0) * 1000.0,
         q_values=q_values,
     )
+
+
+def _sweeps(
+    j_search: np.ndarray, travel: np.ndarray, stay: np.ndarray, params: MdpParams
+) -> tuple[np.ndarray, int]:
+    """Value iteration J <- min(j_search, min_j travel_ij + stay_j J_j) from J = j_search.
+
+    Stay factor 1 everywhere (the default: first-entry reveals, no discount): the fixed
+    point has the closed form J_i = min_j (travel'_ij + j_search_j) (travel' with a zero
+    diagonal), which is the first sweep, because the travel table holds shortest-path
+    lengths and so obeys the triangle inequality; the second sweep confirms it and stops
+    (on a hand-made table that breaks the inequality the sweeps go on, Bellman-Ford, at
+    most n of them). The policy-iteration polish is for the stationary reveals only: with
+    stay 1 the sweeps end exactly at the fixed point, which policy evaluation would only
+    return again. There (the paper's MDP) a slow solve (> polish_after sweeps: cheap moves
+    in loops with tiny goal probability, where a small residual does not mean J is near
+    the fixed point) is polished by exact policy evaluation and improvement.
+    """
+    n = j_search.shape[0]
+    J = j_search.copy()
+    it = 0
+    for it in range(1, params.max_iterations + 1):  # noqa: B007
+        move_q = travel + (stay * J)[None, :]
+        J_new = np.minimum(j_search, move_q.min(axis=1))
+        residual = float(np.max(np.abs(J_new - J)))
+        J = J_new
+        if residual <= params.tolerance * max(1.0, float(np.max(J))):
+            break
+    if it < params.polish_after or np.all(stay == 1.0):
+        return J, it
+    for _ in range(params.max_policy_iterations):
+        move_q = travel + (stay * J)[None, :]
+        best = move_q.argmin(axis=1)
+        use_search = j_search <= move_q[np.arange(n), best]
+        J_pi = _evaluate(j_search, travel, stay, best, use_search)
+        if J_pi is None:
+            break
+        J = np.minimum(J, J_pi) if np.all(J_pi >= 0) else J
+        move_q = travel + (stay * J)[None, :]
+        best2 = move_q.argmin(axis=1)
+        use2 = j_search <= move_q[np.arange(n), best2]
+        if np.array_equal(use2, use_search) and np.array_equal(best2[~use2], best[~use_search]):
+            break
+    return J, it
 
 
 def _evaluate(
@@ -259,7 +283,11 @@ def _evaluate(
 
 
 def rollout_after_search(
-    travel: np.ndarray, search: np.ndarray, q_s: np.ndarray, q_min: float = 0.0
+    travel: np.ndarray,
+    search: np.ndarray,
+    q_s: np.ndarray,
+    q_min: float = 0.0,
+    top_k: int = 24,
 ) -> np.ndarray:
     """For each room i: expected cost to find the target after a failed search of i.
 
@@ -269,27 +297,53 @@ def rollout_after_search(
     respects that a room holds the target only with probability p. Rooms whose success
     probability is at most `q_min` (the floor: nothing is expected there) are left out.
     Mass still unfound after every room is charged one more full coverage of the building.
-    Vectorised over all start rooms: O(n^3).
+
+    Vectorised over all start rooms. The index of going from room c to room j does not
+    depend on the start room, so every row of it is ranked once (ties by room order, as
+    argmax breaks them); each step then takes, for every start, the first of its current
+    room's `top_k` best rooms not done yet, and only a start whose `top_k` are all done
+    scans the whole row. Exactly the same picks as the plain scan (a test keeps the
+    plain version), in O(n^2 log n + n^2 top_k) instead of O(n^3).
     """
     n = search.shape[0]
     T = np.where(np.isfinite(travel), travel, np.nan)
     big = float(np.nanmax(T)) if n and np.isfinite(np.nanmax(T)) else 0.0
     T = np.nan_to_num(T, nan=10.0 * big + 1.0)
-    done = np.eye(n, dtype=bool) | (q_s <= q_min)[None, :]
+    eligible = q_s > q_min
+    step_all = T + search[None, :]  # cost of going from room c to room j and searching it
+    index = q_s[None, :] / np.maximum(step_all, 1e-9)
+    index[:, ~eligible] = -np.inf
+    k = max(1, min(top_k, n))
+    ranked = np.argsort(-index, axis=1, kind="stable")
+    done = np.eye(n, dtype=bool) | ~eligible[None, :]
+    remaining = int(eligible.sum()) - eligible.astype(np.int64)  # per start room
     cur = np.arange(n)
     alive = np.ones(n)  # probability mass not found yet, per start room
     cost = np.zeros(n)
     rows = np.arange(n)
     for _ in range(n - 1):
-        active = ~done.all(axis=1)
+        active = remaining > 0
         if not active.any():
             break
-        step = T[cur] + search[None, :]
-        index = np.where(done, -np.inf, q_s[None, :] / np.maximum(step, 1e-9))
-        j = index.argmax(axis=1)
-        cost += np.where(active, alive * step[rows, j], 0.0)
+        cand = ranked[cur, :k]
+        free = ~done[rows[:, None], cand]
+        j = cand[rows, free.argmax(axis=1)]
+        scan = active & ~free.any(axis=1)
+        lo = k
+        while scan.any() and lo < n:
+            # the next block of each such start's ranking
+            r = rows[scan]
+            width = min(n - lo, lo)  # blocks double: k, k, 2k, 4k, ...
+            cand = ranked[cur[r], lo : lo + width]
+            free = ~done[r[:, None], cand]
+            got = free.any(axis=1)
+            j[r[got]] = cand[np.flatnonzero(got), free[got].argmax(axis=1)]
+            scan[r[got]] = False
+            lo += width
+        cost += np.where(active, alive * step_all[cur, j], 0.0)
         alive = np.where(active, alive * (1.0 - q_s[j]), alive)
         done[rows[active], j[active]] = True
+        remaining -= active
         cur = np.where(active, j, cur)
     coverage = float(search.sum()) + big
     return np.asarray(cost + alive * coverage)
