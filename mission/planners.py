@@ -29,6 +29,7 @@ visited, the baselines search the rooms not yet searched, nearest first.
   (Chen et al. 2023, as the paper adapts it), dist_sem the cosine distance of text
   embeddings; the paper used BERT, we use the project's encoder (all-MiniLM-L6-v2).
 - `oracle`: knows the nearest instance and goes straight to it (the SPL = 1 reference).
+- `seek_bs`: plans the whole remaining search over the belief (`mission.belief_search`).
 
 `PLANNERS` is a plain dict from name to a factory taking a `PlannerContext`.
 
@@ -114,6 +115,10 @@ class PlannerContext:
     arrival: what a baseline does on reaching the room it chose: "reveal" (move in; under
         reveal-on-entry perception entering shows the whole room) or "search" (run the room's
         coverage tour, as SEEK's Search does; the default, since a real camera looks ahead).
+    should_stop: polled by planners with a long solve (`seek_bs`); True means the mission
+        was cancelled, and the planner returns its best action so far at once.
+    plan_deadline_ms: the anytime planners' (`seek_bs`) time budget per replan; None = the
+        planner's default.
     """
 
     seed: int = 0
@@ -122,6 +127,8 @@ class PlannerContext:
     mdp: MdpParams = field(default_factory=MdpParams)
     chat: Callable[[list[dict[str, str]]], str] | None = None
     arrival: Arrival = "search"
+    should_stop: Callable[[], bool] | None = None
+    plan_deadline_ms: float | None = None
 
 
 class PlannerUnavailable(RuntimeError):
@@ -375,11 +382,18 @@ def _make_llm(ctx: PlannerContext) -> Planner:
     return make_llm_planner(ctx.chat)
 
 
+def _make_seek_bs(ctx: PlannerContext) -> Planner:
+    from mission.belief_search import make_belief_search  # imports this module: load lazily
+
+    return make_belief_search(ctx)
+
+
 PLANNERS: dict[str, Callable[[PlannerContext], Planner]] = {
     "seek": _make_seek,
     "seek_paper": _make_seek_paper,
     "room_coverage": lambda ctx: RoomCoveragePlanner(ctx.arrival),
     "random": lambda ctx: RandomPlanner(ctx.seed, ctx.arrival),
+    "seek_bs": _make_seek_bs,
     "semantic_utility": _make_semantic_utility,
     "oracle": _make_oracle,
     "llm": _make_llm,

@@ -1,8 +1,8 @@
 """How planning cost grows with the building: `seek bench perf`.
 
-For generated offices of 10, 20, 50, 100, 200 and 500 rooms (`mission.generate`, several
-floors above 60 rooms), each step is timed over repeated runs on one core and reported as
-median and p95 in milliseconds:
+For generated offices of 10, 20, 50, 100, 200, 500 and 1,000 rooms (`mission.generate`,
+several floors above 60 rooms), each step is timed over repeated runs on one core and
+reported as median and p95 in milliseconds:
 
 - `dsg_build`: `SceneGraph.from_site` (location sampling, edges, connections);
 - `cost_table`: `SceneGraph.room_costs` (all-pairs anchor travel + coverage tours);
@@ -10,6 +10,13 @@ median and p95 in milliseconds:
 - `rsn_predict`: one RSN prediction of a new object over every room label (when the RSN
   loads here; the label mapping is warm, as it is cached per site in production);
 - `replan`: one receding-horizon step (`advance_state` + SEEK's `plan`);
+- `replan_seek`, `replan_seek_paper`, `replan_seek_bs`: one replan of that planner along a
+  mission: the planner is built once, then asked `mission_replans` times, each time from
+  the state its previous action led to (every look a miss), so a planner that reuses its
+  previous plan (`seek_bs`) is timed as it runs in a mission; a sample is one `plan` call;
+- `cold_seek_bs`: `seek_bs`'s first plan of a mission (a fresh planner, nothing to reuse);
+- `cancel_seek_bs`: how long a `seek_bs` solve takes to return after its `should_stop`
+  flag is set from another thread 2 ms into the solve (the planner's deadline lifted);
 - `mission`: one whole room-level SEEK episode (`mission.episode.run_episode`,
   reveal-on-entry) from the first room to the nearest fire extinguisher.
 
@@ -34,14 +41,39 @@ import numpy as np
 from mission.belief import RoomBelief
 from mission.generate import GeneratorParams, generate_site, table_prior
 from mission.mdp import MdpParams, value_iteration
-from mission.planners import PlanningProblem, SearchState, SeekPlanner, advance_state
+from mission.planners import (
+    PLANNERS,
+    PlannerContext,
+    PlanningProblem,
+    SearchState,
+    SeekPlanner,
+    advance_state,
+    make_planner,
+)
 from mission.scene_graph import SceneGraph
 from mission.site import Site
 
 log = logging.getLogger(__name__)
 
-DEFAULT_SIZES = (10, 20, 50, 100, 200, 500)
-STEPS = ("dsg_build", "cost_table", "value_iteration", "rsn_predict", "replan", "mission")
+DEFAULT_SIZES = (10, 20, 50, 100, 200, 500, 1000)
+STEPS = (
+    "dsg_build",
+    "cost_table",
+    "value_iteration",
+    "rsn_predict",
+    "replan",
+    "replan_seek",
+    "replan_seek_paper",
+    "replan_seek_bs",
+    "cold_seek_bs",
+    "cancel_seek_bs",
+    "mission",
+)
+PLANNER_STEPS = {
+    "replan_seek": "seek",
+    "replan_seek_paper": "seek_paper",
+    "replan_seek_bs": "seek_bs",
+}
 
 
 @dataclass(frozen=True)
@@ -55,6 +87,7 @@ class PerfParams:
     seed: int = 0
     target: str = "fire extinguisher"
     steps: tuple[str, ...] = STEPS
+    mission_replans: int = 10
 
 
 @dataclass
@@ -135,6 +168,16 @@ def measure_size(
             advance_state(state, plan.action, [getattr(plan.action, "room", state.room)], 0.9)
 
         res["replan"] = _time(replan, p).summary()
+    for step, method in PLANNER_STEPS.items():
+        if step in p.steps and method in PLANNERS:
+            res[step] = _time_along_mission(problem, belief, method, p).summary()
+    if "cold_seek_bs" in p.steps and "seek_bs" in PLANNERS:
+        start = SearchState(room=problem.rooms[0], belief=belief)
+        res["cold_seek_bs"] = _time(
+            lambda: make_planner("seek_bs", PlannerContext()).plan(problem, start), p
+        ).summary()
+    if "cancel_seek_bs" in p.steps and "seek_bs" in PLANNERS:
+        res["cancel_seek_bs"] = _time_cancel(problem, belief, p).summary()
     if "mission" in p.steps:
         from mission.episode import EpisodeWorld, run_episode
         from mission.perception import make_perception
@@ -157,6 +200,55 @@ def measure_size(
     return res
 
 
+def _time_along_mission(
+    problem: PlanningProblem, belief: RoomBelief, method: str, p: PerfParams
+) -> StepTiming:
+    """Each sample: one `plan` call at the next state of a mission (new missions as needed)."""
+    out = StepTiming()
+    t_start = time.perf_counter()
+    while len(out.samples_ms) < p.repeats:
+        planner = make_planner(method, PlannerContext())
+        state = SearchState(room=problem.rooms[0], belief=belief)
+        for _ in range(p.mission_replans):
+            t0 = time.perf_counter()
+            action = planner.plan(problem, state).action
+            out.samples_ms.append((time.perf_counter() - t0) * 1000.0)
+            entered = [action.room] if action.room != state.room else []
+            state = advance_state(state, action, entered, 0.9)
+            if len(out.samples_ms) >= p.repeats:
+                break
+        if len(out.samples_ms) >= p.min_repeats and time.perf_counter() - t_start > p.budget_s:
+            break
+    return out
+
+
+def _time_cancel(problem: PlanningProblem, belief: RoomBelief, p: PerfParams) -> StepTiming:
+    """Time from setting `should_stop` (2 ms into a seek_bs solve) to the solve returning."""
+    import threading
+
+    out = StepTiming()
+    state = SearchState(room=problem.rooms[0], belief=belief)
+    for _ in range(max(p.min_repeats, min(p.repeats, 5))):
+        flag = threading.Event()
+        ctx = PlannerContext(should_stop=flag.is_set, plan_deadline_ms=60_000.0)
+        planner = make_planner("seek_bs", ctx)
+        set_at: list[float] = []
+
+        def trip(flag: threading.Event = flag, set_at: list[float] = set_at) -> None:
+            time.sleep(0.002)
+            set_at.append(time.perf_counter())
+            flag.set()
+
+        th = threading.Thread(target=trip)
+        th.start()
+        planner.plan(problem, state)
+        t_end = time.perf_counter()
+        th.join()
+        # a solve that ended before the flag was set returned "at once"
+        out.samples_ms.append(max(0.0, (t_end - set_at[0]) * 1000.0))
+    return out
+
+
 def fit_exponent(sizes: Sequence[int], times_ms: Sequence[float]) -> float:
     """Slope of log(time) against log(rooms): time ~ rooms ** exponent."""
     pts = [(math.log(n), math.log(t)) for n, t in zip(sizes, times_ms, strict=True) if t > 0]
@@ -173,6 +265,7 @@ def run_perf(
 ) -> dict[str, Any]:
     """Measure every size; returns {"sizes", "results": {size: {step: stats}}, "exponents"}."""
     results: dict[int, dict[str, dict[str, float]]] = {}
+    load0 = _load_average()
     for n in p.sizes:
         if progress:
             progress(f"{n} rooms")
@@ -187,22 +280,37 @@ def run_perf(
         "exponents": exponents,
         "repeats": p.repeats,
         "seed": p.seed,
+        "load": [load0, _load_average()],
     }
 
 
+def _load_average() -> float:
+    """The 1-minute load average (the CEO's rule: quote it beside every figure)."""
+    import os
+
+    try:
+        return float(os.getloadavg()[0])
+    except OSError:
+        return math.nan
+
+
 def markdown_table(report: dict[str, Any]) -> str:
+    """Steps as rows, sizes as columns: median / p95 in ms, and the fitted exponent."""
     steps = [s for s in STEPS if any(s in r for r in report["results"].values())]
-    head = "| rooms | " + " | ".join(f"{s} median / p95 (ms)" for s in steps) + " |"
-    sep = "|---|" + "---|" * len(steps)
+    sizes = report["sizes"]
+    head = "| step | " + " | ".join(f"{n} rooms" for n in sizes) + " | exponent |"
+    sep = "|---|" + "---|" * (len(sizes) + 1)
     rows = []
-    for n in report["sizes"]:
-        r = report["results"][str(n)]
-        cells = [
-            f"{r[s]['median_ms']:.2f} / {r[s]['p95_ms']:.2f}" if s in r else "-" for s in steps
-        ]
-        rows.append(f"| {n} | " + " | ".join(cells) + " |")
-    exps = "| exponent | " + " | ".join(f"{report['exponents'][s]:.2f}" for s in steps) + " |"
-    return "\n".join([head, sep, *rows, exps]) + "\n"
+    for s in steps:
+        cells = []
+        for n in sizes:
+            r = report["results"][str(n)]
+            cells.append(f"{r[s]['median_ms']:.2f} / {r[s]['p95_ms']:.2f}" if s in r else "-")
+        rows.append(f"| {s} | " + " | ".join(cells) + f" | {report['exponents'][s]:.2f} |")
+    note = "median / p95 in ms"
+    if "load" in report:
+        note += f"; load average before / after: {report['load'][0]:.2f} / {report['load'][1]:.2f}"
+    return "\n".join([head, sep, *rows]) + f"\n\n{note}\n"
 
 
 def write_report(report: dict[str, Any], out_dir: Path) -> list[Path]:

@@ -11,7 +11,14 @@ from rich.console import Console
 
 def perf(
     sizes: str = typer.Option(
-        "10,20,50,100,200,500", "--sizes", help="Comma-separated room counts to generate."
+        "10,20,50,100,200,500,1000", "--sizes", help="Comma-separated room counts to generate."
+    ),
+    steps: str = typer.Option(
+        "",
+        "--steps",
+        help="Comma-separated steps to time (default all): dsg_build, cost_table, "
+        "value_iteration, rsn_predict, replan, replan_seek, replan_seek_paper, replan_seek_bs, "
+        "cold_seek_bs, cancel_seek_bs, mission.",
     ),
     repeats: int = typer.Option(20, "--repeats", min=1, help="Runs per step and size."),
     out: Path | None = typer.Option(None, "--out", help="Folder for perf.json, perf.md, perf.png."),
@@ -19,13 +26,13 @@ def perf(
     seed: int = typer.Option(0, "--seed", help="Generator seed."),
     json_out: bool = typer.Option(False, "--json", help="Print the JSON report on stdout."),
 ) -> None:
-    """Time DSG build, cost table, value iteration, RSN prediction, replan and one mission.
+    """Time DSG build, cost table, value iteration, RSN prediction, replans and one mission.
 
     Runs in this process on one core; each figure is the median and p95 over `--repeats`
     runs (fewer for slow steps on big sites, at least 3). The fitted exponent says how the
     step grows with the number of rooms.
     """
-    from server.bench.perf import PerfParams, markdown_table, run_perf, write_report
+    from server.bench.perf import STEPS, PerfParams, markdown_table, run_perf, write_report
 
     err = Console(stderr=True, soft_wrap=True)
     try:
@@ -36,8 +43,13 @@ def perf(
     if not size_list or min(size_list) < 5:
         err.print("error: --sizes needs room counts of at least 5")
         raise typer.Exit(2)
+    step_list = tuple(s.strip() for s in steps.split(",") if s.strip()) or STEPS
+    unknown = [s for s in step_list if s not in STEPS]
+    if unknown:
+        err.print(f"error: unknown --steps {', '.join(unknown)}; known: {', '.join(STEPS)}")
+        raise typer.Exit(2)
     model = None
-    if rsn:
+    if rsn and "rsn_predict" in step_list:
         try:
             from storage.rsn_store import load_rsn
 
@@ -46,7 +58,7 @@ def perf(
             err.print(f"[yellow]RSN not timed:[/yellow] {exc}")
     with err.status("measuring") as status:
         report = run_perf(
-            PerfParams(sizes=size_list, repeats=repeats, seed=seed),
+            PerfParams(sizes=size_list, repeats=repeats, seed=seed, steps=step_list),
             rsn=model,
             progress=lambda msg: status.update(f"measuring {msg}"),
         )
