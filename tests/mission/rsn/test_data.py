@@ -276,3 +276,31 @@ def test_detector_vocabularies_are_covered(vocabulary: str) -> None:
         n for n in names if n not in vocabularies.NOT_OBJECTS and _key(n) not in NAMES_AND_ALIASES
     ]
     assert not missing, f"{vocabulary}: no object or alias for {missing}"
+
+
+# Building type matters (issue 13, failure mode 4): (object, room, more common in, than in).
+BUILDING_ORDER = [
+    ("fire extinguisher", "kitchen", "office", "home"),
+    ("fire extinguisher", "hallway", "office", "home"),
+    ("fire extinguisher", "hallway", "industrial", "office"),
+    ("aed", "lobby", "office", "home"),
+    ("aed", "gym", "school", "home"),
+    ("exit sign", "hallway", "office", "home"),
+    ("first aid kit", "break room", "office", "home"),
+    ("refrigerator", "break room", "office", "home"),
+    ("stove", "kitchen", "home", "office"),
+    ("bathtub", "bathroom", "home", "office"),
+    ("bathtub", "bathroom", "retail", "office"),
+    ("hospital bed", "ward", "hospital", "home"),
+    ("school desk", "classroom", "school", "office"),
+    ("cash register", "sales floor", "retail", "home"),
+    ("pallet", "warehouse", "industrial", "office"),
+    ("hand sanitizer", "hallway", "hospital", "office"),
+    ("toy", "child's room", "home", "office"),
+]
+
+
+@pytest.mark.parametrize(("obj", "room", "more", "less"), BUILDING_ORDER)
+def test_building_type_changes_presence(obj: str, room: str, more: str, less: str) -> None:
+    rec = BY_NAME[obj]
+    assert presence(rec, more)[room] > presence(rec, less)[room] + 0.05
