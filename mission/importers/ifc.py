@@ -74,6 +74,9 @@ from shapely.ops import linemerge, nearest_points
 from mission.ifc_text import decode_ifc_text
 from mission.site import Site, SiteError, site_from_dict
 
+OTHER_BUILDING: Any = object()
+"""`storey_for`'s answer for an element on a storey of a building not imported."""
+
 
 class IfcImportError(ValueError):
     """A model that cannot become a site; the message names what is missing or wrong."""
@@ -90,6 +93,8 @@ class IfcImportParams:
     its landing space by a wall's thickness still find it.
     room_ids: "auto" uses the space Names when all are distinct and set, else GlobalIds.
     building_type: used when the model does not say what kind of building it is.
+    building: which `IfcBuilding` (Name or GlobalId) when the model holds several with
+        spaces; a site is one building.
     """
 
     door_reach: float = 0.8
@@ -98,6 +103,7 @@ class IfcImportParams:
     stair_reach: float = 1.0
     room_ids: Literal["auto", "name", "globalid"] = "auto"
     building_type: str | None = None
+    building: str | None = None
 
 
 @dataclass(frozen=True)
@@ -377,6 +383,37 @@ def _storey_of(element: Any) -> Any:
     return None
 
 
+def _building_of(element: Any) -> Any:
+    """The `IfcBuilding` an element belongs to (aggregate or container chain), or None."""
+    import ifcopenshell.util.element as ue
+
+    node = element
+    for _ in range(16):
+        if node is None or node.is_a("IfcBuilding"):
+            return node
+        node = ue.get_aggregate(node) or ue.get_container(node)
+    return None
+
+
+def _choose_building(model: Any, spaces: Sequence[Any], wanted: str | None) -> Any:
+    """The building to import: the one asked for, else the only one holding spaces."""
+    buildings = list(model.by_type("IfcBuilding"))
+    if wanted is not None:
+        for b in buildings:
+            if wanted in (plan_text(b.Name), str(b.GlobalId)):
+                return b
+        names = ", ".join(f"{plan_text(b.Name)!r} ({b.GlobalId})" for b in buildings) or "none"
+        raise IfcImportError(f"no IfcBuilding named {wanted!r} in the model (buildings: {names})")
+    holding = {b.id(): b for s in spaces if (b := _building_of(s)) is not None}
+    if len(holding) > 1:
+        names = ", ".join(f"{plan_text(b.Name)!r} ({b.GlobalId})" for b in holding.values())
+        raise IfcImportError(
+            f"the model holds {len(holding)} buildings with spaces ({names}); a site is one "
+            "building: choose one by Name or GlobalId (--building)"
+        )
+    return next(iter(holding.values()), None)
+
+
 def _pset_value(element: Any, pset: str, prop: str) -> Any:
     import ifcopenshell.util.element as ue
 
@@ -510,6 +547,10 @@ def site_from_ifc(model: Any, name: str, params: IfcImportParams = IfcImportPara
             f"{len(model.by_type('IfcDoor'))} IfcDoor, {len(model.by_type('IfcWall'))} "
             "IfcWall; export the model with its spaces/rooms)"
         )
+    building = _choose_building(model, spaces_in, params.building)
+    if building is not None:
+        spaces_in = [s for s in spaces_in if _building_of(s) in (building, None)]
+        storeys = [s for s in storeys if _building_of(s) in (building, None)]
     shapes = _shapes(model, spaces_in, outline=True)
     storey_z: dict[int, float] = {}
     for s in storeys:
@@ -523,8 +564,12 @@ def site_from_ifc(model: Any, name: str, params: IfcImportParams = IfcImportPara
     storeys.sort(key=lambda s: (storey_z[s.id()], s.id()))
     floor_of_storey = {s.id(): f"F{k + 1}" for k, s in enumerate(storeys)}
 
+    storey_ids = {s.id() for s in storeys}
+
     def storey_for(element: Any, z: float | None) -> Any:
         st = _storey_of(element)
+        if st is not None and st.id() not in storey_ids:
+            return OTHER_BUILDING
         if st is not None or z is None or not storeys:
             return st
         below = [s for s in storeys if storey_z[s.id()] <= z + 0.05]
@@ -637,6 +682,8 @@ def site_from_ifc(model: Any, name: str, params: IfcImportParams = IfcImportPara
             pair = sorted(named, key=lambda sp: sp.outline.distance(pt))[:2]
         else:
             st = storey_for(el, cz)
+            if st is OTHER_BUILDING:
+                continue
             pfid = floor_of_storey.get(st.id()) if st is not None else None
             pair = [t[2] for t in all_index.near(pt, params.door_reach, pfid)[:2]]
         if len(pair) < 2 or pair[0].id == pair[1].id:
@@ -669,6 +716,8 @@ def site_from_ifc(model: Any, name: str, params: IfcImportParams = IfcImportPara
     groups += [(f, [f], "stairs") for f in flights] + [(t, [t], "elevator") for t in lifts]
     vshapes = _shapes(model, [e for _, els, _ in groups for e in els])
     for head, els, kind in groups:
+        if building is not None and _building_of(head) not in (building, None):
+            continue
         got = [vshapes[e.id()] for e in els if e.id() in vshapes]
         if not got:
             warnings.append(f"{head.is_a()} {head.GlobalId} has no geometry; joins no floors")
@@ -803,6 +852,8 @@ def site_from_ifc(model: Any, name: str, params: IfcImportParams = IfcImportPara
             ri = kept_by_elem[container.id()]
         else:
             st = storey_for(e, pos[2])
+            if st is OTHER_BUILDING:
+                continue  # another building's furniture: not this site's ground truth
             ofid = floor_of_storey.get(st.id()) if st is not None else None
             near = kept_index.near(p, params.door_reach, ofid)
             inside = [t for t in near if t[0] == 0.0]  # covers: inside or on the outline
@@ -840,7 +891,7 @@ def site_from_ifc(model: Any, name: str, params: IfcImportParams = IfcImportPara
     # -- building type and name
     btype: str | None = None
     source: Literal["model", "option", "unknown"] = "unknown"
-    for b in model.by_type("IfcBuilding"):
+    for b in [building] if building is not None else model.by_type("IfcBuilding"):
         said = plan_text(str(_pset_value(b, "Pset_BuildingCommon", "OccupancyType") or ""))
         said = said or plan_text(getattr(b, "ObjectType", None))
         if said:

@@ -112,7 +112,13 @@ def _import_procthor(source: Path, name: str) -> object:
         raise typer.Exit(1) from None
 
 
-def _import_ifc(source: Path, name: str | None, building_type: str | None, room_ids: str) -> object:
+def _import_ifc(
+    source: Path,
+    name: str | None,
+    building_type: str | None,
+    room_ids: str,
+    building: str | None = None,
+) -> object:
     import time
 
     from mission.importers.ifc import IfcImportError, IfcImportParams, site_from_ifc
@@ -130,9 +136,13 @@ def _import_ifc(source: Path, name: str | None, building_type: str | None, room_
             raise typer.Exit(1) from None
     t1 = time.perf_counter()
     if name is None:
-        buildings = model.by_type("IfcBuilding")
-        name = (buildings[0].Name if buildings and buildings[0].Name else None) or source.stem
-    params = IfcImportParams(room_ids=room_ids, building_type=building_type)  # type: ignore[arg-type]
+        chosen = [b for b in model.by_type("IfcBuilding") if building in (None, b.Name, b.GlobalId)]
+        name = (chosen[0].Name if len(chosen) == 1 and chosen[0].Name else None) or source.stem
+    params = IfcImportParams(
+        room_ids=room_ids,  # type: ignore[arg-type]
+        building_type=building_type,
+        building=building,
+    )
     with _err.status(f"converting {source} (geometry of spaces, doors, stairs, objects)"):
         try:
             result = site_from_ifc(model, name, params)
@@ -188,6 +198,11 @@ def import_site(
         "--room-ids",
         help="ifc: room ids from the space Name (when all distinct), GlobalId, or auto.",
     ),
+    building: str | None = typer.Option(
+        None,
+        "--building",
+        help="ifc: the IfcBuilding (Name or GlobalId) when the model holds several.",
+    ),
     force: bool = typer.Option(False, "--force", help="Overwrite OUT if it exists."),
 ) -> None:
     """Convert another building format to a site file. Exit 1 on bad input, nothing written.
@@ -209,7 +224,7 @@ def import_site(
     if from_format == "procthor":
         site = _import_procthor(source, name or source.stem)
     elif from_format == "ifc":
-        site = _import_ifc(source, name, building_type, room_ids)
+        site = _import_ifc(source, name, building_type, room_ids, building)
     else:
         site = _import_spark_dsg(source, name)
     _write_site(site, out)

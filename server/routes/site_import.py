@@ -57,6 +57,14 @@ async def import_site(
             min_length=1, max_length=200, description="Kind of building when the model is silent."
         ),
     ] = None,
+    building: Annotated[
+        str | None,
+        Query(
+            min_length=1,
+            max_length=200,
+            description="The IfcBuilding (Name or GlobalId) when the model holds several.",
+        ),
+    ] = None,
 ) -> Any:
     ctype = request.headers.get("content-type", "").split(";")[0].strip().lower()
     if ctype not in ("application/x-step", "application/octet-stream", "application/ifc"):
@@ -84,10 +92,14 @@ async def import_site(
             raise HTTPException(422, [{"field": "body", "msg": str(exc)}]) from None
         site_name = name
         if site_name is None:
-            buildings = model.by_type("IfcBuilding")
-            site_name = (buildings[0].Name if buildings and buildings[0].Name else None) or "IFC"
+            chosen = [
+                b for b in model.by_type("IfcBuilding") if building in (None, b.Name, b.GlobalId)
+            ]
+            one = chosen[0].Name if len(chosen) == 1 else None
+            site_name = one or "IFC"
+        params = IfcImportParams(building_type=building_type, building=building)
         try:
-            res = site_from_ifc(model, site_name, IfcImportParams(building_type=building_type))
+            res = site_from_ifc(model, site_name, params)
         except (IfcImportError, SiteError) as exc:
             raise HTTPException(422, [{"field": "body", "msg": str(exc)}]) from None
         site = res.site

@@ -72,3 +72,17 @@ def test_refusals(live: Any) -> None:
         r = c.post("/api/sites/import?format=ifc", content=f.to_string().encode(), headers=STEP)
         assert r.status_code == 422 and "no IfcSpace" in r.json()["detail"][0]["msg"]
         assert c.get("/api/sites").json() == []  # nothing stored by any refusal
+
+
+def test_two_buildings_through_the_api(live: Any) -> None:
+    from tests.mission.importers.test_ifc import _add_second_building
+
+    model = write_bim_model(Site.model_validate(two_storey_doc()))
+    _add_second_building(model)
+    body = str(model.to_string()).encode()
+    srv = live(mission_body=scripted_body())
+    with srv.client("admin") as c:
+        r = c.post("/api/sites/import?format=ifc", content=body, headers=STEP)
+        assert r.status_code == 422 and "Annex" in r.json()["detail"][0]["msg"]
+        r = c.post("/api/sites/import?format=ifc&building=Annex", content=body, headers=STEP)
+        assert r.status_code == 201 and r.json()["name"] == "Annex" and r.json()["rooms"] == 1

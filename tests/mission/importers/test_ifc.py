@@ -346,3 +346,40 @@ def test_plan_words_reach_the_rsn_label_mapper(two_storey_site: Site, tmp_path: 
     labels = sorted(r.label for r in site.rooms)
     assert labels == ["Büro 1.02", "Flur 0.01", "Flur 1.01", "Küche 0.02"]
     assert sorted({canonical_label(x) for x in labels}) == ["hallway", "kitchen", "office"]
+
+
+def _add_second_building(model: Any) -> None:
+    """A second IfcBuilding on the same site with one storey and one space."""
+    import ifcopenshell.api.root
+
+    from server.bench.bim_model import _Writer
+
+    w = _Writer.__new__(_Writer)
+    w.f, w.body = model, model.by_type("IfcGeometricRepresentationSubContext")[0]
+    site = model.by_type("IfcSite")[0]
+    b2 = ifcopenshell.api.root.create_entity(model, ifc_class="IfcBuilding", name="Annex")
+    b2.ObjectPlacement = w.placement(site.ObjectPlacement, (100.0, 0.0, 0.0))
+    st = ifcopenshell.api.root.create_entity(model, ifc_class="IfcBuildingStorey", name="A0")
+    st.ObjectPlacement = w.placement(b2.ObjectPlacement, (0.0, 0.0, 0.0))
+    sp = ifcopenshell.api.root.create_entity(model, ifc_class="IfcSpace", name="A.01")
+    sp.LongName = "Workshop"
+    sp.ObjectPlacement = w.placement(st.ObjectPlacement, (0.0, 0.0, 0.0))
+    sp.Representation = w.extrusion([(0.0, 0.0), (5.0, 0.0), (5.0, 5.0), (0.0, 5.0)], 3.0)
+    w.aggregate(site, [b2])
+    w.aggregate(b2, [st])
+    w.aggregate(st, [sp])
+
+
+def test_a_model_with_two_buildings_needs_a_choice(two_storey_site: Site, tmp_path: Path) -> None:
+    model = write_bim_model(two_storey_site)  # metres: the annex is written in metres too
+    _add_second_building(model)
+    model = _reopen(model, tmp_path)
+    with pytest.raises(IfcImportError, match=r"2 buildings with spaces .*'Annex'.*--building"):
+        site_from_ifc(model, "x")
+    main = site_from_ifc(model, "x", IfcImportParams(building="two storeys")).site
+    assert len(main.rooms) == 4 and "Workshop A.01" not in {r.label for r in main.rooms}
+    annex = site_from_ifc(model, "x", IfcImportParams(building="Annex")).site
+    assert [(r.label, r.floor) for r in annex.rooms] == [("Workshop A.01", "F1")]
+    assert annex.objects == [] and annex.connections == []
+    with pytest.raises(IfcImportError, match="no IfcBuilding named 'Garage'"):
+        site_from_ifc(model, "x", IfcImportParams(building="Garage"))

@@ -90,3 +90,22 @@ def test_spark_dsg_bad_input(tmp_path: Path) -> None:
     assert res.exit_code == 2 and "memory or spark-dsg" in res.output
     res = runner.invoke(app, ["site", "export", "--to", "spark-dsg", "demo"])
     assert res.exit_code == 2
+
+
+def test_two_buildings_need_the_building_option(tmp_path: Path) -> None:
+    from tests.mission.importers.conftest import two_storey_doc
+    from tests.mission.importers.test_ifc import _add_second_building
+
+    model = write_bim_model(Site.model_validate(two_storey_doc()))
+    _add_second_building(model)
+    src = tmp_path / "campus.ifc"
+    model.write(str(src))
+    out = tmp_path / "annex.json"
+    res = runner.invoke(app, ["site", "import", "--from", "ifc", str(src), str(out)])
+    assert res.exit_code == 1 and "--building" in res.output and not out.exists()
+    res = runner.invoke(
+        app, ["site", "import", "--from", "ifc", str(src), str(out), "--building", "Annex"]
+    )
+    assert res.exit_code == 0, res.output
+    site = load_site(out)
+    assert site.name == "Annex" and [r.label for r in site.rooms] == ["Workshop A.01"]
