@@ -1,4 +1,4 @@
-"""IFC building models (BIM, IFC2X3 and IFC4) to a `seek.site/v1` site.
+"""IFC building models (BIM: IFC2X3, IFC4, IFC4X3) to a `seek.site/v1` site.
 
 Facility teams have BIM models exported from Revit, ArchiCAD and friends, with every space
 named as the plan names it. This module turns an *already opened* `ifcopenshell.file` into a
@@ -530,7 +530,7 @@ def site_from_ifc(model: Any, name: str, params: IfcImportParams = IfcImportPara
 
     schema = str(getattr(model, "schema", "?"))
     if schema not in ("IFC2X3", "IFC4", "IFC4X3", "IFC4X3_ADD2"):
-        raise IfcImportError(f"schema {schema}: only IFC2X3 and IFC4 models are supported")
+        raise IfcImportError(f"schema {schema}: only IFC2X3, IFC4 and IFC4X3 models are supported")
     try:
         scale = float(uu.calculate_unit_scale(model))
     except Exception:  # no IfcUnitAssignment: IFC's default is the metre

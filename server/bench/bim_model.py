@@ -76,7 +76,7 @@ class BimWriteParams:
         wall openings (not virtual elements), as ArchiCAD-style exports do.
     """
 
-    schema: Literal["IFC4", "IFC2X3"] = "IFC4"
+    schema: Literal["IFC4", "IFC2X3", "IFC4X3"] = "IFC4"
     unit: Unit = "metre"
     boundaries: bool = True
     wall: float = 0.2

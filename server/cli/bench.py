@@ -53,7 +53,7 @@ def ifc(
     storeys: int = typer.Option(2, "--storeys", help="Storeys per building."),
     seeds: int = typer.Option(3, "--seeds", help="Buildings to write and import."),
     unit: str = typer.Option("millimetre", "--unit", help="metre, millimetre or foot."),
-    schema: str = typer.Option("IFC4", "--schema", help="IFC4 or IFC2X3."),
+    schema: str = typer.Option("IFC4", "--schema", help="IFC4, IFC2X3 or IFC4X3."),
     boundaries: bool = typer.Option(
         True, "--boundaries/--no-boundaries", help="Write IfcRelSpaceBoundary for doors."
     ),
@@ -66,8 +66,8 @@ def ifc(
     """
     from server.bench.ifc_import import IfcBenchParams, run_ifc_bench
 
-    if unit not in ("metre", "millimetre", "foot") or schema not in ("IFC4", "IFC2X3"):
-        _err.print("error: --unit must be metre|millimetre|foot and --schema IFC4|IFC2X3")
+    if unit not in ("metre", "millimetre", "foot") or schema not in ("IFC4", "IFC2X3", "IFC4X3"):
+        _err.print("error: --unit must be metre|millimetre|foot and --schema IFC4|IFC2X3|IFC4X3")
         raise typer.Exit(2)
     try:
         p = IfcBenchParams(spaces, storeys, seeds, unit, schema, boundaries)

@@ -207,7 +207,7 @@ def import_site(
 ) -> None:
     """Convert another building format to a site file. Exit 1 on bad input, nothing written.
 
-    ifc: a BIM model (IFC2X3 or IFC4): storeys -> floors, spaces -> rooms (plan outline,
+    ifc: a BIM model (IFC2X3, IFC4, IFC4X3): storeys -> floors, spaces -> rooms (plan outline,
     plan names), doors/openings -> connections, stairs/elevators join floors, furniture and
     terminals -> objects; prints what it found. spark-dsg: a Hydra scene graph (.json or
     binary): rooms with their semantic labels, places, objects.

@@ -69,6 +69,7 @@ CASES = [
     BimWriteParams(schema="IFC2X3", unit="millimetre", boundaries=False),
     BimWriteParams(schema="IFC4", unit="millimetre", walls=True, space_body="brep"),
     BimWriteParams(schema="IFC2X3", unit="foot", walls=True, boundaries=False, rotation_deg=45),
+    BimWriteParams(schema="IFC4X3", unit="metre", rotation_deg=60, offset=(-30.0, 5.0, 0.0)),
 ]
 
 
