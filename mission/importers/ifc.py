@@ -817,6 +817,17 @@ def site_from_ifc(model: Any, name: str, params: IfcImportParams = IfcImportPara
         warnings.append(f"space {u!r} ({sp.label!r}, {sp.floor}): no door reaches it; {how}")
     kept = [sp for sp in spaces if sp.id in main]
     conns = [c for c in conns if c["rooms"][0] in main and c["rooms"][1] in main]
+    kept_floors = {sp.floor for sp in kept}
+    for f in floors_out:
+        if f["id"] not in kept_floors:
+            n = sum(1 for sp in spaces if sp.floor == f["id"])
+            warnings.append(
+                f"floor {f['id']} ({f.get('label') or 'no name'}): no stair or elevator joins "
+                f"it to the floors imported, so its {n} spaces are left out (the model needs "
+                "an IfcStair, IfcStairFlight, IfcRamp or elevator IfcTransportElement spanning "
+                "both storeys)"
+            )
+    floors_out = [f for f in floors_out if f["id"] in kept_floors]
 
     # -- objects
     obj_els = []

@@ -384,3 +384,18 @@ def test_a_model_with_two_buildings_needs_a_choice(two_storey_site: Site, tmp_pa
     assert annex.objects == [] and annex.connections == []
     with pytest.raises(IfcImportError, match="no IfcBuilding named 'Garage'"):
         site_from_ifc(model, "x", IfcImportParams(building="Garage"))
+
+
+def test_a_storey_without_stairs_is_left_out_and_said_so(
+    two_storey_site: Site, tmp_path: Path
+) -> None:
+    model = write_bim_model(two_storey_site)
+    for e in model.by_type("IfcStair") + model.by_type("IfcStairFlight"):
+        model.remove(e)
+    res = site_from_ifc(_reopen(model, tmp_path), "no stairs")
+    assert [f.id for f in res.site.floors] == ["F1"] and len(res.site.rooms) == 2
+    assert len(res.left_out) == 2
+    assert any(
+        "floor F2 (1. Obergeschoss): no stair or elevator joins it" in w for w in res.warnings
+    )
+    assert [o.label for o in res.site.objects] == ["fire extinguisher", "sink"]
