@@ -19,7 +19,6 @@ from tests.console.test_browser import (
 )
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
-pytest.importorskip("ifcopenshell")
 
 
 def _no_missions(ctx: Any) -> dict[str, Any]:

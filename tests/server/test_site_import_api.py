@@ -4,15 +4,10 @@ from __future__ import annotations
 
 from typing import Any
 
-import pytest
-
 from mission.site import Site
+from server.bench.bim_model import BimWriteParams, write_bim_model
 from tests.mission.importers.conftest import doorless_doc, two_storey_doc
 from tests.server.conftest import scripted_body
-
-pytest.importorskip("ifcopenshell")
-
-from server.bench.bim_model import BimWriteParams, write_bim_model  # noqa: E402
 
 STEP = {"Content-Type": "application/x-step"}
 

@@ -14,12 +14,9 @@ from mission.episode import EpisodeWorld, run_episode
 from mission.generate import GeneratorParams, generate_site, table_prior
 from mission.perception import Geometric, RevealOnEntry
 from mission.planners import PlannerContext, make_planner
+from server.bench.bim_model import BimWriteParams, write_bim_model
 from server.cli.main import app
 from storage.files import load_site
-
-pytest.importorskip("ifcopenshell")
-
-from server.bench.bim_model import BimWriteParams, write_bim_model  # noqa: E402
 
 TARGET = "fire extinguisher"
 

@@ -6,9 +6,7 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip("ifcopenshell")
-
-from storage.bim import BimFileError, ifc_model_from_bytes, open_ifc_model  # noqa: E402
+from storage.bim import BimFileError, ifc_model_from_bytes, open_ifc_model
 
 
 def _model_text() -> str:

@@ -7,19 +7,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import spark_dsg
 
 from mission.generate import GeneratorParams, generate_site
-from mission.site import Site, site_from_dict
-from storage.files import load_site_named
-
-spark_dsg = pytest.importorskip("spark_dsg")
-
-from mission.importers.hydra import (  # noqa: E402
+from mission.importers.hydra import (
     HydraGraphError,
     site_from_spark_dsg,
     spark_dsg_from_site,
 )
-from storage.scene_graph_files import (  # noqa: E402
+from mission.site import Site, site_from_dict
+from storage.files import load_site_named
+from storage.scene_graph_files import (
     SceneGraphFileError,
     load_spark_dsg,
     save_spark_dsg,

@@ -28,11 +28,8 @@ from mission.importers.ifc import (
 )
 from mission.scene_graph import SceneGraph
 from mission.site import Site, check_site
-
-ifcopenshell = pytest.importorskip("ifcopenshell")
-
-from server.bench.bim_model import BimWriteParams, write_bim_model  # noqa: E402
-from storage.bim import open_ifc_model  # noqa: E402
+from server.bench.bim_model import BimWriteParams, write_bim_model
+from storage.bim import open_ifc_model
 
 
 def _world(p: Polygon | Point, params: BimWriteParams) -> Any:

@@ -4,12 +4,9 @@ from __future__ import annotations
 
 import json
 
-import pytest
 from typer.testing import CliRunner
 
 from server.cli.main import app
-
-pytest.importorskip("ifcopenshell")
 
 
 def test_bench_ifc_small_run_reports_every_import() -> None:

@@ -4,17 +4,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import pytest
 from typer.testing import CliRunner
 
 from mission.site import Site
+from server.bench.bim_model import BimWriteParams, write_bim_model
 from server.cli.main import app
 from storage.files import load_site, load_site_named
 from tests.mission.importers.conftest import doorless_doc
-
-pytest.importorskip("ifcopenshell")
-
-from server.bench.bim_model import BimWriteParams, write_bim_model  # noqa: E402
 
 runner = CliRunner()
 
@@ -65,7 +61,6 @@ def test_unknown_format_is_a_usage_error(tmp_path: Path) -> None:
 
 
 def test_spark_dsg_export_then_import(tmp_path: Path) -> None:
-    pytest.importorskip("spark_dsg")
     graph = tmp_path / "demo.sparkdsg"
     res = runner.invoke(app, ["site", "export", "--to", "spark-dsg", "demo", str(graph)])
     assert res.exit_code == 0, res.output
@@ -79,7 +74,6 @@ def test_spark_dsg_export_then_import(tmp_path: Path) -> None:
 
 
 def test_spark_dsg_bad_input(tmp_path: Path) -> None:
-    pytest.importorskip("spark_dsg")
     bad = tmp_path / "bad.json"
     bad.write_text("[]")
     out = tmp_path / "o.json"
