@@ -23,7 +23,7 @@ import difflib
 import functools
 import re
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Literal, Protocol
 
 import numpy as np
@@ -399,6 +399,10 @@ class PlanLabelMapper:
         form = "canonical" if self.canonicalize else "plain"
         return f"plan-{form}-bonus{self.phrase_bonus:g}"
 
+    @property
+    def describe(self) -> str:
+        return f"{self.name} (temperature {self.temperature:g}, top {self.top_k})"
+
     def prepare(self, labels: Sequence[str]) -> list[str]:
         return [canonical_label(x) if self.canonicalize else normalize_label(x) for x in labels]
 
@@ -556,7 +560,31 @@ def choose_plan_mapper(
         m = build_plan_mapper(encoder, canonicalize=canon, phrase_bonus=bonus)
         results.append((m, label_accuracy(m, validation, encoder)))
     best = max(range(len(results)), key=lambda i: (results[i][1].top1, results[i][1].top3, -i))
-    return results[best][0], [r for _, r in results]
+    chosen = results[best][0]
+    temperature = choose_temperature(chosen, validation, encoder)
+    return replace(chosen, temperature=temperature), [r for _, r in results]
+
+
+PLAN_TEMPERATURES: tuple[float, ...] = (0.02, 0.05, 0.1, 0.2, 0.5)
+
+
+def choose_temperature(
+    mapper: PlanLabelMapper, validation: Sequence[RoomLabel], encoder: TextEncoder
+) -> float:
+    """The softmax temperature of `PLAN_TEMPERATURES` with the highest mean log weight of
+    the intended type on the validation labels (weights are what a prior mixes, so they
+    should be calibrated, not only ranked; a type outside the top 3 counts as weight 1e-4)."""
+    from mission.rsn.room_types import EXTENDED_ROOM_TYPE_INDEX
+
+    scores = mapper.scores([x.label for x in validation], encoder)
+    gold = np.asarray([EXTENDED_ROOM_TYPE_INDEX[x.type] for x in validation])
+    best_t, best_ll = PLAN_TEMPERATURES[0], -np.inf
+    for t in PLAN_TEMPERATURES:
+        w = _top_k_softmax(scores, t, mapper.top_k)[np.arange(len(gold)), gold]
+        ll = float(np.log(np.maximum(w, 1e-4)).mean())
+        if ll > best_ll:
+            best_t, best_ll = t, ll
+    return best_t
 
 
 @dataclass(frozen=True)
@@ -583,4 +611,4 @@ def room_label_report(
 ) -> RoomLabelReport:
     """Choose the plan mapper on `validation`, then score it once on `test`."""
     mapper, val = choose_plan_mapper(validation, encoder)
-    return RoomLabelReport(mapper.name, tuple(val), label_accuracy(mapper, test, encoder))
+    return RoomLabelReport(mapper.describe, tuple(val), label_accuracy(mapper, test, encoder))

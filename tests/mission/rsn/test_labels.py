@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from mission.rsn.encoder import CharTrigramEncoder
 from mission.rsn.labels import (
     EVAL_LABELS,
+    PLAN_TEMPERATURES,
     LabelSetError,
     RoomLabel,
     SimilarityLabelMapper,
@@ -236,7 +237,8 @@ def test_mapper_is_chosen_on_validation_only() -> None:
     assert next(a for a in accs if a.mapper == chosen.name).top1 == best
     r1 = room_label_report(enc, val, test)
     r2 = room_label_report(enc, val, test[: len(test) // 2])
-    assert r1.chosen == r2.chosen == chosen.name
+    assert r1.chosen == r2.chosen == chosen.describe
+    assert chosen.temperature in PLAN_TEMPERATURES
     assert 0.0 <= r1.test.top1 <= r1.test.top3 <= 1.0
     assert [row["split"] for row in r1.rows()] == ["validation"] * 5 + ["test"]
     # the canonical form is worth something even without a semantic encoder
