@@ -14,7 +14,8 @@ Mapping:
   order, the storey's Name as the floor label. Elevation is the storey placement's world z
   (its `Elevation` attribute when it has no placement); height is the tallest space on it,
   else the distance to the next storey, else 2.8 m.
-- rooms: one per `IfcSpace` with a body geometry. The footprint is the plan outline: the
+- rooms: one per `IfcSpace` with a body geometry (else a 'FootPrint' polyline, with a
+  height of 2.8 m). The footprint is the plan outline: the
   space's triangulated body in world coordinates (local placements composed, units
   converted to metres by the geometry kernel) projected onto the floor plane and unioned
   (shapely); a space in several pieces keeps its largest piece, holes are dropped. The id
@@ -354,6 +355,51 @@ def _shapes(model: Any, elements: Sequence[Any], outline: bool = False) -> dict[
     return out
 
 
+def _footprint_shape(space: Any, scale: float, height: float) -> _Shape | None:
+    """A space's plan outline from its 'FootPrint' curve (IfcPolyline or IfcIndexedPolyCurve),
+    placed in the world, for spaces whose exporter wrote no body; `height` is assumed."""
+    import ifcopenshell.util.placement
+
+    shape = getattr(space, "Representation", None)
+    if shape is None or space.ObjectPlacement is None:
+        return None
+    try:
+        m = np.asarray(ifcopenshell.util.placement.get_local_placement(space.ObjectPlacement))
+    except Exception:  # a placement kind the helper does not know
+        return None
+    for rep in shape.Representations or ():
+        if rep.RepresentationIdentifier != "FootPrint":
+            continue
+        for item in rep.Items or ():
+            curves = [item]
+            if item.is_a("IfcGeometricCurveSet") or item.is_a("IfcGeometricSet"):
+                curves = list(item.Elements)
+            for c in curves:
+                if c.is_a("IfcPolyline"):
+                    pts = [tuple(p.Coordinates) for p in c.Points]
+                elif c.is_a("IfcIndexedPolyCurve"):
+                    pts = [tuple(p) for p in c.Points.CoordList]
+                else:
+                    continue
+                xy = np.array([(float(p[0]), float(p[1])) for p in pts])
+                if len(xy) < 3:
+                    continue
+                local = np.c_[xy, np.zeros(len(xy)), np.ones(len(xy))]
+                world = (m @ local.T).T[:, :3] * scale
+                poly = Polygon(world[:, :2])
+                if not poly.is_valid or poly.area <= 1e-6:
+                    continue
+                z = float(world[:, 2].min())
+                top = np.c_[world[:, :2], np.full(len(world), z + height)]
+                return _Shape(
+                    outline=Polygon(poly.exterior).simplify(1e-3, preserve_topology=True),
+                    points=np.r_[world, top],
+                    zmin=z,
+                    zmax=z + height,
+                )
+    return None
+
+
 def _placement_xyz(element: Any, scale: float) -> tuple[float, float, float] | None:
     """World position of an element's placement origin, metres (placements composed)."""
     import ifcopenshell.util.placement
@@ -575,19 +621,28 @@ def site_from_ifc(model: Any, name: str, params: IfcImportParams = IfcImportPara
         below = [s for s in storeys if storey_z[s.id()] <= z + 0.05]
         return below[-1] if below else storeys[0]
 
-    # -- spaces -> rooms
+    # -- spaces -> rooms (a space without a body may still have a 'FootPrint' curve)
+    for s in spaces_in:
+        if s.id() not in shapes or shapes[s.id()].outline is None:
+            fp = _footprint_shape(s, scale, 2.8)
+            if fp is not None:
+                shapes[s.id()] = fp
+                warnings.append(
+                    f"space {s.GlobalId} ({room_label(s.Name, s.LongName)!r}) has no body: "
+                    "outline from its FootPrint curve, height taken as 2.8 m"
+                )
     with_geom = [s for s in spaces_in if s.id() in shapes and shapes[s.id()].outline is not None]
     geom_ids = {s.id() for s in with_geom}
     for s in spaces_in:
         if s.id() not in geom_ids:
             warnings.append(
-                f"space {s.GlobalId} ({room_label(s.Name, s.LongName)!r}) has no body geometry "
-                "with a plan outline; left out"
+                f"space {s.GlobalId} ({room_label(s.Name, s.LongName)!r}) has neither a body "
+                "geometry with a plan outline nor a FootPrint curve; left out"
             )
     if not with_geom:
         raise IfcImportError(
             f"none of the model's {len(spaces_in)} IfcSpace has a body geometry with a plan "
-            "outline (Representation 'Body'); a room needs its footprint"
+            "outline (Representation 'Body') or a 'FootPrint' curve; a room needs its footprint"
         )
     ids = _choose_ids(with_geom, params.room_ids)
     spaces: list[_Space] = []

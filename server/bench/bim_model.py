@@ -69,8 +69,8 @@ _IFC2X3_CLASS = {
 class BimWriteParams:
     """How to write the model (see the module docstring).
 
-    space_body: spaces as extruded profiles, or as faceted boundary representations (as
-        some exporters write them).
+    space_body: spaces as extruded profiles, as faceted boundary representations (as
+        some exporters write them), or with only a 'FootPrint' polyline and no body.
     walls: doors sit in `IfcOpeningElement`s that void an `IfcWall` and that the door
         fills, space boundaries name the opening (not the door), and openings are unfilled
         wall openings (not virtual elements), as ArchiCAD-style exports do.
@@ -84,7 +84,7 @@ class BimWriteParams:
     rotation_deg: float = 0.0
     building_type: str | None = None
     objects: bool = True
-    space_body: Literal["extrusion", "brep"] = "extrusion"
+    space_body: Literal["extrusion", "brep", "footprint"] = "extrusion"
     walls: bool = False
 
 
@@ -117,6 +117,13 @@ class _Writer:
             f,
             context_type="Model",
             context_identifier="Body",
+            target_view="MODEL_VIEW",
+            parent=model,
+        )
+        self.footprint = ifcopenshell.api.context.add_context(
+            f,
+            context_type="Model",
+            context_identifier="FootPrint",
             target_view="MODEL_VIEW",
             parent=model,
         )
@@ -258,7 +265,13 @@ def write_bim_model(site: Site, params: BimWriteParams = BimWriteParams()) -> An
         sp = w.entity("IfcSpace", Name=number, LongName=long_name)
         sp.ObjectPlacement = w.placement(storeys[fid].ObjectPlacement, (0.0, 0.0, 0.0))
         ring = [local(x, y) for x, y in shrunk.exterior.coords[:-1]]
-        if params.space_body == "brep":
+        if params.space_body == "footprint":
+            f = w.f
+            pts = [f.createIfcCartesianPoint((float(x), float(y))) for x, y in ring]
+            curve = f.createIfcPolyline([*pts, pts[0]])
+            rep = f.createIfcShapeRepresentation(w.footprint, "FootPrint", "Curve2D", [curve])
+            sp.Representation = f.createIfcProductDefinitionShape(None, None, [rep])
+        elif params.space_body == "brep":
             if Polygon(ring).exterior.is_ccw is False:
                 ring.reverse()
             sp.Representation = w.brep(ring, heights[fid] * k)

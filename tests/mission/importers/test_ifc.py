@@ -396,3 +396,15 @@ def test_a_storey_without_stairs_is_left_out_and_said_so(
         "floor F2 (1. Obergeschoss): no stair or elevator joins it" in w for w in res.warnings
     )
     assert [o.label for o in res.site.objects] == ["fire extinguisher", "sink"]
+
+
+def test_spaces_with_only_a_footprint_curve(two_storey_site: Site, tmp_path: Path) -> None:
+    params = BimWriteParams(space_body="footprint", unit="millimetre", rotation_deg=20)
+    res = site_from_ifc(_reopen(write_bim_model(two_storey_site, params), tmp_path), "fp")
+    assert len(res.site.rooms) == 4 and len(res.site.connections) == 3
+    for r in two_storey_site.rooms:
+        want = r.footprint().buffer(-0.1, join_style="mitre")
+        got = next(g for g in res.site.rooms if g.label == r.label)
+        assert got.footprint().symmetric_difference(want).area < 1e-3 * want.area
+    assert [f.height for f in res.site.floors] == [2.8, 2.8]
+    assert sum("outline from its FootPrint curve" in w for w in res.warnings) == 4
