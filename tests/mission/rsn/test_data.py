@@ -304,3 +304,22 @@ BUILDING_ORDER = [
 def test_building_type_changes_presence(obj: str, room: str, more: str, less: str) -> None:
     rec = BY_NAME[obj]
     assert presence(rec, more)[room] > presence(rec, less)[room] + 0.05
+
+
+def test_counts_stated_in_the_docs_are_the_data() -> None:
+    """docs/rsn-data.md and the data README quote the counts; they must be the data's."""
+    from collections import Counter
+
+    n = f"{len(RECORDS):,}"
+    aliases = f"{sum(len(r['aliases']) for r in RECORDS):,}"
+    genus = sum(1 for r in RECORDS if r.get("genus"))
+    per_building = Counter(b for r in RECORDS for b in r["presence"])
+    n_categories = len({r["category"] for r in RECORDS})
+    root = DATA.parents[2]
+    for doc in (root / "docs" / "rsn-data.md", DATA / "README.md"):
+        text = " ".join(doc.read_text(encoding="utf-8").split())
+        assert f"{n} objects" in text, doc
+        assert f"{n_categories} categories" in text, doc
+        assert f"{aliases} aliases, {genus} with a genus" in text, doc
+        for b in ("industrial", "hospital", "school", "retail"):
+            assert f"{per_building[b]} `{b}`" in text, (doc, b)
