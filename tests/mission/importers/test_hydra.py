@@ -8,6 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import spark_dsg
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from mission.generate import GeneratorParams, generate_site
 from mission.importers.hydra import (
@@ -163,5 +165,29 @@ def test_box_rooms_round_trip(tmp_path: Path) -> None:
     }
     site: Site = site_from_dict(doc)
     path = tmp_path / "b.sparkdsg"
+    save_spark_dsg(spark_dsg_from_site(site), path)
+    assert site_from_spark_dsg(load_spark_dsg(path)).to_dict() == site.to_dict()
+
+
+@settings(max_examples=6, deadline=None)
+@given(
+    kind=st.sampled_from(["house", "office"]),
+    floors=st.integers(1, 2),
+    seed=st.integers(0, 10_000),
+)
+def test_any_generated_building_round_trips(kind: str, floors: int, seed: int) -> None:
+    site = generate_site(GeneratorParams(kind=kind, n_rooms=8 * floors, floors=floors, seed=seed))  # type: ignore[arg-type]
+    g = spark_dsg.DynamicSceneGraph.from_binary(spark_dsg_from_site(site).to_binary())
+    assert site_from_spark_dsg(g).to_dict() == site.to_dict()
+
+
+def test_an_imported_ifc_building_round_trips(tmp_path: Path) -> None:
+    from mission.importers.ifc import site_from_ifc
+    from server.bench.bim_model import BimWriteParams, write_bim_model
+    from tests.mission.importers.conftest import two_storey_doc
+
+    model = write_bim_model(site_from_dict(two_storey_doc()), BimWriteParams(unit="foot"))
+    site = site_from_ifc(model, "from ifc").site
+    path = tmp_path / "bim.sparkdsg"
     save_spark_dsg(spark_dsg_from_site(site), path)
     assert site_from_spark_dsg(load_spark_dsg(path)).to_dict() == site.to_dict()
