@@ -118,7 +118,9 @@ def _import_ifc(
     building_type: str | None,
     room_ids: str,
     building: str | None = None,
+    report: dict[str, object] | None = None,
 ) -> object:
+    """Import an IFC model; prints what it found, or fills `report` (for --json) instead."""
     import time
 
     from mission.importers.ifc import IfcImportError, IfcImportParams, site_from_ifc
@@ -160,11 +162,36 @@ def _import_ifc(
             highlight=False,
         )
     site = result.site
+    if report is not None:
+        report.update(
+            {
+                "schema": result.schema,
+                "length_unit": result.length_unit,
+                "storeys": result.storeys,
+                "floors_imported": len(site.floors),
+                "spaces": result.spaces,
+                "rooms_imported": len(site.rooms),
+                "doors": result.doors,
+                "door_connections": result.door_connections,
+                "openings": result.openings,
+                "vertical_connections": result.vertical_connections,
+                "unreached": list(result.unreached),
+                "joined_by_boundary": list(result.joined_by_boundary),
+                "left_out": list(result.left_out),
+                "objects": result.objects,
+                "building_type": result.building_type,
+                "building_type_source": result.building_type_source,
+                "read_s": round(t1 - t0, 3),
+                "convert_s": round(t2 - t1, 3),
+                "warnings": list(result.warnings),
+            }
+        )
+        return site
     left = ": " + ", ".join(result.left_out) if result.left_out else ""
     btype_from = {"model": "from the model", "option": "--building-type", "unknown": "not known"}
     _out.print(
         f"{source}: {result.schema}, lengths in {result.length_unit}\n"
-        f"  storeys: {result.storeys} ({len(site.floors)} with spaces)\n"
+        f"  storeys: {result.storeys} ({len(site.floors)} imported)\n"
         f"  spaces: {result.spaces} ({len(site.rooms)} rooms imported)\n"
         f"  doors: {result.doors} ({result.door_connections} joining two rooms), "
         f"openings: {result.openings}, stairs/elevators: {result.vertical_connections}\n"
@@ -204,6 +231,9 @@ def import_site(
         help="ifc: the IfcBuilding (Name or GlobalId) when the model holds several.",
     ),
     force: bool = typer.Option(False, "--force", help="Overwrite OUT if it exists."),
+    json_out: bool = typer.Option(
+        False, "--json", help="Print the result (and for ifc what was found) as JSON."
+    ),
 ) -> None:
     """Convert another building format to a site file. Exit 1 on bad input, nothing written.
 
@@ -224,10 +254,23 @@ def import_site(
     if from_format == "procthor":
         site = _import_procthor(source, name or source.stem)
     elif from_format == "ifc":
-        site = _import_ifc(source, name, building_type, room_ids, building)
+        found: dict[str, object] | None = {} if json_out else None
+        site = _import_ifc(source, name, building_type, room_ids, building, found)
     else:
         site = _import_spark_dsg(source, name)
     _write_site(site, out)
+    if json_out:
+        doc: dict[str, object] = {
+            "out": str(out),
+            "name": site.name,  # type: ignore[attr-defined]
+            "rooms": len(site.rooms),  # type: ignore[attr-defined]
+            "connections": len(site.connections),  # type: ignore[attr-defined]
+            "objects": len(site.objects),  # type: ignore[attr-defined]
+        }
+        if from_format == "ifc":
+            doc["found"] = found
+        typer.echo(json.dumps(doc, indent=2))
+        return
     _out.print(
         f"{out}: {len(site.rooms)} rooms, {len(site.connections)} connections, "  # type: ignore[attr-defined]
         f"{len(site.objects)} objects",  # type: ignore[attr-defined]

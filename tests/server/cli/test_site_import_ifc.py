@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 from typer.testing import CliRunner
@@ -103,3 +104,22 @@ def test_two_buildings_need_the_building_option(tmp_path: Path) -> None:
     assert res.exit_code == 0, res.output
     site = load_site(out)
     assert site.name == "Annex" and [r.label for r in site.rooms] == ["Workshop A.01"]
+
+
+def test_import_json_report(tmp_path: Path) -> None:
+    from tests.mission.importers.conftest import two_storey_doc
+
+    src = tmp_path / "zwei.ifc"
+    write_bim_model(Site.model_validate(two_storey_doc()), BimWriteParams(unit="foot")).write(
+        str(src)
+    )
+    out = tmp_path / "zwei.json"
+    res = runner.invoke(app, ["site", "import", "--from", "ifc", str(src), str(out), "--json"])
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)
+    assert doc["rooms"] == 4 and doc["connections"] == 3 and doc["objects"] == 3
+    found = doc["found"]
+    assert found["schema"] == "IFC4" and found["length_unit"].startswith("foot")
+    assert found["storeys"] == 2 and found["spaces"] == 4 and found["door_connections"] == 2
+    assert found["vertical_connections"] == 1 and found["unreached"] == []
+    assert found["building_type_source"] == "unknown"
