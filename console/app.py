@@ -5,15 +5,19 @@ console's poller, and returns a `ConsoleHandle` with the URL and `stop()`. It wo
 the same process as the mission server (`seek demo`, the tests) or on another machine
 (`seek console`), because it talks to the server only through `console.client`.
 
-Threads: viser runs GUI callbacks on its pool; one `EventStream` thread follows the
-watched mission; one poller thread refreshes health, sites and the mission list every
-`poll_s` seconds; one replay thread plays a stored mission. All of them change the view
-under `Console.lock`.
+Every browser tab gets its own `Session` (viser's per-client GUI and scene handles): its
+own target box, picker, camera, watched mission, stream and replay, so nothing typed or
+watched in one tab shows in another. Threads: viser runs GUI callbacks on its pool; one
+`EventStream` thread per tab follows its mission; one poller thread refreshes health,
+sites and the mission list every `poll_s` seconds for all tabs; one draw thread draws
+what changed in each tab; one replay thread per playing tab. A tab's state changes under
+its `Session.lock`.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 import threading
 import time
 import uuid
@@ -22,19 +26,28 @@ from dataclasses import dataclass
 from typing import Any
 
 from console.client import EventStream, ServerClient, ServerError, StreamState
-from console.gui import ConsoleGui, stream_html
-from console.scene import SceneView, dsg_objects, layout_from_site, site_doc
+from console.gui import ConsoleGui, camera_html, stream_html
+from console.scene import (
+    SceneView,
+    ScreenCamera,
+    SiteLayout,
+    dsg_objects,
+    fit_camera,
+    layout_from_site,
+    site_doc,
+)
 from console.state import EventError, MissionView
 
 log = logging.getLogger(__name__)
 
 STATUS_EVERY_S = 0.5
-DRAW_EVERY_S = 0.1
+MIN_DRAW_GAP_S = 0.02
 RSN_RETRY_S = 10.0
 
 
 class Console:
-    """One operator console: the view state, the scene, the GUI and the server client."""
+    """One operator console: the server client, the shared poller and one `Session` per
+    browser tab (its own GUI, scene, camera, mission view and stream)."""
 
     def __init__(
         self,
@@ -48,30 +61,20 @@ class Console:
         import viser
 
         self.client = ServerClient(server_url, token)
+        self.server_url = server_url
         self.poll_s = poll_s
         self.transport = transport if transport in ("ws", "sse") else "ws"
         self.lock = threading.RLock()
-        self.view = MissionView()
         self.viser = viser.ViserServer(host=host, port=port, label="SEEK console", verbose=False)
-        self.scene = SceneView(self.viser)
-        self.gui = ConsoleGui(self.viser, server_url, token)
-        self.site_id: str | None = None
-        self.site_rooms: list[tuple[str, str]] = []
+        self.sessions: dict[int | None, Session] = {}
         self.missions: list[dict[str, Any]] = []
+        self.sites: list[dict[str, Any]] = []
         self.connected = False
         self.server_detail = ""
-        self.stream: EventStream | None = None
-        self.stream_state: str = "idle"
-        self.stream_detail = ""
-        self.replay_events: list[dict[str, Any]] = []
-        self.replay_index = 0
-        self.replay_playing = False
-        self._replay_thread: threading.Thread | None = None
-        self._pending: set[str] = set()
+        self.error = ""
+        self._sites: dict[str, tuple[SiteLayout, list[Any]]] = {}
         self._rsn_objects: list[str] | None = None
-        self.preview: dict[str, float] = {}
         self._rsn_asked_at = -RSN_RETRY_S
-        self._remembered: list[str] = []
         self.pose_draw_lag_s: deque[float] = deque(maxlen=2000)
         self._draw_wake = threading.Event()
         self._stop = threading.Event()
@@ -81,7 +84,8 @@ class Console:
         self._poller = threading.Thread(
             target=self._poll_loop, name="seek-console-poll", daemon=True
         )
-        self._wire()
+        self.viser.on_client_connect(self._connect)
+        self.viser.on_client_disconnect(self._disconnect)
 
     # --- life cycle -------------------------------------------------------------------
     @property
@@ -95,9 +99,8 @@ class Console:
 
     def stop(self) -> None:
         self._stop.set()
-        self.replay_playing = False
-        if self.stream is not None:
-            self.stream.stop()
+        for s in list(self.sessions.values()):
+            s.close()
         self._draw_wake.set()
         for thread in (self._poller, self._drawer):
             if thread.is_alive():
@@ -105,35 +108,37 @@ class Console:
         self.viser.stop()
         self.client.close()
 
-    def _wire(self) -> None:
-        g = self.gui
-        g.on_site = self._safe(self.select_site)
-        g.on_start = self._safe(self.start_mission)
-        g.on_cancel = self._safe(self.cancel_mission)
-        g.on_watch = self._safe(self.watch)
-        g.on_replay_load = self._safe(self.load_replay)
-        g.on_play = self._safe(self.toggle_play)
-        g.on_scrub = self._safe(self.scrub)
-        g.on_token = self._safe(self.set_token)
-        g.on_target = self._safe(self.preview_belief)
-        g.build()
+    def _connect(self, client: Any) -> None:
+        try:
+            self.add_session(client)
+        except Exception:  # noqa: BLE001 - one tab failing must not take the console down
+            log.exception("could not set up a console tab")
 
-    def _safe(self, fn: Any) -> Any:
-        """GUI callbacks report errors in the panel instead of dying in viser's pool."""
+    def _disconnect(self, client: Any) -> None:
+        with self.lock:
+            s = self.sessions.pop(int(client.client_id), None)
+        if s is not None:
+            s.close()
 
-        def run(*args: Any) -> None:
-            try:
-                fn(*args)
-            except ServerError as exc:
-                self._message(f"**error:** {exc}")
-            except Exception as exc:  # noqa: BLE001 - shown to the operator, logged
-                log.exception("console action failed")
-                self._message(f"**error:** {type(exc).__name__}: {exc}")
+    def add_session(self, client: Any = None) -> Session:
+        """A tab's session (`client` a viser ClientHandle). Without one, a session on the
+        server scope (seen by tabs that have none of their own: scripts and tests)."""
+        key = None if client is None else int(client.client_id)
+        with self.lock:
+            if key in self.sessions:
+                return self.sessions[key]
+        s = Session(self, client)
+        with self.lock:
+            self.sessions[key] = s
+        s.refresh_all()
+        return s
 
-        return run
-
-    def _message(self, text: str) -> None:
-        self.gui.message.content = text
+    def session(self) -> Session:
+        """The only session, or the server-scope one (scripted use, tests)."""
+        with self.lock:
+            if len(self.sessions) == 1:
+                return next(iter(self.sessions.values()))
+        return self.add_session(None)
 
     # --- polling: health, sites, missions ---------------------------------------------
     def _poll_loop(self) -> None:
@@ -149,37 +154,60 @@ class Console:
                 self.server_detail = ""
                 self._rsn_objects = None
                 self._rsn_asked_at = -RSN_RETRY_S
-                self._refresh_connection()
-                self._load_sites()
+                self.sites = self.client.sites()
+                self.error = ""
+                for s in self._each():
+                    s.refresh_connection()
+                    s.on_sites()
             self.missions = self.client.missions()
-            self.gui.set_missions(self.missions)
             self._refresh_suggestions()
+            for s in self._each():
+                s.gui.set_missions(self.missions)
         except ServerError as exc:
             if exc.status == 0:
                 if self.connected or not self.server_detail:
                     self.connected = False
                     self.server_detail = str(exc)
-                    self._refresh_connection()
+                    for s in self._each():
+                        s.refresh_connection()
             else:
-                self._message(f"**error:** {exc}")
+                self.error = f"**error:** {exc}"
+                for s in self._each():
+                    s.message(self.error)
         except Exception:  # noqa: BLE001 - keep polling whatever happens
             log.exception("console poll failed")
 
-    def _load_sites(self) -> None:
-        sites = self.client.sites()
-        ids = [str(s["id"]) for s in sites]
-        preferred = self.site_id
-        if preferred not in ids:
-            demo = [str(s["id"]) for s in sites if "demo" in str(s.get("name", "")).lower()]
-            preferred = (demo or ids or [None])[0]
-        self.gui.set_sites(sites, preferred)
-        self._refresh_suggestions()
-        if preferred is not None and preferred != self.site_id:
-            self.select_site(preferred)
+    def _each(self) -> list[Session]:
+        with self.lock:
+            return list(self.sessions.values())
 
-    def _refresh_suggestions(self) -> None:
+    def site_data(self, site_id: str, refresh: bool = False) -> tuple[SiteLayout, list[Any]]:
+        """A site's layout and remembered objects (cached; `refresh` re-reads the objects)."""
+        with self.lock:
+            hit = self._sites.get(site_id)
+        if hit is not None and not refresh:
+            return hit
+        layout = (
+            hit[0] if hit is not None else layout_from_site(site_doc(self.client.site(site_id)))
+        )
+        objects: list[Any] = []
+        try:
+            objects = dsg_objects(self.client.dsg(site_id))
+        except ServerError as exc:
+            log.warning("no DSG for site %s: %s", site_id, exc)
+        with self.lock:
+            self._sites[site_id] = (layout, objects)
+        return layout, objects
+
+    def known_labels(self, remembered: list[str]) -> list[str]:
         """Target suggestions: the RSN's known objects when the server lists them, else
         the site's remembered objects and earlier missions' targets."""
+        known = list(self._rsn_objects or []) or (
+            remembered + [str(m.get("target", "")) for m in self.missions]
+        )
+        return sorted({k for k in known if k})
+
+    def _refresh_suggestions(self) -> None:
         now = time.monotonic()
         if not self._rsn_objects and now - self._rsn_asked_at >= RSN_RETRY_S:
             # 503 while the server is still loading the RSN: ask again later.
@@ -188,25 +216,215 @@ class Console:
                 self._rsn_objects = self.client.known_objects()
             except ServerError:
                 self._rsn_objects = []
-        known = list(self._rsn_objects or []) or (
-            self._remembered + [str(m.get("target", "")) for m in self.missions]
+        for s in self._each():
+            s.refresh_suggestions()
+
+    def set_token(self, token: str) -> None:
+        self.client.set_token(token)
+        self.connected = False
+        self.poll_once()
+
+    # --- drawing ----------------------------------------------------------------------
+    def wake(self) -> None:
+        self._draw_wake.set()
+
+    def _draw_loop(self) -> None:
+        """Draw what changed in every tab. The server may send poses faster than a
+        browser renders them (30 Hz at pace 3) and viser would queue every one, so only
+        the latest state is drawn; a pose is drawn as soon as it arrives unless the
+        previous draw was less than MIN_DRAW_GAP_S ago."""
+        while not self._stop.is_set():
+            if not self._draw_wake.wait(0.5):
+                continue
+            self._draw_wake.clear()
+            for s in self._each():
+                try:
+                    s.draw_pending()
+                except Exception:  # noqa: BLE001 - the view must keep drawing
+                    log.exception("console draw failed")
+            self._stop.wait(MIN_DRAW_GAP_S)
+
+
+class Session:
+    """One browser tab: its GUI, scene, camera, watched mission, stream and replay."""
+
+    def __init__(self, console: Console, client: Any = None):
+        self.console = console
+        self.client = client
+        api = console.client
+        self.api = api
+        self.lock = threading.RLock()
+        gui_api = client.gui if client is not None else console.viser.gui
+        scene_api = client.scene if client is not None else console.viser.scene
+        atomic = client.atomic if client is not None else console.viser.atomic
+        self.view = MissionView()
+        self.scene = SceneView(scene_api, atomic)
+        self.gui = ConsoleGui(gui_api, console.server_url, api.token)
+        self.site_id: str | None = None
+        self.site_rooms: list[tuple[str, str]] = []
+        self.stream: EventStream | None = None
+        self.stream_state: str = "idle"
+        self.stream_detail = ""
+        self.replay_events: list[dict[str, Any]] = []
+        self.replay_index = 0
+        self.replay_playing = False
+        self._replay_thread: threading.Thread | None = None
+        self._pending: set[str] = set()
+        self._last_status = 0.0
+        self._last_draw = 0.0
+        self.preview: dict[str, float] = {}
+        self._remembered: list[str] = []
+        self._camera_size: tuple[int, int] | None = None
+        self._fitted_at: tuple[float, float, float] | None = None
+        self._closed = False
+        g = self.gui
+        g.on_site = self._safe(self.select_site)
+        g.on_start = self._safe(self.start_mission)
+        g.on_cancel = self._safe(self.cancel_mission)
+        g.on_watch = self._safe(self.watch)
+        g.on_replay_load = self._safe(self.load_replay)
+        g.on_play = self._safe(self.toggle_play)
+        g.on_scrub = self._safe(self.scrub)
+        g.on_token = self._safe(console.set_token)
+        g.on_target = self._safe(self.preview_belief)
+        g.on_show_where = self._safe(self.show_where)
+        g.on_show_moves = self._safe(self.show_moves)
+        g.build()
+        if client is not None:
+            client.camera.on_update(lambda cam: self._camera_moved())
+
+    def close(self) -> None:
+        self._closed = True
+        self.replay_playing = False
+        if self.stream is not None:
+            self.stream.stop(join=False)
+
+    def _safe(self, fn: Any) -> Any:
+        """GUI callbacks report errors in the panel instead of dying in viser's pool."""
+
+        def run(*args: Any) -> None:
+            try:
+                fn(*args)
+            except ServerError as exc:
+                self.message(f"**error:** {exc}")
+            except Exception as exc:  # noqa: BLE001 - shown to the operator, logged
+                log.exception("console action failed")
+                self.message(f"**error:** {type(exc).__name__}: {exc}")
+
+        return run
+
+    def message(self, text: str) -> None:
+        self.gui.message.content = text
+
+    def refresh_all(self) -> None:
+        """Fill a new tab from what the console already knows."""
+        self.refresh_connection()
+        if self.console.connected:
+            self.on_sites()
+        elif self.console.error:
+            self.message(self.console.error)
+        self.gui.set_missions(self.console.missions)
+        self.refresh_suggestions()
+
+    def refresh_connection(self) -> None:
+        c = self.console
+        self.gui.connection.content = stream_html(
+            self.stream_state, self.stream_detail, c.connected, c.server_detail
         )
-        labels = sorted({k for k in known if k})
+
+    def refresh_suggestions(self) -> None:
+        labels = self.console.known_labels(self._remembered)
         if labels != self.gui.known_objects:
             self.gui.set_known_objects(labels)
 
+    def on_sites(self) -> None:
+        sites = self.console.sites
+        ids = [str(s["id"]) for s in sites]
+        preferred = self.site_id
+        if preferred not in ids:
+            demo = [str(s["id"]) for s in sites if "demo" in str(s.get("name", "")).lower()]
+            preferred = (demo or ids or [None])[0]
+        self.gui.set_sites(sites, preferred)
+        if preferred is not None and preferred != self.site_id:
+            self.select_site(preferred)
+
+    # --- camera -----------------------------------------------------------------------
+    def _screen_camera(self) -> ScreenCamera | None:
+        if self.client is None:
+            return None
+        cam = self.client.camera
+        w, h = int(cam.image_width), int(cam.image_height)
+        if w <= 0 or h <= 0:
+            return None
+        pos = tuple(float(v) for v in cam.position)
+        wxyz = tuple(float(v) for v in cam.wxyz)
+        return ScreenCamera(pos, wxyz, float(cam.fov), w, h)  # type: ignore[arg-type]
+
+    def _camera_moved(self) -> None:
+        """The tab's camera or canvas changed: fit on the first report and on a resize;
+        place the labels for the new view."""
+        cam = self.client.camera
+        size = (int(cam.image_width), int(cam.image_height))
+        if size[0] > 0 and size[1] > 0 and size != self._camera_size:
+            self._camera_size = size
+            # Refit on a resize only while the view is still the fitted one: a camera the
+            # operator (or Show where) moved stays where it was put.
+            here = tuple(float(v) for v in cam.position)
+            if self._fitted_at is None or math.dist(here, self._fitted_at) < 0.05:
+                self.fit_camera()
+                return
+        with self.lock:
+            self.scene.relayout(self._screen_camera())
+
+    def fit_camera(self) -> None:
+        """Show the whole building at this tab's canvas size."""
+        layout = self.scene.layout
+        if layout is None or self.client is None:
+            return
+        cam = self.client.camera
+        w, h = int(cam.image_width), int(cam.image_height)
+        if w <= 0 or h <= 0:
+            return
+        position, target = fit_camera(layout.bounds, layout.center[2], float(cam.fov), w, h)
+        with self.client.atomic():
+            cam.up_direction = (0.0, 0.0, 1.0)
+            cam.position = position
+            cam.look_at = target
+        self._fitted_at = position
+        fitted = ScreenCamera.looking_at(position, target, float(cam.fov), w, h)
+        with self.lock:
+            self.scene.relayout(fitted)
+
+    def show_where(self) -> None:
+        """Bring the camera close to the object the mission found."""
+        pos = self.view.found_position()
+        if pos is None or self.client is None:
+            self.message("nothing found to show")
+            return
+        target = (pos[0], pos[1], pos[2])
+        position = (pos[0], pos[1] - 3.5, pos[2] + 5.0)
+        cam = self.client.camera
+        with self.client.atomic():
+            cam.position = position
+            cam.look_at = target
+        self.message(
+            f"camera on the {self.view.target or 'object'} at ({pos[0]:.1f}, {pos[1]:.1f})"
+        )
+
+    def show_moves(self, show: bool) -> None:
+        with self.lock:
+            self.scene.set_show_all_moves(show, self.view)
+
+    # --- sites ------------------------------------------------------------------------
     def refresh_objects(self) -> None:
         """Re-read the site's remembered objects (a mission may have added some)."""
         if self.site_id is None:
             return
-        try:
-            objects = dsg_objects(self.client.dsg(self.site_id))
-        except ServerError as exc:
-            log.warning("no DSG for site %s: %s", self.site_id, exc)
-            return
+        _, objects = self.console.site_data(self.site_id, refresh=True)
         self._remembered = [label for _, label, _ in objects]
-        self.scene.draw_objects(objects)
-        self._refresh_suggestions()
+        with self.lock:
+            self.scene.draw_objects(objects)
+        self.refresh_suggestions()
 
     def select_site(self, site_id: str) -> None:
         """Draw a site's building and remembered objects; fill the start rooms."""
@@ -214,58 +432,38 @@ class Console:
             return
         if site_id == self.site_id and self.scene.layout is not None:
             return
-        site = self.client.site(site_id)
-        doc = site_doc(site)
-        layout = layout_from_site(doc)
-        objects: list[tuple[str, str, tuple[float, float, float]]] = []
-        try:
-            objects = dsg_objects(self.client.dsg(site_id))
-        except ServerError as exc:
-            log.warning("no DSG for site %s: %s", site_id, exc)
+        layout, objects = self.console.site_data(site_id)
         with self.lock:
             self.site_id = site_id
             self.site_rooms = [(r.id, r.label) for r in layout.rooms.values()]
+            self.view.room_labels = {r.id: r.label for r in layout.rooms.values()}
             self.scene.build(layout, objects)
             if self.view.mission_id is not None:
                 self.scene.draw(self.view, set(), full=True)
         self.gui.set_rooms(self.site_rooms)
-        self.gui.set_sites(self.client.sites(), site_id)
+        self.gui.set_sites(self.console.sites, site_id)
         self.gui.title.content = (
-            f"### SEEK console\nserver `{self.client.base_url}` · site **{layout.name}** "
+            f"### SEEK console\nserver `{self.api.base_url}` · site **{layout.name}** "
             f"(#{site_id}, {len(layout.rooms)} rooms)"
         )
         self._remembered = [label for _, label, _ in objects]
-        self._refresh_suggestions()
-        self._frame_camera()
-
-    def _frame_camera(self) -> None:
-        layout = self.scene.layout
-        if layout is None:
-            return
-        x0, y0, x1, y1 = layout.bounds
-        cx, cy, cz = layout.center
-        span = max(x1 - x0, y1 - y0, 4.0)
-        position = (cx, cy - 0.3 * span, cz + 0.75 * span)
-        self.viser.initial_camera.position = position
-        self.viser.initial_camera.look_at = (cx, cy, cz)
-        for client in self.viser.get_clients().values():
-            client.camera.position = position
-            client.camera.look_at = (cx, cy, cz)
+        self.refresh_suggestions()
+        self.fit_camera()
 
     # --- missions ---------------------------------------------------------------------
     def start_mission(self) -> None:
         target = self.gui.target.value.strip()
         if not target:
-            self._message("**error:** type a target object first")
+            self.message("**error:** type a target object first")
             return
         if self.site_id is None:
-            self._message("**error:** no site selected")
+            self.message("**error:** no site selected")
             return
-        mission = self.client.start_mission(
+        mission = self.api.start_mission(
             self.site_id, target, self.gui.selected_start_room(), idempotency_key=str(uuid.uuid4())
         )
-        self._message(f"started mission `{mission['id']}` for *{target}*")
-        self.watch(str(mission["id"]))
+        self.message(f"started mission `{mission['id']}` for *{target}*")
+        self.watch(str(mission["id"]), mission)
 
     def preview_belief(self, target: str) -> None:
         """Before any mission is watched, colour the rooms by the belief the next mission
@@ -274,7 +472,7 @@ class Console:
         if not target or self.site_id is None or self.view.mission_id is not None:
             return
         try:
-            data = self.client.belief(self.site_id, target)
+            data = self.api.belief(self.site_id, target)
         except ServerError as exc:
             if exc.status in (422, 503):  # an unusable target, or the RSN still loading
                 return
@@ -294,31 +492,41 @@ class Console:
     def cancel_mission(self) -> None:
         mid = self.view.mission_id
         if mid is None or self.stream_state == "replay":
-            self._message("**error:** no live mission to cancel")
+            self.message("**error:** no live mission to cancel")
             return
-        self.client.cancel_mission(mid)
-        self._message(f"cancel requested for `{mid}`")
+        self.api.cancel_mission(mid)
+        self.message(f"cancel requested for `{mid}`")
 
-    def watch(self, mission_id: str) -> None:
+    def _begin(self, mission_id: str, mission: dict[str, Any]) -> None:
+        """Forget the last mission's view and panels; follow this one in the picker."""
+        self.view.reset(mission_id)
+        self.view.target = mission.get("target")
+        self._pending = set()
+        self.scene.clear_mission()
+        self.gui.result.content = ""
+        self.gui.show_where.visible = False
+        self.gui.progress.content = self.view.progress_html()
+        self.gui.camera.content = camera_html(None)
+        self.gui.follow_mission(mission)
+        self._refresh_status()
+
+    def watch(self, mission_id: str, mission: dict[str, Any] | None = None) -> None:
         """Follow a mission live (events from the start, then live)."""
         self.replay_playing = False
-        mission = self.client.mission(mission_id)
-        if mission.get("site_id") and mission["site_id"] != self.site_id:
+        mission = mission or self.api.mission(mission_id)
+        if mission.get("site_id") and str(mission["site_id"]) != self.site_id:
             self.select_site(str(mission["site_id"]))
         if self.stream is not None:
             self.stream.stop(join=False)
         with self.lock:
-            self.view.reset(mission_id)
-            self.view.target = mission.get("target")
-            self._pending = set()
-            self.scene.clear_mission()
-            self._refresh_status()
+            self.gui.replay_folder.visible = False
+            self._begin(mission_id, mission)
         stream = EventStream(
-            self.client,
+            self.api,
             mission_id,
             on_event=lambda ev, s=mission_id: self._on_event(s, ev),
             on_state=lambda st, d, s=mission_id: self._on_stream_state(s, st, d),
-            transport=self.transport,  # type: ignore[arg-type]
+            transport=self.console.transport,  # type: ignore[arg-type]
             is_finished=lambda: self.view.result is not None,
             last_seq=lambda: self.view.last_seq,
         )
@@ -336,36 +544,45 @@ class Console:
                 return
             if changed:
                 self._pending |= changed
-                self._draw_wake.set()
+        if changed:
+            self.console.wake()
 
-    def _draw_loop(self) -> None:
-        """Draw what changed, at most every DRAW_EVERY_S: the server may send poses faster
-        than a browser can render them (30 Hz at pace 3), and viser would queue every one.
-        Only the latest state is drawn, so the view never lags behind by more than a tick."""
-        last_status = 0.0
-        while not self._stop.is_set():
-            if not self._draw_wake.wait(0.5):
-                continue
-            self._draw_wake.clear()
-            with self.lock:
-                changed, self._pending = self._pending, set()
-                if changed and self.stream_state != "replay":
-                    self.scene.draw(self.view, changed)
-                    if "pose" in changed and self.view.pose is not None:
-                        # Server publish time -> handed to viser (seconds), for diagnostics.
-                        self.pose_draw_lag_s.append(time.time() - self.view.pose.t)
-                    now = time.monotonic()
-                    # Pose-only changes refresh the status text at most every STATUS_EVERY_S.
-                    if changed != {"pose"} or now - last_status >= STATUS_EVERY_S:
-                        last_status = now
-                        self._refresh_status()
-            if "result" in changed:
-                # The mission may have taught the site new objects: show them.
-                try:
-                    self.refresh_objects()
-                except Exception:  # noqa: BLE001 - the view must keep drawing
-                    log.exception("could not refresh the remembered objects")
-            self._stop.wait(DRAW_EVERY_S)
+    def draw_pending(self) -> None:
+        """Draw what changed since the last call (the console's draw thread calls it)."""
+        with self.lock:
+            changed, self._pending = self._pending, set()
+            if not changed or self.stream_state == "replay":
+                return
+            self._draw(changed)
+        if "result" in changed:
+            # The mission may have taught the site new objects: show them.
+            try:
+                self.refresh_objects()
+            except Exception:  # noqa: BLE001 - the view must keep drawing
+                log.exception("could not refresh the remembered objects")
+
+    def _draw(self, changed: set[str], full: bool = False) -> None:
+        self.scene.draw(self.view, changed, full=full)
+        if ("pose" in changed or full) and self.view.pose is not None and not full:
+            # Server publish time -> handed to viser (seconds), for diagnostics.
+            self.console.pose_draw_lag_s.append(time.time() - self.view.pose.t)
+        if full or "camera" in changed:
+            self.gui.camera.content = camera_html(self.view.camera)
+        now = time.monotonic()
+        # Pose-only changes refresh the text panels at most every STATUS_EVERY_S.
+        if full or changed - {"pose", "camera"} or now - self._last_status >= STATUS_EVERY_S:
+            self._last_status = now
+            self._refresh_status()
+            progress = self.view.progress_html()
+            if self.gui.progress.content != progress:
+                self.gui.progress.content = progress
+        if full or "result" in changed:
+            banner = self.view.result_html()
+            if self.gui.result.content != banner:
+                self.gui.result.content = banner
+            self.gui.show_where.visible = self.view.found_position() is not None and bool(
+                (self.view.result or {}).get("success")
+            )
 
     def _on_stream_state(self, mission_id: str, state: StreamState, detail: str) -> None:
         with self.lock:
@@ -374,46 +591,38 @@ class Console:
             self.stream_state = state
             self.stream_detail = detail if state == "lost" else ""
             self.view.stream = state
-            self._refresh_connection()
-
-    def _refresh_connection(self) -> None:
-        self.gui.connection.content = stream_html(
-            self.stream_state, self.stream_detail, self.connected, self.server_detail
-        )
+            self.refresh_connection()
 
     def _refresh_status(self) -> None:
         self.gui.status.content = self.view.status_markdown()
 
-    def set_token(self, token: str) -> None:
-        self.client.set_token(token)
-        self.connected = False
-        self.poll_once()
-
     # --- replay -----------------------------------------------------------------------
     def load_replay(self, mission_id: str) -> None:
         """Read a finished mission's stored events; show its end state, ready to play."""
-        mission = self.client.mission(mission_id)
+        mission = self.api.mission(mission_id)
         if mission.get("status") not in ("succeeded", "failed", "cancelled", "interrupted"):
-            self._message(f"mission `{mission_id}` is still {mission.get('status')}; watch it live")
+            self.message(f"mission `{mission_id}` is still {mission.get('status')}; watch it live")
             return
         if self.stream is not None:
             self.stream.stop(join=False)
             self.stream = None
-        if mission.get("site_id") and mission["site_id"] != self.site_id:
+        if mission.get("site_id") and str(mission["site_id"]) != self.site_id:
             self.select_site(str(mission["site_id"]))
-        events = self.client.mission_events(mission_id)
+        events = self.api.mission_events(mission_id)
         with self.lock:
             self.stream_state = "replay"
             self.stream_detail = f"{mission_id}, {len(events)} events"
             self.replay_events = events
             self.replay_playing = False
-            self.view.reset(mission_id)
-            self.view.target = mission.get("target")
-            self._refresh_connection()
+            self._begin(mission_id, mission)
+            self.replay_index = 0
+            self.refresh_connection()
+            self.gui.replay_folder.visible = True
         n = max(1, len(events))
         self.gui.scrub.max = n
         self.gui.scrub.value = n  # triggers scrub(): shows the end state
         self.scrub(n)
+        self.message(f"replay of mission `{mission_id}` ({mission.get('target')}) loaded")
 
     def scrub(self, index: int) -> None:
         """Show the mission as it was after its first `index` events."""
@@ -436,8 +645,7 @@ class Console:
                     log.warning("bad stored event: %s", exc)
                     self.view.events_applied += 1
             self.replay_index = index
-            self.scene.draw(self.view, set(), full=True)
-            self._refresh_status()
+            self._draw(set(), full=True)
             t0 = self.replay_events[0].get("t", 0.0) if self.replay_events else 0.0
             t = self.view.last_t or t0
             self.gui.replay_info.content = (
@@ -447,7 +655,7 @@ class Console:
 
     def toggle_play(self) -> None:
         if self.stream_state != "replay" or not self.replay_events:
-            self._message("**error:** load a replay first")
+            self.message("**error:** load a replay first")
             return
         if self.replay_playing:
             self.replay_playing = False
@@ -461,7 +669,7 @@ class Console:
 
     def _play_loop(self) -> None:
         events = self.replay_events
-        while self.replay_playing and not self._stop.is_set():
+        while self.replay_playing and not self._closed:
             i = self.replay_index
             if i >= len(events):
                 break

@@ -63,6 +63,54 @@ def missions_markdown(missions: list[dict[str, Any]]) -> str:
     return "\n".join(rows)
 
 
+def camera_html(frame: dict[str, Any] | None) -> str:
+    """The robot's camera: the RGB and the semantic image side by side, detections boxed.
+
+    The event's JPEG goes to the page as it came (a data URL, not decoded and re-encoded);
+    boxes are absolutely placed in percent of the image, so they scale with it.
+    """
+    if not frame:
+        return "<div id='seek-camera' style='font-size:0.8em;color:#666'>no camera image yet</div>"
+    w = float(frame.get("width") or 1)
+    h = float(frame.get("height") or 1)
+    boxes = ""
+    for b in frame.get("boxes") or []:
+        try:
+            x0, y0, x1, y1 = (float(v) for v in b["box"])
+        except (KeyError, TypeError, ValueError):
+            continue
+        label = _esc(f"{b.get('label', '?')} {float(b.get('confidence', 0)):.2f}")
+        boxes += (
+            f"<div class='seek-box' style='position:absolute;left:{100 * x0 / w:.1f}%;"
+            f"top:{100 * y0 / h:.1f}%;width:{100 * (x1 - x0) / w:.1f}%;"
+            f"height:{100 * (y1 - y0) / h:.1f}%;border:2px solid #ffd600;box-sizing:border-box'>"
+            f"<span style='position:absolute;{'right' if x0 / w > 0.5 else 'left'}:0;"
+            "bottom:100%;background:#ffd600;color:#000;"
+            f"font-size:10px;line-height:12px;padding:0 2px;white-space:nowrap'>{label}</span>"
+            "</div>"
+        )
+
+    def img(key: str, title: str) -> str:
+        data = frame.get(key)
+        if not isinstance(data, str):
+            return ""
+        return (
+            "<div style='position:relative;flex:1'>"
+            f"<img class='seek-camera-{key}' alt='{title}' title='{title}' "
+            f"src='data:image/jpeg;base64,{data}' style='width:100%;display:block'/>"
+            f"{boxes}</div>"
+        )
+
+    t = frame.get("t")
+    when = f"mission time {float(t):.1f} s" if isinstance(t, int | float) else ""
+    return (
+        f"<div id='seek-camera' data-t='{t}'><div style='display:flex;gap:4px'>"
+        f"{img('rgb', 'camera')}{img('semantic', 'semantic')}</div>"
+        f"<div style='font-size:0.75em;color:#666'>front camera and its semantic image · "
+        f"{when}</div></div>"
+    )
+
+
 def stream_html(state: str, detail: str, connected: bool, server_detail: str) -> str:
     """Connection banner: the event stream's state, and the server when unreachable."""
     colors = {
@@ -104,8 +152,8 @@ def _esc(text: str) -> str:
 class ConsoleGui:
     """The widgets; `on_*` attributes are set by the app before `build()`."""
 
-    def __init__(self, server: viser.ViserServer, server_url: str, token: str | None):
-        self.server = server
+    def __init__(self, gui: viser.GuiApi, server_url: str, token: str | None):
+        self.gui_api = gui
         self.server_url = server_url
         self.token = token
         self.on_site: Callable[[str], None] = lambda site_id: None
@@ -117,19 +165,28 @@ class ConsoleGui:
         self.on_scrub: Callable[[int], None] = lambda index: None
         self.on_token: Callable[[str], None] = lambda token: None
         self.on_target: Callable[[str], None] = lambda target: None
+        self.on_show_where: Callable[[], None] = lambda: None
+        self.on_show_moves: Callable[[bool], None] = lambda show: None
         self.known_objects: list[str] = []
         self._mission_ids: dict[str, str] = {}
+        self.followed: str | None = None
         self._site_ids: dict[str, str] = {}
 
     def build(self) -> None:
-        gui = self.server.gui
+        gui = self.gui_api
         gui.configure_theme(control_width="large", show_logo=False, show_share_button=False)
         panel = gui.main_panel
         panel.dock_right()
         panel.set_width(400)
         self.title = gui.add_markdown(f"### SEEK console\nserver `{self.server_url}`")
         self.connection = gui.add_html(stream_html("idle", "", True, ""))
+        self.result = gui.add_html("")
+        self.show_where = gui.add_button("Show where", color="green", visible=False)
+        self.progress = gui.add_html("")
         self.status = gui.add_markdown("**Mission:** none")
+
+        with gui.add_folder("Camera"):
+            self.camera = gui.add_html(camera_html(None))
 
         with gui.add_folder("Mission"):
             self.site = gui.add_dropdown("Site", [NO_SITE], initial_value=NO_SITE)
@@ -151,7 +208,10 @@ class ConsoleGui:
             self.watch = gui.add_button("Watch live")
             self.replay_load = gui.add_button("Load replay")
 
-        with gui.add_folder("Replay", expand_by_default=False):
+        # Hidden until a replay is loaded, then shown open (a folder's open state is the
+        # browser's: it opens on first show with expand_by_default).
+        self.replay_folder = gui.add_folder("Replay", expand_by_default=True, visible=False)
+        with self.replay_folder:
             self.play = gui.add_button("Play / Pause")
             self.scrub = gui.add_slider("Event", min=0, max=1, step=1, initial_value=0)
             self.speed = gui.add_slider("Speed", min=0.5, max=20.0, step=0.5, initial_value=4.0)
@@ -159,6 +219,7 @@ class ConsoleGui:
 
         with gui.add_folder("Legend"):
             gui.add_html(legend_html())
+            self.show_moves = gui.add_checkbox("Every room's next move", initial_value=True)
 
         with gui.add_folder("Connection", expand_by_default=False):
             self.token_info = gui.add_markdown(mask_token(self.token))
@@ -175,6 +236,24 @@ class ConsoleGui:
         self.play.on_click(lambda _: self.on_play())
         self.scrub.on_update(lambda _: self.on_scrub(int(self.scrub.value)))
         self.token_apply.on_click(lambda _: self._apply_token())
+        self.show_where.on_click(lambda _: self.on_show_where())
+        self.mission_pick.on_update(lambda _: self._picked())
+        self.show_moves.on_update(lambda _: self.on_show_moves(bool(self.show_moves.value)))
+
+    def follow_mission(self, mission: dict[str, Any]) -> None:
+        """Select `mission` in the picker (added at the top when the list lacks it yet)."""
+        mid = str(mission["id"])
+        label = next((k for k, v in self._mission_ids.items() if v == mid), None)
+        if label is None:
+            label = mission_option(mission)
+            self._mission_ids = {label: mid, **self._mission_ids}
+            self.mission_pick.options = list(self._mission_ids)
+        self.followed = mid
+        if self.mission_pick.value != label:
+            self.mission_pick.value = label
+
+    def selected_mission(self) -> str | None:
+        return self._mission_ids.get(self.mission_pick.value)
 
     # --- updates from the app ---------------------------------------------------------
     def set_sites(self, sites: list[dict[str, Any]], selected: str | None) -> None:
@@ -202,15 +281,19 @@ class ConsoleGui:
         if self.mission_list.content != text:  # unchanged text: send nothing to the page
             self.mission_list.content = text
         options = {mission_option(m): str(m["id"]) for m in missions[:MAX_MISSIONS_LISTED]}
-        current = self.mission_pick.value
-        current_id = self._mission_ids.get(current)
+        # The mission this tab follows (started, watched or replayed) stays selected, by id,
+        # also when its status (part of the option text) changes.
+        current_id = self.followed or self._mission_ids.get(self.mission_pick.value)
+        if current_id and current_id not in options.values():
+            keep = [(k, v) for k, v in self._mission_ids.items() if v == current_id]
+            options = {**dict(keep), **options}
         self._mission_ids = options
         new_options = list(options) or [NO_MISSION]
         if list(self.mission_pick.options) != new_options:
             self.mission_pick.options = new_options
-            for label, mid in options.items():
-                if mid == current_id:
-                    self.mission_pick.value = label
+        for label, mid in options.items():
+            if mid == current_id and self.mission_pick.value != label:
+                self.mission_pick.value = label
 
     def selected_start_room(self) -> str | None:
         value = self.start_room.value
@@ -234,6 +317,11 @@ class ConsoleGui:
         value = self.suggestions.value
         if value != NO_SUGGESTION and value != self.target.value:
             self.target.value = value
+
+    def _picked(self) -> None:
+        mid = self._mission_ids.get(self.mission_pick.value)
+        if mid:
+            self.followed = mid
 
     def _with_mission(self, fn: Callable[[str], None]) -> None:
         mid = self._mission_ids.get(self.mission_pick.value)

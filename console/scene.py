@@ -19,7 +19,7 @@ import math
 import threading
 import time
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any, Literal
 
 import numpy as np
 import shapely
@@ -27,9 +27,6 @@ import shapely.ops
 from shapely.geometry import LineString, Point, Polygon
 
 from console.state import DetectionView, MissionView, PolicyAction
-
-if TYPE_CHECKING:
-    import viser
 
 ROOM_SLAB_M = 0.12
 WALL_HEIGHT_M = 1.1
@@ -41,18 +38,26 @@ ROUTE_Z_M = 1.05
 FOV_DEG_DEFAULT = 90.0
 FOV_RANGE_DEFAULT_M = 3.0
 
-# Colour ramp of P(y_G): pale blue (unlikely) -> yellow -> red (likely).
-_RAMP: tuple[tuple[float, tuple[int, int, int]], ...] = (
-    (0.0, (222, 235, 247)),
-    (0.33, (254, 224, 139)),
-    (0.66, (252, 141, 89)),
-    (1.0, (215, 48, 39)),
+# Colour ramp of P(y_G): viridis (perceptually uniform, sequential, readable by the
+# colour-blind) in ten visible steps of 0.1, so 0.25 and 0.35 never share a colour.
+RAMP_STEPS: tuple[tuple[int, int, int], ...] = (
+    (71, 19, 101),
+    (70, 52, 128),
+    (59, 82, 139),
+    (47, 108, 142),
+    (37, 132, 142),
+    (30, 156, 137),
+    (47, 180, 124),
+    (94, 201, 98),
+    (155, 217, 60),
+    (223, 227, 24),
 )
 NO_BELIEF_COLOR = (205, 205, 205)
-ROUTE_COLOR = (255, 120, 0)
-ARROW_COLOR = (40, 60, 160)
-SEARCH_COLOR = (20, 140, 60)
-ROBOT_COLOR = (60, 20, 120)
+ROUTE_COLOR = (255, 90, 0)
+ARROW_COLOR = (90, 90, 110)  # the other rooms' moves: faint grey
+SEARCH_COLOR = (230, 40, 120)
+ROBOT_COLOR = (230, 0, 120)
+HEADING_COLOR = (255, 255, 255)
 TRAIL_COLOR = (0, 170, 200)
 FOV_COLOR = (0, 200, 255)
 DETECTION_COLORS = {
@@ -64,38 +69,39 @@ OBJECT_COLOR = (120, 90, 170)
 
 
 def belief_color(p: float | None) -> tuple[int, int, int]:
-    """RGB of a room whose P(y_G) is `p` (grey when unknown); monotone along the ramp."""
+    """RGB of a room whose P(y_G) is `p` (grey when unknown): the ramp step holding p."""
     if p is None or not math.isfinite(p):
         return NO_BELIEF_COLOR
     p = min(1.0, max(0.0, p))
-    for (p0, c0), (p1, c1) in zip(_RAMP, _RAMP[1:], strict=False):
-        if p <= p1:
-            f = (p - p0) / (p1 - p0)
-            return (
-                round(c0[0] + f * (c1[0] - c0[0])),
-                round(c0[1] + f * (c1[1] - c0[1])),
-                round(c0[2] + f * (c1[2] - c0[2])),
-            )
-    return _RAMP[-1][1]
+    return RAMP_STEPS[min(len(RAMP_STEPS) - 1, int(p * len(RAMP_STEPS)))]
 
 
 def legend_html() -> str:
-    """The colour legend of P(y_G) and the policy symbols, as GUI HTML."""
-    stops = ", ".join(f"rgb{belief_color(p)} {round(p * 100)}%" for p, _ in _RAMP)
+    """The colour legend of P(y_G) (one swatch per step) and the symbols, as GUI HTML."""
+    n = len(RAMP_STEPS)
+    cells = "".join(
+        f"<div title='{k / n:.1f} to {(k + 1) / n:.1f}' style='flex:1;height:14px;"
+        f"background:rgb{c}'></div>"
+        for k, c in enumerate(RAMP_STEPS)
+    )
+    ticks = "".join(
+        f"<span style='flex:1;text-align:left'>{k / n:.1f}</span>" for k in range(0, n, 2)
+    )
     return (
-        "<div style='font-size:0.8em'>"
-        "<b>P(target in room)</b>"
-        f"<div style='height:12px;border-radius:3px;background:linear-gradient(to right,{stops})'>"
-        "</div>"
-        "<div style='display:flex;justify-content:space-between'><span>0</span>"
-        "<span>0.5</span><span>1</span></div>"
-        f"<div><span style='color:rgb{ARROW_COLOR}'>&#10148;</span> policy: move to room "
-        f"&nbsp; <span style='color:rgb{SEARCH_COLOR}'>&#9711;</span> search here</div>"
-        f"<div><span style='color:rgb{ROUTE_COLOR}'>&#9473;</span> current route "
-        f"&nbsp; <span style='color:rgb{TRAIL_COLOR}'>&#9473;</span> robot path</div>"
+        "<div id='seek-legend' style='font-size:0.8em'>"
+        "<b>P(target in room)</b>, steps of 0.1"
+        f"<div style='display:flex;border-radius:3px;overflow:hidden'>{cells}</div>"
+        f"<div style='display:flex'>{ticks}<span>1</span></div>"
+        f"<div><span style='color:rgb{ROUTE_COLOR}'>&#10148;</span> current route (bold) "
+        f"&nbsp; <span style='color:rgb{ARROW_COLOR}'>&#10148;</span> other rooms' moves"
+        f" &nbsp; <span style='color:rgb{SEARCH_COLOR}'>&#9711;</span> search here</div>"
+        f"<div><span style='color:rgb{ROBOT_COLOR}'>&#9679;</span> robot, white arrow = heading"
+        f" &nbsp; <span style='color:rgb{TRAIL_COLOR}'>&#9473;</span> path walked</div>"
         f"<div><span style='color:rgb{DETECTION_COLORS['candidate']}'>&#9679;</span> candidate "
         f"&nbsp; <span style='color:rgb{DETECTION_COLORS['confirmed']}'>&#9679;</span> confirmed"
         f" &nbsp; <span style='color:rgb{OBJECT_COLOR}'>&#9632;</span> remembered object</div>"
+        "<div style='color:#666'>Labels that would overlap the robot or each other are "
+        "shortened or hidden; zoom in to see more.</div>"
         "</div>"
     )
 
@@ -339,14 +345,112 @@ def walls_mesh(
     return np.concatenate(verts), np.concatenate(faces).astype(np.uint32)
 
 
-def policy_geometry(
-    layout: SiteLayout, actions: dict[str, PolicyAction]
-) -> tuple[np.ndarray, list[str]]:
-    """Arrows (N, 2, 3) from each room to the room its move goes to; rooms to search.
+def room_path(layout: SiteLayout, a: str, b: str) -> list[tuple[str, Door | None]] | None:
+    """The rooms from `a` to `b` through doors (Dijkstra on centre-door-centre lengths):
+    [(a, None), (r1, door a-r1), ..., (b, door rk-b)], or None when `b` is unreachable."""
+    import heapq
 
-    Arrows stop short of the room centres so the head stays visible beside the label.
-    """
-    arrows = []
+    if a not in layout.rooms or b not in layout.rooms:
+        return None
+    adj: dict[str, list[tuple[str, Door, float]]] = {}
+    for d in layout.doors:
+        r0, r1 = d.rooms
+        if r0 not in layout.rooms or r1 not in layout.rooms:
+            continue
+        dp = d.position[:2]
+        w = math.dist(layout.rooms[r0].centroid, dp) + math.dist(dp, layout.rooms[r1].centroid)
+        adj.setdefault(r0, []).append((r1, d, w))
+        adj.setdefault(r1, []).append((r0, d, w))
+    best: dict[str, float] = {a: 0.0}
+    prev: dict[str, tuple[str, Door]] = {}
+    heap = [(0.0, a)]
+    while heap:
+        cost, r = heapq.heappop(heap)
+        if r == b:
+            break
+        if cost > best.get(r, math.inf):
+            continue
+        for nxt, door, w in adj.get(r, []):
+            c = cost + w
+            if c < best.get(nxt, math.inf) - 1e-12:
+                best[nxt] = c
+                prev[nxt] = (r, door)
+                heapq.heappush(heap, (c, nxt))
+    if b not in best:
+        return None
+    out: list[tuple[str, Door | None]] = []
+    r = b
+    while r != a:
+        p, door = prev[r]
+        out.append((r, door))
+        r = p
+    out.append((a, None))
+    return out[::-1]
+
+
+def path_points(
+    layout: SiteLayout,
+    rooms: list[str],
+    z_offset: float,
+    start: tuple[float, float] | None = None,
+) -> list[tuple[float, float, float]]:
+    """A polyline through `rooms` in order, from door to door (never across a wall):
+    from `start` (else the first room's centre) through every door on the way to each
+    next room, ending at the last room's centre."""
+    pts: list[tuple[float, float, float]] = []
+
+    def add(x: float, y: float, z: float) -> None:
+        p = (float(x), float(y), float(z))
+        if not pts or math.dist(pts[-1], p) > 1e-6:
+            pts.append(p)
+
+    rooms = [r for r in rooms if r in layout.rooms]
+    if not rooms:
+        return pts
+    first = layout.rooms[rooms[0]]
+    x0, y0 = start if start is not None else first.centroid
+    add(x0, y0, first.z + z_offset)
+    for a, b in zip(rooms, rooms[1:], strict=False):
+        if a == b:
+            continue
+        hops = room_path(layout, a, b)
+        if hops is None:
+            continue  # unreachable on the plan: better no line than one through a wall
+        for room, door in hops[1:]:
+            assert door is not None
+            add(door.position[0], door.position[1], layout.rooms[room].z + z_offset)
+    last = layout.rooms[rooms[-1]]
+    if len(rooms) > 1:
+        add(last.centroid[0], last.centroid[1], last.z + z_offset)
+    return pts
+
+
+@dataclass(frozen=True)
+class PolicyDrawing:
+    """What the policy looks like: the current route (bold arrows, door to door), one
+    faint arrow per other room towards the door its move leaves by, the rooms to search."""
+
+    route: np.ndarray  # (N, 2, 3) arrow segments of the current route
+    moves: np.ndarray  # (M, 2, 3) short arrows: other rooms' next moves
+    search: list[str]
+
+
+def policy_geometry(
+    layout: SiteLayout,
+    actions: dict[str, PolicyAction],
+    route: list[str] | None = None,
+    robot_room: str | None = None,
+    robot_xy: tuple[float, float] | None = None,
+) -> PolicyDrawing:
+    """The policy as drawable segments; every segment runs inside a room or through a door."""
+    route = route or []
+    on_route = set(route) | ({robot_room} if robot_room else set())
+    chain = ([robot_room] if robot_room in layout.rooms else []) + [
+        r for r in route if r in layout.rooms
+    ]
+    start = robot_xy if robot_room in layout.rooms else None
+    route_seg = polyline_segments(path_points(layout, chain, ROUTE_Z_M, start=start))
+    moves = []
     search = []
     for room, act in actions.items():
         if room not in layout.rooms:
@@ -354,20 +458,27 @@ def policy_geometry(
         if act.kind == "search" or act.room == room:
             search.append(room)
             continue
-        if act.room not in layout.rooms:
+        if room in on_route or act.room not in layout.rooms:
             continue
+        hops = room_path(layout, room, act.room)
+        if hops is None or len(hops) < 2:
+            continue
+        door = hops[1][1]
+        assert door is not None
         p0 = np.array(layout.room_point(room, ARROW_Z_M))
-        p1 = np.array(layout.room_point(act.room, ARROW_Z_M))
+        p1 = np.array((door.position[0], door.position[1], p0[2]))
         d = p1 - p0
         dist = float(np.linalg.norm(d))
-        if dist < 1e-6:
-            search.append(room)
+        if dist < 0.3:
             continue
-        shrink = min(0.6, dist * 0.2)
+        # Start clear of the room's label, stop just inside the door.
         u = d / dist
-        arrows.append((p0 + u * shrink, p1 - u * shrink))
-    arr = np.asarray(arrows, dtype=np.float32).reshape(-1, 2, 3)
-    return arr, search
+        moves.append((p0 + u * min(0.5, 0.3 * dist), p1 - u * 0.15))
+    return PolicyDrawing(
+        route=route_seg.astype(np.float32).reshape(-1, 2, 3),
+        moves=np.asarray(moves, dtype=np.float32).reshape(-1, 2, 3),
+        search=search,
+    )
 
 
 def ring_points(center: tuple[float, float, float], radius: float, n: int = 32) -> np.ndarray:
@@ -391,19 +502,6 @@ def polyline_segments(points: list[tuple[float, float, float]]) -> np.ndarray:
     return np.stack([arr[:-1], arr[1:]], axis=1)
 
 
-def route_points(
-    layout: SiteLayout, route: list[str], room: str | None
-) -> list[tuple[float, float, float]]:
-    """The current plan's route through room centres, from the robot's room when known."""
-    rooms = ([room] if room in layout.rooms else []) + [r for r in route if r in layout.rooms]
-    pts: list[tuple[float, float, float]] = []
-    for r in rooms:
-        p = layout.room_point(r, ROUTE_Z_M)
-        if not pts or math.dist(pts[-1], p) > 1e-6:
-            pts.append(p)
-    return pts
-
-
 def fov_mesh(fov_deg: float, range_m: float, n: int = 12) -> tuple[np.ndarray, np.ndarray]:
     """A flat wedge in the robot frame (x forward), the sensor's field of view."""
     half = math.radians(fov_deg) / 2
@@ -413,6 +511,233 @@ def fov_mesh(fov_deg: float, range_m: float, n: int = 12) -> tuple[np.ndarray, n
         verts.append((range_m * math.cos(a), range_m * math.sin(a), 0.02))
     faces = [(0, k, k + 1) for k in range(1, n + 1)]
     return np.asarray(verts, np.float32), np.asarray(faces, np.uint32)
+
+
+# --- screen space: the camera, label boxes, decluttering ------------------------------
+
+# viser draws a "screen" label with a 12 CSS px em times its font_screen_scale, whatever
+# the viewport (client/src/label/LabelRenderer.tsx), in the system sans-serif font.
+LABEL_EM_PX = 12.0
+LABEL_LINE_EM = 1.2  # ascent + descent of the sans-serif stack
+LABEL_PAD_EM = 0.2 * LABEL_LINE_EM
+LABEL_MARGIN_PX = 3.0
+_NARROW = set("iljtfI.,:;'|!() ")
+_WIDE = set("mwMWOQGD@%")
+
+
+def text_width_em(line: str) -> float:
+    """A generous estimate of a line's width in em of a sans-serif font (Arial-like)."""
+    w = 0.0
+    for ch in line:
+        if ch in _NARROW:
+            w += 0.32
+        elif ch in _WIDE:
+            w += 0.95
+        elif ch.isupper() or ch.isdigit():
+            w += 0.70
+        else:
+            w += 0.58
+    return w
+
+
+@dataclass(frozen=True)
+class ScreenCamera:
+    """A pinhole camera as the browser draws it: position, orientation, vertical FOV and
+    the canvas size in CSS px. `wxyz` follows viser's camera frame (x right, y down,
+    z forward), as `viser.CameraHandle.wxyz` reports it."""
+
+    position: tuple[float, float, float]
+    wxyz: tuple[float, float, float, float]
+    fov_y: float
+    width: float
+    height: float
+
+    @classmethod
+    def looking_at(
+        cls,
+        position: tuple[float, float, float],
+        target: tuple[float, float, float],
+        fov_y: float,
+        width: float,
+        height: float,
+        up: tuple[float, float, float] = (0.0, 0.0, 1.0),
+    ) -> ScreenCamera:
+        f = np.subtract(target, position).astype(float)
+        f /= np.linalg.norm(f)
+        r = np.cross(f, up)
+        if np.linalg.norm(r) < 1e-9:  # looking straight down: any right vector
+            r = np.array([1.0, 0.0, 0.0])
+        r /= np.linalg.norm(r)
+        d = np.cross(f, r)
+        rot = np.stack([r, d, f], axis=1)  # camera axes as columns (world from camera)
+        return cls(position, _wxyz_from_matrix(rot), fov_y, width, height)
+
+    def project(self, point: tuple[float, float, float]) -> tuple[float, float] | None:
+        """CSS px (from the canvas' top left) of a world point; None behind the camera."""
+        rot = _matrix_from_wxyz(self.wxyz)
+        pc = rot.T @ (np.asarray(point, float) - np.asarray(self.position, float))
+        if pc[2] <= 1e-6:
+            return None
+        fy = (self.height / 2) / math.tan(self.fov_y / 2)
+        return (self.width / 2 + fy * pc[0] / pc[2], self.height / 2 + fy * pc[1] / pc[2])
+
+
+def _matrix_from_wxyz(q: tuple[float, float, float, float]) -> np.ndarray:
+    w, x, y, z = q
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def _wxyz_from_matrix(m: np.ndarray) -> tuple[float, float, float, float]:
+    t = float(np.trace(m))
+    if t > 0:
+        s = math.sqrt(t + 1.0) * 2
+        q = (0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s)
+    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
+        s = math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2]) * 2
+        q = ((m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s)
+    elif m[1, 1] > m[2, 2]:
+        s = math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2]) * 2
+        q = ((m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s)
+    else:
+        s = math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1]) * 2
+        q = ((m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s)
+    return (float(q[0]), float(q[1]), float(q[2]), float(q[3]))
+
+
+LabelAnchor = Literal["center-center", "bottom-center", "top-center"]
+
+
+@dataclass(frozen=True)
+class LabelItem:
+    """A label that wants to be drawn: its texts from fullest to shortest, its priority
+    (higher is placed first) and its size."""
+
+    key: str
+    position: tuple[float, float, float]
+    texts: tuple[str, ...]
+    priority: float
+    scale: float = 0.7
+
+
+@dataclass(frozen=True)
+class LabelPlacement:
+    text: str | None  # None: hidden (no room for it)
+    anchor: LabelAnchor = "center-center"
+    box: tuple[float, float, float, float] | None = None  # CSS px: x0, y0, x1, y1
+
+
+def label_box(
+    uv: tuple[float, float], text: str, scale: float, anchor: LabelAnchor
+) -> tuple[float, float, float, float]:
+    """The screen box (CSS px) a viser label of `text` covers at `uv`, with a margin."""
+    em = LABEL_EM_PX * scale
+    lines = text.split("\n")
+    w = max(text_width_em(ln) for ln in lines) * em + LABEL_PAD_EM * em
+    h = len(lines) * LABEL_LINE_EM * em + LABEL_PAD_EM * em
+    u, v = uv
+    if anchor == "bottom-center":
+        y0, y1 = v - h, v
+    elif anchor == "top-center":
+        y0, y1 = v, v + h
+    else:
+        y0, y1 = v - h / 2, v + h / 2
+    m = LABEL_MARGIN_PX
+    return (u - w / 2 - m, y0 - m, u + w / 2 + m, y1 + m)
+
+
+def _overlaps(a: tuple[float, ...], b: tuple[float, ...]) -> bool:
+    return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
+
+
+def _hits_circle(box: tuple[float, ...], c: tuple[float, float, float]) -> bool:
+    cx, cy, r = c
+    nx = min(max(cx, box[0]), box[2])
+    ny = min(max(cy, box[1]), box[3])
+    return (nx - cx) ** 2 + (ny - cy) ** 2 < r * r
+
+
+def declutter(
+    items: list[LabelItem],
+    camera: ScreenCamera,
+    avoid: list[tuple[float, float, float]] = (),  # type: ignore[assignment]
+) -> dict[str, LabelPlacement]:
+    """Place labels by priority so that none overlaps another or an `avoid` circle
+    (u, v, radius in CSS px: the robot): each label tries its texts (full, then shorter)
+    centred, above and below its point; a label that fits nowhere is hidden."""
+    placed: list[tuple[float, float, float, float]] = []
+    out: dict[str, LabelPlacement] = {}
+    anchors: tuple[LabelAnchor, ...] = ("center-center", "bottom-center", "top-center")
+    for item in sorted(items, key=lambda it: -it.priority):
+        uv = camera.project(item.position)
+        choice = LabelPlacement(None)
+        if uv is not None and 0 <= uv[0] <= camera.width and 0 <= uv[1] <= camera.height:
+            for text in item.texts:
+                for anchor in anchors:
+                    box = label_box(uv, text, item.scale, anchor)
+                    if any(_hits_circle(box, c) for c in avoid):
+                        continue
+                    if any(_overlaps(box, b) for b in placed):
+                        continue
+                    choice = LabelPlacement(text, anchor, box)
+                    break
+                if choice.text is not None:
+                    break
+        if choice.box is not None:
+            placed.append(choice.box)
+        out[item.key] = choice
+    return out
+
+
+def fit_camera(
+    bounds: tuple[float, float, float, float],
+    z: float,
+    fov_y: float,
+    width: float,
+    height: float,
+    tilt_deg: float = 30.0,
+    margin: float = 0.04,
+    top: float = WALL_HEIGHT_M,
+) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """Camera position and look-at point that show the whole building (all corners, up
+    to wall height) inside the canvas with `margin` on every side, seen from the south
+    tilted `tilt_deg` from straight down. Found by bisection on the distance."""
+    x0, y0, x1, y1 = bounds
+    target = ((x0 + x1) / 2, (y0 + y1) / 2, z)
+    t = math.radians(tilt_deg)
+    direction = np.array([0.0, -math.sin(t), math.cos(t)])
+    corners = [(x, y, zz) for x in (x0, x1) for y in (y0, y1) for zz in (z, z + top)]
+
+    def fits(dist: float) -> bool:
+        pos = tuple(float(v) for v in np.asarray(target) + direction * dist)
+        cam = ScreenCamera.looking_at(pos, target, fov_y, width, height)  # type: ignore[arg-type]
+        for c in corners:
+            uv = cam.project(c)
+            if uv is None:
+                return False
+            if not (
+                margin * width <= uv[0] <= (1 - margin) * width
+                and margin * height <= uv[1] <= (1 - margin) * height
+            ):
+                return False
+        return True
+
+    lo, hi = 0.5, 10.0 * max(x1 - x0, y1 - y0, 4.0)
+    while not fits(hi):
+        hi *= 2
+    for _ in range(40):
+        mid = (lo + hi) / 2
+        if fits(mid):
+            hi = mid
+        else:
+            lo = mid
+    pos = tuple(float(v) for v in np.asarray(target) + direction * hi)
+    return pos, target  # type: ignore[return-value]
 
 
 def yaw_wxyz(yaw: float) -> tuple[float, float, float, float]:
@@ -446,29 +771,59 @@ def _safe(name: str) -> str:
 # --- the viser half ---------------------------------------------------------------------
 
 
+def room_label_texts(label: str, p: float | None) -> tuple[str, ...]:
+    """A room label from fullest to shortest: name and P, the name, a shortened name."""
+    short = label if len(label) <= 12 else label[:11].rstrip() + "…"
+    texts = ([f"{label}\n{p:.2f}"] if p is not None else []) + [label, short]
+    return tuple(dict.fromkeys(texts))
+
+
+def detection_label_texts(d: DetectionView) -> tuple[str, ...]:
+    word = {"confirmed": "FOUND", "candidate": "maybe", "rejected": "not it"}[d.status]
+    return tuple(
+        dict.fromkeys([f"{word}: {d.label} {d.confidence:.2f}", f"{word}: {d.label}", d.label])
+    )
+
+
+ROBOT_TOP_M = WALL_HEIGHT_M + 0.15  # the robot's heading disc floats just above the walls
+
+
 class SceneView:
-    """Owns the viser scene nodes; `draw(view, changed)` redraws what changed."""
+    """Owns one browser tab's scene nodes; `draw(view, changed)` redraws what changed.
+
+    `scene` is a viser `SceneApi` (a client's `client.scene`, so every tab has its own),
+    `atomic` the matching `atomic()` context. `relayout(camera)` places the labels for
+    that tab's camera so that none covers the robot or another label.
+    """
 
     def __init__(
         self,
-        server: viser.ViserServer,
+        scene: Any,
+        atomic: Any,
         fov_deg: float = FOV_DEG_DEFAULT,
         fov_range_m: float = FOV_RANGE_DEFAULT_M,
     ):
-        self.server = server
+        self.scene = scene
+        self._atomic = atomic
         self.layout: SiteLayout | None = None
         self.fov_deg = fov_deg
         self.fov_range_m = fov_range_m
         self._lock = threading.RLock()
         self._rooms: dict[str, Any] = {}
-        self._labels: dict[str, Any] = {}
+        self._labels: dict[str, Any] = {}  # key -> label handle ("room:<id>", "det:..", ..)
+        self._label_items: dict[str, LabelItem] = {}
+        self._label_shown: dict[str, tuple[str | None, str]] = {}
         self._search_nodes: set[str] = set()
         self._detection_nodes: set[str] = set()
         self._object_nodes: set[str] = set()
         self._robot: Any = None
+        self._robot_xyz: tuple[float, float, float] | None = None
         self._trail_len = 0
         self._trail_drawn_at = 0.0
-        self._route_room: str | None = None
+        self._route_key: tuple[Any, ...] | None = None
+        self.camera: ScreenCamera | None = None
+        self.show_all_moves = True
+        self.placements: dict[str, LabelPlacement] = {}
         self.pose_applied_at: float | None = None  # wall clock of the last pose drawn
 
     # --- building ---------------------------------------------------------------------
@@ -477,7 +832,7 @@ class SceneView:
     ) -> None:
         """Draw the building from scratch (a new site was selected)."""
         with self._lock:
-            scene = self.server.scene
+            scene = self.scene
             for name in (
                 "/building",
                 "/rooms",
@@ -491,22 +846,26 @@ class SceneView:
                 scene.remove_by_name(name)
             self._rooms.clear()
             self._labels.clear()
+            self._label_items.clear()
+            self._label_shown.clear()
             self._search_nodes.clear()
             self._detection_nodes.clear()
             self._object_nodes.clear()
             self._robot = None
+            self._robot_xyz = None
             self._trail_len = 0
+            self._route_key = None
             self.layout = layout
             x0, y0, x1, y1 = layout.bounds
             cx, cy, cz = layout.center
-            scene.add_grid(
-                "/building/ground",
-                width=(x1 - x0) + 4,
-                height=(y1 - y0) + 4,
-                position=(cx, cy, cz - 0.01),
-                cell_size=1.0,
-                section_size=5.0,
-            )
+            # A plain ground slab, not viser's grid: its shader covers the whole canvas and
+            # costs frame time on software WebGL.
+            ground = [(x0 - 2, y0 - 2), (x1 + 2, y0 - 2), (x1 + 2, y1 + 2), (x0 - 2, y1 + 2)]
+            v, f = prism_mesh(ground, cz - 0.03, 0.02)
+            scene.add_mesh_simple(
+                "/building/ground", v, f, color=(245, 245, 248), flat_shading=True,
+                cast_shadow=False, receive_shadow=False,
+            )  # fmt: skip
             for rid, room in layout.rooms.items():
                 v, f = prism_mesh(room.polygon, room.z, ROOM_SLAB_M)
                 self._rooms[rid] = scene.add_mesh_simple(
@@ -517,12 +876,12 @@ class SceneView:
                     flat_shading=True,
                     cast_shadow=False,
                 )
-                self._labels[rid] = scene.add_label(
+                self._set_label(
+                    f"room:{rid}",
                     f"/labels/{_safe(rid)}",
-                    self._label_text(room, None),
-                    position=(room.centroid[0], room.centroid[1], room.z + 0.3),
-                    anchor="center-center",
-                    font_screen_scale=0.7,
+                    (room.centroid[0], room.centroid[1], room.z + 0.3),
+                    room_label_texts(room.label, None),
+                    priority=100.0 + 0.01 * Polygon(room.polygon).area,
                 )
             v, f = walls_mesh(layout.walls, WALL_HEIGHT_M, WALL_THICKNESS_M)
             if len(v):
@@ -530,8 +889,7 @@ class SceneView:
                     "/building/walls",
                     v,
                     f,
-                    color=(235, 235, 240),
-                    opacity=0.85,
+                    color=(225, 225, 232),
                     flat_shading=True,
                     side="double",
                     cast_shadow=False,
@@ -564,71 +922,173 @@ class SceneView:
                 )
             self.draw_objects(objects)
             scene.set_up_direction("+z")
-            # No shadows: they cost frame time on software WebGL (CI, remote desktops).
+            # No shadows, no environment map, no transparency: each costs frame time on
+            # software WebGL (CI, remote desktops), and frame time is the robot's lag.
             scene.configure_default_lights(cast_shadow=False)
+            scene.configure_environment_map(None)
+            # Without the environment map the default lights leave vertical faces dark.
+            scene.add_light_ambient("/building/ambient", intensity=1.4)
+            self.relayout()
 
-    @staticmethod
-    def _label_text(room: RoomShape, p: float | None) -> str:
-        return f"{room.label}\nP={p:.2f}" if p is not None else room.label
+    # --- labels -----------------------------------------------------------------------
+    def _set_label(
+        self,
+        key: str,
+        name: str,
+        position: tuple[float, float, float],
+        texts: tuple[str, ...],
+        priority: float,
+        scale: float = 0.7,
+    ) -> None:
+        """Create or update a label; `relayout` decides its text, anchor and visibility."""
+        item = LabelItem(key, position, texts, priority, scale)
+        old = self._label_items.get(key)
+        self._label_items[key] = item
+        handle = self._labels.get(key)
+        if handle is None:
+            self._labels[key] = self.scene.add_label(
+                name,
+                texts[0],
+                position=position,
+                anchor="center-center",
+                font_screen_scale=scale,
+            )
+            self._label_shown[key] = (texts[0], "center-center")
+        elif old is not None and old.position != position:
+            handle.position = position
+
+    def _drop_label(self, key: str) -> None:
+        self._label_items.pop(key, None)
+        self._label_shown.pop(key, None)
+        handle = self._labels.pop(key, None)
+        if handle is not None:
+            handle.remove()
+
+    def robot_circle(self) -> tuple[float, float, float] | None:
+        """The robot's disc on screen (u, v, radius in CSS px), labels keep out of it."""
+        if self.camera is None or self._robot_xyz is None:
+            return None
+        x, y, z = self._robot_xyz
+        centre = self.camera.project((x, y, z + ROBOT_TOP_M / 2))
+        if centre is None:
+            return None
+        r = 0.0
+        for a in np.linspace(0, 2 * math.pi, 9)[:-1]:
+            for zz in (z, z + ROBOT_TOP_M):
+                uv = self.camera.project((x + 0.6 * math.cos(a), y + 0.6 * math.sin(a), zz))
+                if uv is not None:
+                    r = max(r, math.dist(uv, centre))
+        return (centre[0], centre[1], r + 6.0)
+
+    def relayout(self, camera: ScreenCamera | None = None) -> None:
+        """Place every label for `camera` (the last one when None): by priority, none over
+        the robot or another label; without a camera every label shows in full."""
+        with self._lock:
+            if camera is not None:
+                self.camera = camera
+            if self.camera is None:
+                placements = {k: LabelPlacement(it.texts[0]) for k, it in self._label_items.items()}
+            else:
+                circle = self.robot_circle()
+                placements = declutter(
+                    list(self._label_items.values()),
+                    self.camera,
+                    [circle] if circle is not None else [],
+                )
+            self.placements = placements
+            for key, place in placements.items():
+                handle = self._labels.get(key)
+                if handle is None:
+                    continue
+                shown = (place.text, place.anchor)
+                if self._label_shown.get(key) == shown:
+                    continue
+                self._label_shown[key] = shown
+                if place.text is None:
+                    handle.visible = False
+                    continue
+                if handle.text != place.text:
+                    handle.text = place.text
+                if handle.anchor != place.anchor:
+                    handle.anchor = place.anchor
+                if not handle.visible:
+                    handle.visible = True
 
     def draw_objects(self, objects: list[tuple[str, str, tuple[float, float, float]]]) -> None:
         """The object nodes the site remembers from earlier deployments."""
         with self._lock:
-            scene = self.server.scene
+            scene = self.scene
             for name in self._object_nodes:
                 scene.remove_by_name(name)
+            for key in [k for k in self._label_items if k.startswith("obj:")]:
+                self._drop_label(key)
             self._object_nodes.clear()
             for oid, label, pos in objects:
                 name = f"/objects/{_safe(oid)}"
+                z = max(pos[2], 0.11)
                 scene.add_box(
                     name,
                     color=OBJECT_COLOR,
                     dimensions=(0.22, 0.22, 0.22),
-                    position=(pos[0], pos[1], max(pos[2], 0.11)),
+                    position=(pos[0], pos[1], z),
                     cast_shadow=False,
                 )
-                scene.add_label(
-                    f"{name}/label",
-                    label,
-                    position=(0.0, 0.0, 0.25),
-                    anchor="bottom-center",
-                    font_screen_scale=0.6,
+                self._set_label(
+                    f"obj:{oid}",
+                    f"/object-labels/{_safe(oid)}",
+                    (pos[0], pos[1], z + 0.25),
+                    (label,),
+                    priority=10.0,
+                    scale=0.6,
                 )
                 self._object_nodes.add(name)
+            self.relayout()
 
     # --- mission state ----------------------------------------------------------------
     def clear_mission(self) -> None:
         """Remove everything drawn about a mission (the building stays)."""
         with self._lock:
-            scene = self.server.scene
+            scene = self.scene
             for name in ("/policy", "/robot", "/trail", "/detections"):
                 scene.remove_by_name(name)
+            for key in [k for k in self._label_items if k.startswith("det:")]:
+                self._drop_label(key)
             self._search_nodes.clear()
             self._detection_nodes.clear()
             self._robot = None
+            self._robot_xyz = None
             self._trail_len = 0
+            self._route_key = None
             if self.layout is not None:
                 for rid, h in self._rooms.items():
                     h.color = NO_BELIEF_COLOR
-                    self._labels[rid].text = self._label_text(self.layout.rooms[rid], None)
+                    self._update_room_label(rid, None)
+            self.relayout()
+
+    def clear_policy(self) -> None:
+        """The mission ended: its route and policy are no longer what the robot does."""
+        with self._lock:
+            self.scene.remove_by_name("/policy")
+            self._search_nodes.clear()
+            self._route_key = ("ended",)
 
     def draw(self, view: MissionView, changed: set[str], full: bool = False) -> None:
         """Redraw the aspects in `changed` (all of them when `full`)."""
         if self.layout is None:
             return
-        with self._lock, self.server.atomic():
+        with self._lock, self._atomic():
             if full or "belief" in changed:
                 self._draw_belief(view.belief)
-            if full or "policy" in changed:
+            if view.result is not None:
+                if self._route_key != ("ended",):
+                    self.clear_policy()
+            elif full or "policy" in changed or "pose" in changed:
                 self._draw_policy(view)
-            room = view.pose.room if view.pose is not None else None
-            if full or "policy" in changed or room != self._route_room:
-                self._route_room = room
-                self._draw_route(view)
             if full or "pose" in changed:
                 self._draw_pose(view, force_trail=full)
             if full or "detections" in changed:
                 self._draw_detections(list(view.detections.values()))
+            self.relayout()
         if "pose" in changed or full:
             self.pose_applied_at = time.time()
 
@@ -638,6 +1098,24 @@ class SceneView:
             return
         with self._lock:
             self._draw_belief(belief)
+            self.relayout()
+
+    def room_label_text(self, room: str) -> str | None:
+        """The text the room's label shows now (None when hidden to keep things legible)."""
+        shown = self._label_shown.get(f"room:{room}")
+        return shown[0] if shown else None
+
+    def _update_room_label(self, rid: str, p: float | None) -> None:
+        assert self.layout is not None
+        room = self.layout.rooms[rid]
+        prio = 100.0 + 0.01 * Polygon(room.polygon).area + (20.0 * p if p is not None else 0.0)
+        self._set_label(
+            f"room:{rid}",
+            f"/labels/{_safe(rid)}",
+            (room.centroid[0], room.centroid[1], room.z + 0.3),
+            room_label_texts(room.label, p),
+            priority=prio,
+        )
 
     def _draw_belief(self, belief: dict[str, float]) -> None:
         assert self.layout is not None
@@ -646,76 +1124,90 @@ class SceneView:
             color = belief_color(p)
             if tuple(handle.color) != color:
                 handle.color = color
-            text = self._label_text(self.layout.rooms[rid], p)
-            if self._labels[rid].text != text:
-                self._labels[rid].text = text
+            self._update_room_label(rid, p)
 
     def _draw_policy(self, view: MissionView) -> None:
         assert self.layout is not None
-        scene = self.server.scene
-        arrows, search = policy_geometry(self.layout, view.actions)
-        if len(arrows):
+        scene = self.scene
+        room = view.pose.room if view.pose is not None else None
+        xy = (view.pose.x, view.pose.y) if view.pose is not None else None
+        # The route starts at the robot: redraw it when the robot moved 0.5 m or the plan changed.
+        key = (
+            tuple(sorted((r, a.kind, a.room) for r, a in view.actions.items())),
+            tuple(view.route),
+            room,
+            (round(xy[0] * 2), round(xy[1] * 2)) if xy else None,
+            self.show_all_moves,
+        )
+        if key == self._route_key:
+            return
+        self._route_key = key
+        drawing = policy_geometry(self.layout, view.actions, view.route, room, xy)
+        if len(drawing.route):
             scene.add_arrows(
-                "/policy/arrows",
-                arrows,
-                ARROW_COLOR,
-                shaft_radius=0.05,
-                head_radius=0.14,
-                head_length=0.3,
+                "/policy/route",
+                drawing.route,
+                ROUTE_COLOR,
+                shaft_radius=0.09,
+                head_radius=0.26,
+                head_length=0.45,
             )
         else:
-            scene.remove_by_name("/policy/arrows")
-        wanted = {f"/policy/search/{_safe(r)}": r for r in search}
+            scene.remove_by_name("/policy/route")
+        if len(drawing.moves) and self.show_all_moves:
+            scene.add_arrows(
+                "/policy/moves",
+                drawing.moves,
+                ARROW_COLOR,
+                shaft_radius=0.025,
+                head_radius=0.12,
+                head_length=0.25,
+            )
+        else:
+            scene.remove_by_name("/policy/moves")
+        wanted = {f"/policy/search/{_safe(r)}": r for r in drawing.search}
         for name in self._search_nodes - wanted.keys():
             scene.remove_by_name(name)
-        for name, room in wanted.items():
+        for name, r in wanted.items():
             if name not in self._search_nodes:
                 scene.add_line_segments(
                     name,
-                    ring_points(self.layout.room_point(room, ARROW_Z_M), 0.6),
+                    ring_points(self.layout.room_point(r, ARROW_Z_M), 0.7),
                     SEARCH_COLOR,
-                    thickness=0.08,
+                    thickness=0.1,
                 )
         self._search_nodes = set(wanted)
 
-    def _draw_route(self, view: MissionView) -> None:
-        assert self.layout is not None
-        scene = self.server.scene
-        pts = route_points(
-            self.layout, view.route, view.pose.room if view.pose is not None else None
-        )
-        seg = polyline_segments(pts)
-        if len(seg):
-            scene.add_line_segments("/policy/route", seg, ROUTE_COLOR, thickness=0.12)
-        else:
-            scene.remove_by_name("/policy/route")
+    def set_show_all_moves(self, show: bool, view: MissionView) -> None:
+        with self._lock:
+            self.show_all_moves = show
+            if view.result is None and self.layout is not None:
+                self._draw_policy(view)
 
     def _ensure_robot(self) -> Any:
         if self._robot is None:
-            scene = self.server.scene
+            scene = self.scene
             self._robot = scene.add_frame("/robot", show_axes=False)
             circle = [
                 (0.4 * math.cos(a), 0.4 * math.sin(a)) for a in np.linspace(0, 2 * math.pi, 17)[:-1]
             ]
             v, f = prism_mesh(circle, 0.0, 0.6)
             scene.add_mesh_simple("/robot/body", v, f, color=ROBOT_COLOR, flat_shading=True)
-            scene.add_box(
-                "/robot/nose",
-                color=(255, 60, 60),
-                dimensions=(0.35, 0.16, 0.12),
-                position=(0.45, 0.0, 0.55),
+            # A disc just above the walls with a white heading arrow: seen from any angle
+            # above, never hidden by a wall.
+            angles = np.linspace(0, 2 * math.pi, 25)[:-1]
+            disc = [(0.55 * math.cos(a), 0.55 * math.sin(a)) for a in angles]
+            v, f = prism_mesh(disc, ROBOT_TOP_M - 0.04, 0.04)
+            scene.add_mesh_simple(
+                "/robot/top", v, f, color=ROBOT_COLOR, flat_shading=True, cast_shadow=False
             )
-            # A tall pin over the robot so it is found at a glance from far above.
-            scene.add_cylinder(
-                "/robot/pin",
-                radius=0.06,
-                height=1.6,
-                color=ROBOT_COLOR,
-                position=(0.0, 0.0, 1.4),
-                cast_shadow=False,
-            )
-            scene.add_icosphere(
-                "/robot/pin_head", radius=0.3, color=(230, 0, 180), position=(0.0, 0.0, 2.3)
+            scene.add_arrows(
+                "/robot/heading",
+                np.array([[[-0.35, 0.0, ROBOT_TOP_M + 0.06], [0.75, 0.0, ROBOT_TOP_M + 0.06]]]),
+                HEADING_COLOR,
+                shaft_radius=0.07,
+                head_radius=0.2,
+                head_length=0.35,
             )
             v, f = fov_mesh(self.fov_deg, self.fov_range_m)
             scene.add_mesh_simple(
@@ -740,6 +1232,7 @@ class SceneView:
             z = self.layout.rooms[pose.room].z
         robot.position = (pose.x, pose.y, z + ROOM_SLAB_M)
         robot.wxyz = yaw_wxyz(pose.yaw)
+        self._robot_xyz = (pose.x, pose.y, z + ROOM_SLAB_M)
         now = time.monotonic()
         grown = len(view.trail) - self._trail_len
         # The trail is re-sent whole; throttle it so 10+ Hz poses stay cheap.
@@ -747,32 +1240,36 @@ class SceneView:
             force_trail or grown >= 8 or (grown > 0 and now - self._trail_drawn_at > 0.5)
         ):
             pts = [(x, y, z + ROOM_SLAB_M + 0.03) for x, y, _ in view.trail]
-            self.server.scene.add_line_segments(
+            self.scene.add_line_segments(
                 "/trail", polyline_segments(pts), TRAIL_COLOR, thickness=0.12
             )
             self._trail_len = len(view.trail)
             self._trail_drawn_at = now
 
     def _draw_detections(self, detections: list[DetectionView]) -> None:
-        scene = self.server.scene
+        scene = self.scene
         wanted = {f"/detections/{_safe(d.key)}": d for d in detections}
         for name in self._detection_nodes - wanted.keys():
             scene.remove_by_name(name)
+            self._drop_label(f"det:{name}")
         for name, d in wanted.items():
             color = DETECTION_COLORS[d.status]
-            radius = 0.22 if d.status == "confirmed" else 0.16
+            radius = 0.3 if d.status == "confirmed" else 0.18
+            z = max(d.position[2], radius)
             scene.add_icosphere(
                 name,
                 radius=radius,
                 color=color,
-                position=(d.position[0], d.position[1], max(d.position[2], radius)),
+                position=(d.position[0], d.position[1], z),
                 cast_shadow=False,
             )
-            scene.add_label(
-                f"{name}/label",
-                f"{d.label} {d.confidence:.2f} ({d.status})",
-                position=(0.0, 0.0, radius + 0.1),
-                anchor="bottom-center",
-                font_screen_scale=0.7,
+            prio = {"confirmed": 1000.0, "candidate": 900.0, "rejected": 500.0}[d.status]
+            self._set_label(
+                f"det:{name}",
+                f"/detection-labels/{_safe(d.key)}",
+                (d.position[0], d.position[1], z + radius + 0.15),
+                detection_label_texts(d),
+                priority=prio + d.confidence,
+                scale=0.75,
             )
         self._detection_nodes = set(wanted)

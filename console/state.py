@@ -14,7 +14,9 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-Aspect = Literal["status", "pose", "policy", "belief", "detections", "controller", "result"]
+Aspect = Literal[
+    "status", "pose", "policy", "belief", "detections", "controller", "camera", "progress", "result"
+]
 StreamStatus = Literal["idle", "connecting", "live", "lost", "closed"]
 
 TERMINAL_STATUSES = frozenset({"succeeded", "failed", "cancelled", "interrupted"})
@@ -100,6 +102,12 @@ class MissionView:
     controller_state: str | None = None
     controller_action: dict[str, Any] = field(default_factory=dict)
     controller_reason: str | None = None
+    camera: dict[str, Any] | None = None  # the last `camera` event's payload
+    progress: dict[str, Any] = field(default_factory=dict)  # the last `progress` payload
+    distance_m: float = 0.0  # walked so far, summed over the pose events
+    mission_t0: float | None = None  # mission time of the first pose
+    mission_t: float | None = None  # mission time of the last pose
+    room_labels: dict[str, str] = field(default_factory=dict)  # set by the console
     result: dict[str, Any] | None = None
     events_applied: int = 0
     stream: StreamStatus = "idle"
@@ -111,7 +119,7 @@ class MissionView:
 
     def reset(self, mission_id: str | None) -> None:
         """Forget everything (a new mission is being watched, or a replay restarts)."""
-        fresh = MissionView(mission_id=mission_id)
+        fresh = MissionView(mission_id=mission_id, room_labels=self.room_labels)
         self.__dict__.update(fresh.__dict__)
 
     def apply(self, event: dict[str, Any]) -> set[Aspect]:
@@ -165,6 +173,13 @@ class MissionView:
         z = _num(payload, "z", "pose", 0.0)
         yaw = _num(payload, "yaw", "pose", 0.0)
         room = payload.get("room")
+        if self.pose is not None:
+            self.distance_m += math.hypot(x - self.pose.x, y - self.pose.y)
+        mt = payload.get("t")
+        if isinstance(mt, int | float) and math.isfinite(mt):
+            self.mission_t = float(mt)
+            if self.mission_t0 is None:
+                self.mission_t0 = float(mt)
         self.pose = Pose(x, y, z, yaw, str(room) if room is not None else None, t)
         if not self.trail or math.dist(self.trail[-1][:2], (x, y)) >= TRAIL_MIN_STEP_M:
             self.trail.append((x, y, z))
@@ -250,49 +265,201 @@ class MissionView:
         self.controller_reason = str(reason) if reason else None
         return {"controller"}
 
+    def _on_camera(self, payload: dict[str, Any], t: float) -> set[Aspect]:
+        if not isinstance(payload.get("rgb"), str):
+            raise EventError("camera event: payload.rgb (base64 JPEG) is missing")
+        self.camera = dict(payload)
+        return {"camera"}
+
+    def _on_progress(self, payload: dict[str, Any], t: float) -> set[Aspect]:
+        self.progress = dict(payload)
+        return {"progress"}
+
     def _on_result(self, payload: dict[str, Any], t: float) -> set[Aspect]:
         self.result = dict(payload)
         return {"result"}
 
+    # --- plain words ------------------------------------------------------------------
+    def room_words(self, room: str | None) -> str:
+        if not room:
+            return "?"
+        label = self.room_labels.get(room, room)
+        return label if label == room else f"{label} ({room})"
+
+    def doing_words(self) -> str | None:
+        """What the robot is doing, as an operator says it."""
+        state = self.controller_state
+        act = self.controller_action if isinstance(self.controller_action, dict) else {}
+        where = self.room_words(act.get("room")) if act.get("room") else None
+        target = self.target or "the target"
+        if state == "navigate":
+            if act.get("kind") == "search" and where:
+                return f"walking to {where} to search it"
+            return f"walking to {where}" if where else "walking"
+        if state == "search":
+            return f"searching {where} for {target}" if where else f"looking for {target}"
+        if state == "inspect":
+            return f"going closer to check a possible {target}"
+        if state == "idle":
+            return "planning the next move"
+        return state
+
+    def progress_numbers(self) -> dict[str, Any]:
+        """Live progress: rooms searched / total, distance / budget, time, mass left."""
+        pr = self.progress
+        searched = pr.get("rooms_searched")
+        n_searched = len(searched) if isinstance(searched, list) else None
+        total = pr.get("rooms_total") or (len(self.belief) if self.belief else None)
+        elapsed = (
+            self.mission_t - self.mission_t0
+            if self.mission_t is not None and self.mission_t0 is not None
+            else None
+        )
+        entered = pr.get("rooms_entered")
+        return {
+            "rooms_searched": n_searched,
+            "rooms_entered": len(entered) if isinstance(entered, list) else None,
+            "rooms_total": total,
+            "distance_m": self.distance_m,
+            "max_distance_m": pr.get("max_distance_m") or (self.result or {}).get("max_distance_m"),
+            "elapsed_s": elapsed,
+            "max_time_s": pr.get("max_time_s"),
+            "mass_left": pr.get("mass_left"),
+        }
+
+    def progress_html(self) -> str:
+        """The progress panel: four figures with bars where there is a budget."""
+        if self.mission_id is None:
+            return ""
+        n = self.progress_numbers()
+
+        def bar(frac: float | None, color: str) -> str:
+            if frac is None:
+                return ""
+            pct = max(0.0, min(100.0, 100.0 * frac))
+            return (
+                "<div style='height:5px;background:#e0e0e0;border-radius:2px'>"
+                f"<div style='width:{pct:.0f}%;height:5px;background:{color};"
+                "border-radius:2px'></div></div>"
+            )
+
+        rows = []
+        if n["rooms_total"]:
+            entered = n["rooms_entered"]
+            e_txt = "?" if entered is None else str(entered)
+            s_txt = "?" if n["rooms_searched"] is None else str(n["rooms_searched"])
+            frac = None if entered is None else entered / n["rooms_total"]
+            rows.append(
+                (
+                    f"rooms visited <b>{e_txt} / {n['rooms_total']}</b>, "
+                    f"searched room by room <b>{s_txt}</b>",
+                    bar(frac, "#1565c0"),
+                )
+            )
+
+        d = n["distance_m"]
+        if n["max_distance_m"]:
+            rows.append(
+                (
+                    f"distance walked <b>{d:.0f} m / {n['max_distance_m']:.0f} m</b> budget",
+                    bar(d / n["max_distance_m"], "#ef6c00"),
+                )
+            )
+        else:
+            rows.append((f"distance walked <b>{d:.0f} m</b>", ""))
+        if n["elapsed_s"] is not None:
+            e = n["elapsed_s"]
+            rows.append((f"time <b>{int(e // 60)}:{int(e % 60):02d}</b> (mission time)", ""))
+        if n["mass_left"] is not None:
+            rows.append(
+                (
+                    "probability left in rooms not yet searched "
+                    f"<b>{100 * n['mass_left']:.0f} %</b> of the start",
+                    bar(n["mass_left"], "#6a1b9a"),
+                )
+            )
+        body = "".join(f"<div style='margin:2px 0'>{t}{b}</div>" for t, b in rows)
+        return f"<div id='seek-progress' style='font-size:0.85em'>{body}</div>"
+
+    def result_html(self) -> str:
+        """The result banner: found / not found and why in plain words, with SPL."""
+        r = self.result
+        if r is None:
+            return ""
+        ok = bool(r.get("success"))
+        cancelled = self.status == "cancelled" or r.get("outcome") == "cancelled"
+        interrupted = self.status == "interrupted"
+        if ok:
+            head, color = f"FOUND: {self.target or 'the target'}", "#2e7d32"
+        elif cancelled:
+            head, color = "CANCELLED", "#546e7a"
+        elif interrupted:
+            head, color = "INTERRUPTED", "#546e7a"
+        else:
+            head, color = f"NOT FOUND: {self.target or 'the target'}", "#c62828"
+        why = str(r.get("reason") or self.reason or "")
+        parts = []
+        spl = r.get("spl")
+        if isinstance(spl, int | float):
+            parts.append(f"SPL {spl:.2f}")
+        pl = r.get("path_length")
+        spl_ref = r.get("shortest_path_length")
+        if isinstance(pl, int | float):
+            walked = f"walked {pl:.1f} m"
+            if isinstance(spl_ref, int | float):
+                walked += f" (shortest possible {spl_ref:.1f} m)"
+            parts.append(walked)
+        rooms = r.get("rooms_visited")
+        if isinstance(rooms, list) and rooms:
+            parts.append(f"{len(rooms)} room entries")
+        detail = " · ".join(parts)
+        why_html = f"<div>{_esc(why[:1].upper() + why[1:])}.</div>" if why else ""
+        return (
+            f"<div id='seek-result' data-success='{str(ok).lower()}' style='background:{color};"
+            "color:white;padding:6px 10px;border-radius:4px'>"
+            f"<div style='font-size:1.25em;font-weight:700'>{_esc(head)}</div>"
+            f"{why_html}<div style='opacity:0.9'>{_esc(detail)}</div></div>"
+        )
+
+    def found_position(self) -> tuple[float, float, float] | None:
+        """Where the object found is (the result's found candidate, else a confirmed one)."""
+        found = (self.result or {}).get("found")
+        if isinstance(found, dict) and isinstance(found.get("position"), list):
+            pos = found["position"]
+            if len(pos) >= 2:
+                return (float(pos[0]), float(pos[1]), float(pos[2]) if len(pos) > 2 else 0.0)
+        confirmed = [d for d in self.detections.values() if d.status == "confirmed"]
+        return confirmed[-1].position if confirmed else None
+
     # --- text for the status panel ----------------------------------------------------
     def status_markdown(self) -> str:
-        """The mission status panel: id, status, controller state, action, best room."""
+        """The mission status panel: status, what the robot does, where, best room."""
         if self.mission_id is None:
             return "**Mission:** none"
         lines = [f"**Mission** `{self.mission_id}`: **{self.status}**"]
-        if self.reason:
-            lines.append(f"reason: {self.reason}")
         if self.target:
-            lines.append(f"target: *{self.target}*")
-        if self.controller_state:
-            act = self.controller_action
-            where = act.get("room") if isinstance(act, dict) else None
-            kind = act.get("kind") if isinstance(act, dict) else None
-            detail = f" ({kind} {where})" if kind and where else ""
-            lines.append(f"controller: **{self.controller_state}**{detail}")
-            if self.controller_reason:
-                lines.append(f"why: {self.controller_reason}")
+            lines.append(f"searching for: *{self.target}*")
+        doing = self.doing_words()
+        if doing and self.result is None:
+            lines.append(f"robot: **{doing}**")
         if self.pose is not None:
             yaw_deg = math.degrees(self.pose.yaw)
+            where = f" in {self.room_words(self.pose.room)}" if self.pose.room else ""
             lines.append(
-                f"robot: ({self.pose.x:.2f}, {self.pose.y:.2f}) yaw {yaw_deg:.0f}°"
-                + (f" in `{self.pose.room}`" if self.pose.room else "")
+                f"position: ({self.pose.x:.1f}, {self.pose.y:.1f}) m, heading {yaw_deg:.0f}°{where}"
             )
-        if self.belief:
+        if self.belief and self.result is None:
             best = max(self.belief, key=lambda r: self.belief[r])
-            lines.append(f"most likely: `{best}` P={self.belief[best]:.2f}")
-        if self.route:
-            lines.append("route: " + " → ".join(f"`{r}`" for r in self.route))
+            lines.append(f"most likely room: {self.room_words(best)}, P={self.belief[best]:.2f}")
+        if self.route and self.result is None:
+            lines.append("plan: " + " → ".join(self.room_words(r) for r in self.route))
         if self.result is not None:
             r = self.result
             ok = "found" if r.get("success") else "not found"
-            spl = r.get("spl")
-            pl = r.get("path_length")
-            extra = []
-            if isinstance(pl, int | float):
-                extra.append(f"path {pl:.1f} m")
-            if isinstance(spl, int | float):
-                extra.append(f"SPL {spl:.2f}")
-            lines.append(f"result: **{ok}**" + (f" ({', '.join(extra)})" if extra else ""))
+            lines.append(f"result: **{ok}**")
         lines.append(f"events: {self.events_applied} (seq {self.last_seq})")
         return "  \n".join(lines)
+
+
+def _esc(text: str) -> str:
+    return text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")

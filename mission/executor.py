@@ -551,12 +551,13 @@ class MissionExecutor:
         self._emit("belief", {"target": b.target, "rooms": b.as_dict()})
 
     def _emit_progress(self, state: SearchState, distance: float) -> None:
-        """The `progress` event after every step: rooms searched of all, distance and time
-        against their budgets, and `mass_left`, the share of the room belief (sum of
-        P(target in room)) that lies in rooms not yet searched."""
+        """The `progress` event after every step: rooms searched and entered of all,
+        distance and time against their budgets, and `mass_left`: the room belief (sum of
+        P(target in room)) still in rooms not yet searched, as a share of the belief the
+        mission started with (entering a room and not seeing the target lowers it too)."""
         b = state.belief
         rooms = list(b.rooms)
-        total = sum(b.prob(r) for r in rooms)
+        total = sum(self.initial_belief.prob(r) for r in rooms if r in self.initial_belief.rooms)
         left = sum(b.prob(r) for r in rooms if r not in state.searched)
         p = self.params
         self._emit(
@@ -569,7 +570,7 @@ class MissionExecutor:
                 "max_distance_m": p.max_distance_m,
                 "mission_time_s": self.robot.pose().t,
                 "max_time_s": p.max_time_s,
-                "mass_left": left / total if total > 0 else 0.0,
+                "mass_left": min(1.0, left / total) if total > 0 else 0.0,
             },
         )
 

@@ -17,17 +17,23 @@ pytestmark = pytest.mark.slow
 TERMINAL = {"succeeded", "failed", "cancelled", "interrupted"}
 
 
+def _session(handle):
+    """The console's server-scope session: the GUI and view a script (no browser) drives."""
+    return handle.console.session()
+
+
 def _ready(console) -> None:
     assert wait_for(lambda: console.site_id is not None and console.scene.layout, 30)
 
 
 def test_start_then_cancel_from_the_console(api_server, console_app):
     server = api_server(mission_pace=1.0)
-    console = console_app(server.url, server.tokens["operator"]).console
+    console = _session(console_app(server.url, server.tokens["operator"]))
     _ready(console)
     # Suggestions: the RSN's known objects, from GET /api/rsn/objects.
     with server.client() as c:
-        rsn_objects = c.get("/api/rsn/objects").json()
+        # The first call waits for the RSN to load (tens of seconds on a loaded machine).
+        rsn_objects = c.get("/api/rsn/objects", timeout=240).json()
     assert "fire extinguisher" in rsn_objects
     assert wait_for(lambda: console.gui.known_objects == sorted(set(rsn_objects)), 30)
     console.gui.target.value = "fire ext"
@@ -52,7 +58,7 @@ def test_start_then_cancel_from_the_console(api_server, console_app):
 
 def test_start_without_target_or_token_role_is_refused_visibly(api_server, console_app):
     server = api_server(mission_pace=1.0)
-    console = console_app(server.url, server.tokens["viewer"]).console
+    console = _session(console_app(server.url, server.tokens["viewer"]))
     _ready(console)
     console._safe(console.start_mission)()
     assert "type a target" in console.gui.message.content
@@ -69,7 +75,7 @@ def test_replay_scrub_and_play(api_server, console_app):
         mid = c.post("/api/missions", json={"site_id": "1", "target": "coffee mug"}).json()["id"]
         assert wait_for(lambda: c.get(f"/api/missions/{mid}").json()["status"] in TERMINAL, 300)
         events = c.get(f"/api/missions/{mid}/events").json()
-    console = console_app(server.url, server.tokens["viewer"]).console
+    console = _session(console_app(server.url, server.tokens["viewer"]))
     _ready(console)
     console.load_replay(mid)
     assert console.stream_state == "replay"
@@ -93,7 +99,7 @@ def test_replay_scrub_and_play(api_server, console_app):
 
 def test_stream_lost_on_server_stop_then_reconnects(api_server, console_app):
     server = api_server(mission_pace=1.0)
-    console = console_app(server.url, server.tokens["operator"]).console
+    console = _session(console_app(server.url, server.tokens["operator"]))
     _ready(console)
     console.gui.target.value = "fire extinguisher"
     console.start_mission()
@@ -118,20 +124,20 @@ def test_stream_lost_on_server_stop_then_reconnects(api_server, console_app):
 
 def test_typing_a_target_previews_its_room_probabilities(api_server, console_app):
     server = api_server(mission_pace=1.0)
-    console = console_app(server.url, server.tokens["viewer"]).console
+    console = _session(console_app(server.url, server.tokens["viewer"]))
     _ready(console)
     console.gui.target.value = "coffee mug"
     with server.client() as c:
         expected = c.get("/api/sites/1/belief", params={"target": "coffee mug"}).json()["rooms"]
     assert wait_for(lambda: console.preview == pytest.approx(expected), 60)
-    kitchen = console.scene._labels["r-kitchen"].text
-    assert f"P={expected['r-kitchen']:.2f}" in kitchen
+    kitchen = console.scene.room_label_text("r-kitchen")
+    assert kitchen == f"Kitchen\n{expected['r-kitchen']:.2f}"
     assert "coffee mug" in console.gui.status.content
 
 
 def test_token_entered_in_the_panel_is_used(api_server, console_app):
     server = api_server(mission_pace=1.0)
-    console = console_app(server.url, None).console
+    console = _session(console_app(server.url, None))
     assert wait_for(lambda: "401" in console.gui.message.content, 30)
     assert console.scene.layout is None  # nothing readable without a token
     console.gui.token_field.value = server.tokens["viewer"]

@@ -1,8 +1,9 @@
 """The console in a real browser: the real server (uvicorn), the console, headless Chromium.
 
 Each test starts the mission server with the demo office on a free port, the console on
-another, opens the console in Debian's Chromium with software WebGL, and checks both sides:
-the server (missions, events over its API) and the page (GUI text, viser's scene tree).
+another, opens the console in Debian's Chromium with software WebGL at 1400x900 and at
+1024x700, and checks both sides: the server (missions, events over its API) and the page
+(GUI text, viser's scene tree, what the page's own three.js camera puts where on screen).
 Screenshots and timings go to artifacts/console/ (gitignored).
 """
 
@@ -23,6 +24,8 @@ pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
 DEMO_ROOMS = 21
 TERMINAL = {"succeeded", "failed", "cancelled", "interrupted"}
+VIEWPORTS = [(1400, 900), (1024, 700)]
+VIEWPORT_IDS = ["1400x900", "1024x700"]
 
 
 def _no_missions(ctx: Any) -> dict[str, Any]:
@@ -39,6 +42,7 @@ def open_console(page: Any, url: str) -> float:
     page.wait_for_function(
         "() => window.__viserTestpoints && window.__viserTestpoints.rendererInfo.render.frame > 0",
         timeout=60_000,
+        polling="raf",
     )
     first_frame = time.perf_counter() - t0
     # viser shows a "software WebGL" toast (true here, by design); hide toasts so the
@@ -89,37 +93,116 @@ def record_timing(artifacts: Path, key: str, value: Any, test: str = "e2e") -> N
     path.write_text(json.dumps(data, indent=2, sort_keys=True))
 
 
-# --- tests ------------------------------------------------------------------------------
+def tab_session(console: Any, n: int = 1, timeout: float = 30.0) -> Any:
+    """The console's session of the (n-th) browser tab, once it has connected."""
+    c = console.console
+    assert wait_for(lambda: sum(k is not None for k in c.sessions) >= n, timeout)
+    keys = sorted(k for k in c.sessions if k is not None)
+    return c.sessions[keys[n - 1]]
 
 
-def test_console_page_renders_the_demo_office(api_server, console_app, browser_page, artifacts):
-    server = api_server(mission_body=_no_missions)
-    console = console_app(server.url, server.tokens["viewer"])
-    page = browser_page
-    first_frame = open_console(page, console.url)
-    wait_scene(page, f"names.filter(n => n.startsWith('/rooms/')).length === {DEMO_ROOMS}")
-    names = scene_names(page)
-    assert sum(n.startswith("/labels/") for n in names) == DEMO_ROOMS
-    assert "/building/walls" in names
-    assert "/building/doors" in names
-    text = panel_text(page)
-    assert "SEEK console" in text and "demo-office" in text
-    assert "Start mission" in text and "no stream" in text
-    screenshot(page, artifacts / "smoke.png")
-    record_timing(artifacts, "first_frame_s", round(first_frame, 3), test="smoke")
+# What the page's own camera shows where: every visible label's box (text measured with
+# the page's canvas font, as viser's label renderer lays it out), the robot's screen
+# point, and the building's corners. Coordinates in CSS px of the canvas.
+SCREEN_JS = """
+() => {
+  const m = window.__viserMutable, cam = m.camera, st = window.__viserSceneTree.getState();
+  const root = m.nodeRefFromName[''] || m.nodeRefFromName['/'];
+  const canvas = m.canvas || document.querySelector('canvas');
+  const rect = canvas.getBoundingClientRect();
+  const V = root.position.constructor;
+  const toScreen = (w) => {
+    const p = w.clone().project(cam);
+    return [(p.x + 1) / 2 * rect.width, (1 - p.y) / 2 * rect.height, p.z];
+  };
+  const local = (xyz) => root.localToWorld(new V(xyz[0], xyz[1], xyz[2]));
+  const font = '-apple-system, BlinkMacSystemFont, "Segoe UI", "Roboto", '
+    + '"Helvetica Neue", Arial, sans-serif';
+  const ctx = document.createElement('canvas').getContext('2d');
+  const labels = [];
+  for (const [name, node] of Object.entries(st)) {
+    const msg = node && node.message;
+    if (!msg || msg.type !== 'LabelMessage' || !node.effectiveVisibility) continue;
+    const pose = m.nodePoseData[name];
+    if (!pose) continue;
+    const pr = msg.props, em = 12 * pr.font_screen_scale;
+    ctx.font = `${em}px ${font}`;
+    const lines = pr.text.split('\\n');
+    const probe = ctx.measureText('Mg');
+    const lh = (probe.fontBoundingBoxAscent || em * 0.8)
+      + (probe.fontBoundingBoxDescent || em * 0.25);
+    const pad = 0.2 * lh;
+    const w = Math.max(...lines.map((l) => ctx.measureText(l).width)) + pad;
+    const h = lh * lines.length + pad;
+    const [u, v, z] = toScreen(local(pose.position));
+    if (z > 1) continue;
+    let y0 = v - h / 2;
+    if (pr.anchor === 'bottom-center') y0 = v - h;
+    if (pr.anchor === 'top-center') y0 = v;
+    labels.push({name, text: pr.text, box: [u - w / 2, y0, u + w / 2, y0 + h]});
+  }
+  let robot = null;
+  const r = m.nodeRefFromName['/robot'];
+  if (r) { const wp = new V(); r.getWorldPosition(wp); robot = toScreen(wp).slice(0, 2); }
+  return {labels, robot, width: rect.width, height: rect.height};
+}
+"""
 
 
-def test_mission_from_the_browser_end_to_end(api_server, console_app, browser_page, artifacts):
-    server = api_server(mission_pace=2.0)  # 2x real time: poses at 20 Hz of wall time
-    console = console_app(server.url, server.tokens["operator"])
-    page = browser_page
-    first_frame = open_console(page, console.url)
-    wait_scene(page, f"names.filter(n => n.startsWith('/rooms/')).length === {DEMO_ROOMS}")
-    nodes_before = len(scene_names(page))
-    page.wait_for_timeout(1500)  # viser fades new nodes in
-    screenshot(page, artifacts / "start.png")
+def screen_state(page: Any) -> dict[str, Any]:
+    return page.evaluate(SCREEN_JS)
 
-    # Record, in the page, when the robot node's pose changes (epoch ms, x, y).
+
+def overlaps(a: list[float], b: list[float]) -> bool:
+    return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
+
+
+def check_legible(page: Any, where: str) -> dict[str, Any]:
+    """No two visible labels overlap, and none covers the robot's screen point."""
+    s = screen_state(page)
+    labels = s["labels"]
+    for i, a in enumerate(labels):
+        for b in labels[i + 1 :]:
+            assert not overlaps(a["box"], b["box"]), (where, a, b)
+    if s["robot"] is not None:
+        u, v = s["robot"]
+        for a in labels:
+            x0, y0, x1, y1 = a["box"]
+            assert not (x0 <= u <= x1 and y0 <= v <= y1), (where, "label over the robot", a)
+    return s
+
+
+def corners_on_screen(page: Any, layout: Any) -> list[list[float]]:
+    """Screen points of the building's bounding corners, projected by the page's camera."""
+    x0, y0, x1, y1 = layout.bounds
+    pts = [[x, y, z] for x in (x0, x1) for y in (y0, y1) for z in (0.0, 1.1)]
+    return page.evaluate(
+        """(pts) => { const m = window.__viserMutable, cam = m.camera;
+        const root = m.nodeRefFromName[''] || m.nodeRefFromName['/'];
+        const rect = (m.canvas || document.querySelector('canvas')).getBoundingClientRect();
+        const V = root.position.constructor;
+        return pts.map((q) => { const p = root.localToWorld(new V(q[0], q[1], q[2])).project(cam);
+          return [(p.x + 1) / 2 * rect.width, (1 - p.y) / 2 * rect.height]; }); }""",
+        pts,
+    )
+
+
+def wait_camera_still(page: Any, timeout_s: float = 30.0) -> None:
+    """Wait until the page's camera stops moving (viser animates camera moves)."""
+    last = None
+    deadline = time.monotonic() + timeout_s
+    page.wait_for_timeout(500)
+    while time.monotonic() < deadline:
+        pos = page.evaluate("() => window.__viserMutable.camera.position.toArray()")
+        if last is not None and max(abs(a - b) for a, b in zip(pos, last, strict=True)) < 1e-3:
+            return
+        last = pos
+        page.wait_for_timeout(700)
+    raise AssertionError("the camera kept moving")
+
+
+def track_robot(page: Any) -> None:
+    """Record, in the page, when the robot node's pose changes (epoch ms, x, y)."""
     page.evaluate(
         """() => {
         window.__seekPoses = [];
@@ -140,13 +223,96 @@ def test_mission_from_the_browser_end_to_end(api_server, console_app, browser_pa
     }"""
     )
 
+
+def pose_latencies(events: list[dict[str, Any]], seen: list[list[float]]) -> list[float]:
+    """Server publish time (event t) -> the page's robot node at that pose, per pose seen."""
+    poses = [e for e in events if e["type"] == "pose"]
+    out = []
+    for t_ms, x, y in seen:
+        before = [
+            e["t"]
+            for e in poses
+            if abs(e["payload"]["x"] - x) < 2e-4
+            and abs(e["payload"]["y"] - y) < 2e-4
+            and e["t"] <= t_ms / 1000.0
+        ]
+        if before:
+            out.append(t_ms / 1000.0 - max(before))
+    return out
+
+
+def summary_ms(values: list[float]) -> dict[str, float]:
+    v = sorted(values)
+    return {
+        "n": len(v),
+        "median": round(1000 * statistics.median(v), 1),
+        "p95": round(1000 * v[int(0.95 * (len(v) - 1))], 1),
+        "max": round(1000 * v[-1], 1),
+    }
+
+
+# --- tests ------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("viewport", VIEWPORTS, ids=VIEWPORT_IDS)
+def test_console_page_renders_the_demo_office(
+    api_server, console_app, browser_page, artifacts, viewport
+):
+    w, h = viewport
+    server = api_server(mission_body=_no_missions)
+    console = console_app(server.url, server.tokens["viewer"])
+    page = browser_page
+    page.set_viewport_size({"width": w, "height": h})
+    first_frame = open_console(page, console.url)
+    wait_scene(page, f"names.filter(n => n.startsWith('/rooms/')).length === {DEMO_ROOMS}")
+    names = scene_names(page)
+    assert sum(n.startswith("/labels/") for n in names) == DEMO_ROOMS
+    assert "/building/walls" in names and "/building/doors" in names
+    text = panel_text(page)
+    assert "SEEK console" in text and "demo-office" in text
+    assert "Start mission" in text and "no stream" in text
+    assert "P(target in room)" in text and "steps of 0.1" in text  # the legend
+    # The camera shows the whole building at this size (after the tab reported it).
+    tab = tab_session(console)
+    layout = tab.scene.layout
+    assert wait_for(lambda: tab._camera_size is not None, 30)
+    page.wait_for_timeout(1500)  # viser fades new nodes in; the camera settles
+    state = check_legible(page, f"start {w}x{h}")
+    for u, v in corners_on_screen(page, layout):
+        assert 0 <= u <= state["width"] and 0 <= v <= state["height"], (u, v, state)
+    # Labels were thinned out, not all dropped: the big rooms keep theirs.
+    shown = {a["text"].split("\n")[0] for a in state["labels"]}
+    assert {"Kitchen", "Reception", "Corridor 1.02"} <= shown, shown
+    screenshot(page, artifacts / f"smoke-{w}x{h}.png")
+    record_timing(artifacts, f"first_frame_s_{w}x{h}", round(first_frame, 3), test="smoke")
+    record_timing(artifacts, "load_average_1min", round(os.getloadavg()[0], 2), test="smoke")
+    assert first_frame < 30.0, (first_frame, os.getloadavg())  # figure above; goal 1 s
+
+
+@pytest.mark.parametrize("viewport", VIEWPORTS, ids=VIEWPORT_IDS)
+def test_mission_from_the_browser_finds_the_target_end_to_end(
+    api_server, console_app, browser_page, artifacts, viewport
+):
+    w, h = viewport
+    tag = f"{w}x{h}"
+    server = api_server(mission_pace=2.0)  # 2x real time: poses at 20 Hz of wall time
+    console = console_app(server.url, server.tokens["operator"])
+    page = browser_page
+    page.set_viewport_size({"width": w, "height": h})
+    first_frame = open_console(page, console.url)
+    wait_scene(page, f"names.filter(n => n.startsWith('/rooms/')).length === {DEMO_ROOMS}")
+    tab = tab_session(console)
+    nodes_before = len(scene_names(page))
+    page.wait_for_timeout(1500)  # viser fades new nodes in
+    track_robot(page)
+
     target = input_by_label(page, "Target")
     target.fill("fire extinguisher", timeout=90_000)
     target.press("Enter")
     # Start far from every fire extinguisher, so the mission lasts long enough to watch.
     choose(page, "Start room", "r-office-116")
-    assert wait_for(lambda: console.console.gui.target.value == "fire extinguisher", 10)
-    assert wait_for(lambda: console.console.gui.start_room.value == "r-office-116", 10)
+    assert wait_for(lambda: tab.gui.target.value == "fire extinguisher", 10)
+    assert wait_for(lambda: tab.gui.start_room.value == "r-office-116", 10)
     page.get_by_role("button", name="Start mission").click()
 
     # Server side: exactly one mission, for what was typed, on the demo office.
@@ -156,8 +322,10 @@ def test_mission_from_the_browser_end_to_end(api_server, console_app, browser_pa
     assert mission["target"] == "fire extinguisher"
     assert mission["start"] == {"room": "r-office-116"}
     mid = mission["id"]
+    # The picker follows the mission just started.
+    assert wait_for(lambda: tab.gui.selected_mission() == mid, 10)
 
-    # Mid-mission: the page shows the robot while the mission is running.
+    # Mid-mission: the robot moves, a camera image has arrived, progress is shown.
     # (The first mission of a process loads the RSN's encoder first: tens of seconds.)
     page.wait_for_function(
         "() => window.__viserSceneTree.getState()['/robot'] !== undefined"
@@ -165,98 +333,151 @@ def test_mission_from_the_browser_end_to_end(api_server, console_app, browser_pa
         " && document.body.innerText.includes(': running')",
         timeout=240_000,
     )
-    screenshot(page, artifacts / "mid.png")
-    assert "controller:" in panel_text(page)
+    page.wait_for_function(
+        "() => { const i = document.querySelector('img.seek-camera-rgb');"
+        " return i && i.complete && i.naturalWidth > 0; }",
+        timeout=30_000,
+    )
+    assert page.locator("img.seek-camera-semantic").count() == 1
+    text = panel_text(page)
+    assert "rooms visited" in text and "distance walked" in text
+    assert "probability left in rooms not yet searched" in text and "robot: walking" in text
+    # Legible while it moves: sample the screen a few times.
+    for k in range(4):
+        check_legible(page, f"mid {tag} #{k}")
+        page.wait_for_timeout(700)
+    screenshot(page, artifacts / f"mid-{tag}.png")
 
     with server.client() as c:
         assert wait_for(lambda: c.get(f"/api/missions/{mid}").json()["status"] in TERMINAL, 400)
         final = c.get(f"/api/missions/{mid}").json()
         events = c.get(f"/api/missions/{mid}/events").json()
-    # The mission ran to its end on the server (found or not is the planner's business).
-    assert final["status"] in {"succeeded", "failed"}, final
-    assert final["result"] is not None, final
+    # The mission this test is named for: the robot finds the fire extinguisher (from
+    # Office 1.16 the simulated robot is deterministic given its seed; `seek sim run`
+    # finds it in Reception).
+    assert final["status"] == "succeeded", final
+    assert final["result"]["success"] is True, final
     kinds = {e["type"] for e in events}
-    assert {"state", "pose", "policy", "belief", "controller", "result"} <= kinds
+    assert {"state", "pose", "policy", "belief", "controller", "camera", "progress"} <= kinds
+    assert "result" in kinds
+    # >= 1 camera image per wall-clock second while running.
+    cams = [e["t"] for e in events if e["type"] == "camera"]
+    running = [e["t"] for e in events if e["type"] == "pose"]
+    assert len(cams) >= 0.9 * (running[-1] - running[0]), (len(cams), running[-1] - running[0])
 
     # Page side: the console saw every event and says how it ended.
-    assert wait_for(lambda: console.console.view.last_seq == events[-1]["seq"], 15)
-    status = final["status"]
+    assert wait_for(lambda: tab.view.last_seq == events[-1]["seq"], 15)
     page.wait_for_function(
-        f"() => document.body.innerText.includes('**{status}**'.replaceAll('*', ''))"
-        " && document.body.innerText.includes('stream ended')",
+        "() => { const r = document.getElementById('seek-result');"
+        " return r && r.dataset.success === 'true'"
+        " && document.body.innerText.includes('stream ended'); }",
         timeout=15_000,
     )
     text = panel_text(page)
-    assert ("result: found" if final["result"].get("success") else "result: not found") in text
+    assert "FOUND: fire extinguisher" in text and "SPL" in text
+    assert "Found the fire extinguisher in " in text  # why, in plain words
+    # The policy and route are gone once the mission ended; the path walked stays.
+    wait_scene(page, "!names.some(n => n.startsWith('/policy'))", 15_000)
     names = scene_names(page)
-    assert len(names) > nodes_before
-    assert "/policy/route" in names or "/policy/arrows" in names
+    assert "/trail" in names and len(names) > nodes_before
     detections = {e["payload"].get("object_id") for e in events if e["type"] == "detection"}
-    drawn = [n for n in names if n.startswith("/detections/") and not n.endswith("/label")]
+    drawn = [n for n in names if n.startswith("/detections/")]
     assert len(drawn) == len(detections)
-    screenshot(page, artifacts / "end.png")
+    page.wait_for_timeout(800)
+    check_legible(page, f"end {tag}")
+    screenshot(page, artifacts / f"end-{tag}.png")
+
+    # "Show where" brings the camera to the object found.
+    found = final["result"]["found"]["position"]
+    page.get_by_role("button", name="Show where").click()
+    wait_camera_still(page)
+    s = screen_state(page)
+    uv = corners_on_screen(page, _Box(found))[0]
+    screenshot(page, artifacts / f"found-{tag}.png")
+    assert 0.2 * s["width"] < uv[0] < 0.8 * s["width"], (uv, s["width"])
+    assert 0.2 * s["height"] < uv[1] < 0.8 * s["height"], (uv, s["height"])
+    check_legible(page, f"show where {tag}")
 
     # Pose latency: server publish time (event t) -> the page's robot node at that pose.
-    poses = [e for e in events if e["type"] == "pose"]
     seen = page.evaluate("() => window.__seekPoses")
-    latencies = []
-    for t_ms, x, y in seen:
-        # The latest pose event at this position published before the page showed it.
-        before = [
-            e["t"]
-            for e in poses
-            if abs(e["payload"]["x"] - x) < 2e-4
-            and abs(e["payload"]["y"] - y) < 2e-4
-            and e["t"] <= t_ms / 1000.0
-        ]
-        if before:
-            latencies.append(t_ms / 1000.0 - max(before))
-    assert len(latencies) >= 5
-    lat = sorted(latencies)
-    record_timing(artifacts, "first_frame_s", round(first_frame, 3))
+    lat = pose_latencies(events, seen)
+    assert len(lat) >= 20
+    load = round(os.getloadavg()[0], 2)
+    record_timing(artifacts, f"first_frame_s_{tag}", round(first_frame, 3))
+    record_timing(artifacts, f"pose_to_view_ms_{tag}", summary_ms(lat))
     record_timing(
-        artifacts,
-        "pose_to_view_ms",
-        {
-            "n": len(lat),
-            "median": round(1000 * statistics.median(lat), 1),
-            "p95": round(1000 * lat[int(0.95 * (len(lat) - 1))], 1),
-            "max": round(1000 * lat[-1], 1),
-            "pose_events": len(poses),
-        },
+        artifacts, f"pose_to_console_draw_ms_{tag}", summary_ms(list(tab.console.pose_draw_lag_s))
     )
-    lag = sorted(console.console.pose_draw_lag_s)
-    record_timing(
-        artifacts,
-        "pose_to_console_draw_ms",
-        {
-            "n": len(lag),
-            "median": round(1000 * statistics.median(lag), 1),
-            "p95": round(1000 * lag[int(0.95 * (len(lag) - 1))], 1),
-        },
-    )
-    record_timing(artifacts, "load_average_1min", round(os.getloadavg()[0], 2))
-    # The view converged on the robot's last pose, and it followed it live, not in bulk
-    # at the end: a loose bound, as software WebGL on a shared 2-core machine is slow.
-    last = poses[-1]["payload"]
-    page.wait_for_function(
-        "([x, y]) => { const r = window.__viserMutable.nodeRefFromName['/robot'];"
-        " return Math.abs(r.position.x - x) < 1e-4 && Math.abs(r.position.y - y) < 1e-4; }",
-        arg=[last["x"], last["y"]],
-        timeout=10_000,
-    )
-    assert statistics.median(lat) < 5.0
+    record_timing(artifacts, f"load_average_1min_{tag}", load)
+    # The goal (median <= 150 ms, issue 17) is a figure measured here and reported with
+    # the load; the assertion only says the page followed the robot live, not in bulk at
+    # the end (software WebGL on a shared 2-core machine is slow).
+    assert statistics.median(lat) < 5.0, (summary_ms(lat), load)
 
-    # Replay of the finished mission from its stored events, from the page's buttons.
+    # Replay follows: Load replay opens the Replay folder on this very mission.
     page.get_by_role("button", name="Load replay").click()
-    page.get_by_text("Replay", exact=True).click()  # open the folder to show the slider
     n = len(events)
     page.wait_for_function(
         f"() => document.body.innerText.includes('event {n} / {n}')", timeout=60_000
     )
-    assert "replay" in panel_text(page)
-    assert wait_for(lambda: console.console.view.events_applied == n, 10)
-    screenshot(page, artifacts / "replay.png")
+    assert tab.stream_state == "replay" and tab.view.mission_id == mid
+    assert wait_for(lambda: tab.view.events_applied == n, 10)
+    assert page.get_by_text("Play / Pause").is_visible()  # the folder is open
+    text = panel_text(page)
+    assert f"replay of mission {mid}" in text and "FOUND: fire extinguisher" in text
+    screenshot(page, artifacts / f"replay-{tag}.png")
+
+
+class _Box:
+    """A one-point 'layout' so `corners_on_screen` projects a single point."""
+
+    def __init__(self, p: list[float]) -> None:
+        self.bounds = (p[0], p[1], p[0], p[1])
+
+
+def test_each_tab_has_its_own_state(api_server, console_app, browser_page, artifacts):
+    server = api_server(mission_pace=1.0)
+    console = console_app(server.url, server.tokens["operator"])
+    page_a = browser_page
+    open_console(page_a, console.url)
+    a = tab_session(console, 1)
+    page_b = page_a.context.browser.new_page(viewport={"width": 1024, "height": 700})
+    open_console(page_b, console.url)
+    b = tab_session(console, 2)
+    assert a is not b and a.gui is not b.gui
+    for page in (page_a, page_b):
+        wait_scene(page, f"names.filter(n => n.startsWith('/rooms/')).length === {DEMO_ROOMS}")
+
+    # Typing in one tab leaves the other's target box empty.
+    input_by_label(page_a, "Target").fill("fire ext", timeout=90_000)
+    assert wait_for(lambda: a.gui.target.value == "fire ext", 10)
+    page_b.wait_for_timeout(500)
+    assert input_by_label(page_b, "Target").input_value() == ""
+    assert b.gui.target.value == ""
+    input_by_label(page_a, "Target").fill("fire extinguisher")
+    input_by_label(page_b, "Target").fill("coffee mug")
+    assert wait_for(lambda: a.gui.target.value == "fire extinguisher", 10)
+    assert wait_for(lambda: b.gui.target.value == "coffee mug", 10)
+    assert input_by_label(page_a, "Target").input_value() == "fire extinguisher"
+
+    # A mission started in tab A is watched in A only; B's status and picker stay its own.
+    page_a.get_by_role("button", name="Start mission").click()
+    with server.client() as c:
+        assert wait_for(lambda: len(c.get("/api/missions").json()) == 1, 10)
+        mid = c.get("/api/missions").json()[0]["id"]
+    assert wait_for(lambda: a.view.mission_id == mid, 10)
+    page_a.wait_for_function(
+        "() => document.body.innerText.includes('stream live')", timeout=240_000
+    )
+    assert b.view.mission_id is None and b.stream_state == "idle"
+    text_b = panel_text(page_b)
+    assert "Mission: none" in text_b and "stream live" not in text_b
+    assert "coffee mug" == input_by_label(page_b, "Target").input_value()
+    screenshot(page_a, artifacts / "tabs-a.png")
+    screenshot(page_b, artifacts / "tabs-b.png")
+    with server.client("operator") as c:
+        c.post(f"/api/missions/{mid}/cancel")
+    page_b.close()
 
 
 def test_page_shows_stream_lost_and_recovers(api_server, console_app, browser_page, artifacts):
@@ -265,10 +486,11 @@ def test_page_shows_stream_lost_and_recovers(api_server, console_app, browser_pa
     page = browser_page
     open_console(page, console.url)
     wait_scene(page, f"names.filter(n => n.startsWith('/rooms/')).length === {DEMO_ROOMS}")
+    tab = tab_session(console)
     target = input_by_label(page, "Target")
     target.fill("fire extinguisher", timeout=90_000)
     target.press("Enter")
-    assert wait_for(lambda: console.console.gui.target.value == "fire extinguisher", 10)
+    assert wait_for(lambda: tab.gui.target.value == "fire extinguisher", 10)
     page.get_by_role("button", name="Start mission").click()
     page.wait_for_function("() => document.body.innerText.includes('stream live')", timeout=240_000)
     wait_scene(page, "names.includes('/robot')", 240_000)

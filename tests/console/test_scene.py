@@ -13,14 +13,21 @@ from hypothesis import strategies as st
 from shapely.geometry import Point, Polygon
 
 from console.scene import (
+    RAMP_STEPS,
+    LabelItem,
+    ScreenCamera,
     belief_color,
+    declutter,
     dsg_objects,
+    fit_camera,
     fov_mesh,
+    label_box,
     layout_from_site,
+    path_points,
     policy_geometry,
     prism_mesh,
     ring_points,
-    route_points,
+    room_label_texts,
     site_doc,
     walls_mesh,
     yaw_wxyz,
@@ -100,12 +107,29 @@ def test_walls_mesh_of_demo_office():
     assert v[:, 2].min() == pytest.approx(0.0) and v[:, 2].max() == pytest.approx(1.1)
 
 
+def _lab(rgb: tuple[int, int, int]) -> np.ndarray:
+    """sRGB -> CIELAB (D65), for colour differences as people see them."""
+    c = np.asarray(rgb, float) / 255.0
+    c = np.where(c > 0.04045, ((c + 0.055) / 1.055) ** 2.4, c / 12.92)
+    m = np.array([[0.4124, 0.3576, 0.1805], [0.2126, 0.7152, 0.0722], [0.0193, 0.1192, 0.9505]])
+    xyz = m @ c / np.array([0.95047, 1.0, 1.08883])
+    f = np.where(xyz > 216 / 24389, np.cbrt(xyz), (24389 / 27 * xyz + 16) / 116)
+    return np.array([116 * f[1] - 16, 500 * (f[0] - f[1]), 200 * (f[1] - f[2])])
+
+
 @given(st.floats(0, 1), st.floats(0, 1))
-def test_belief_color_is_monotone_in_red_minus_blue(p, q):
+def test_belief_color_lightness_rises_with_p(p, q):
     lo, hi = sorted((p, q))
-    c_lo, c_hi = belief_color(lo), belief_color(hi)
-    assert all(0 <= ch <= 255 for ch in c_lo + c_hi)
-    assert c_hi[0] - c_hi[2] >= c_lo[0] - c_lo[2] - 1
+    assert _lab(belief_color(hi))[0] >= _lab(belief_color(lo))[0] - 1e-9
+
+
+def test_ramp_steps_are_visibly_different():
+    # Every step of 0.1 differs from the next by a clearly visible colour difference
+    # (CIE76 delta E > 10; 2.3 is a just-noticeable difference), so 0.25 vs 0.35 are apart.
+    for a, b in zip(RAMP_STEPS, RAMP_STEPS[1:], strict=False):
+        assert np.linalg.norm(_lab(a) - _lab(b)) > 10
+    assert np.linalg.norm(_lab(belief_color(0.25)) - _lab(belief_color(0.35))) > 10
+    assert belief_color(0.27) != belief_color(0.33)
 
 
 def test_belief_color_ends_and_unknown():
@@ -114,7 +138,18 @@ def test_belief_color_ends_and_unknown():
     assert belief_color(2.0) == belief_color(1.0)
 
 
-def test_policy_arrows_and_search_rings():
+def _inside_rooms(layout, pts) -> bool:
+    """Every segment of the polyline lies inside the union of the rooms (no wall crossed)."""
+    from shapely.geometry import LineString
+    from shapely.ops import unary_union
+
+    floor = unary_union([Polygon(r.polygon) for r in layout.rooms.values()]).buffer(0.05)
+    return all(
+        floor.contains(LineString([a[:2], b[:2]])) for a, b in zip(pts, pts[1:], strict=False)
+    )
+
+
+def test_policy_runs_door_to_door_with_the_route_bold():
     layout = layout_from_site(three_room_dict())
     actions = {
         "r-office": PolicyAction("move", "r-hall"),
@@ -122,23 +157,85 @@ def test_policy_arrows_and_search_rings():
         "r-kitchen": PolicyAction("search", "r-kitchen"),
         "r-unknown": PolicyAction("move", "r-hall"),
     }
-    arrows, search = policy_geometry(layout, actions)
-    assert arrows.shape == (2, 2, 3)
-    assert search == ["r-kitchen"]
-    # The office arrow points from the office (x=12) towards the hall (x=8).
-    start, end = arrows[0]
-    assert start[0] > end[0] and 8.0 < end[0] < 12.0 and 8.0 < start[0] <= 12.0
+    # The robot in the office; the route goes through the hall to the kitchen.
+    drawing = policy_geometry(layout, actions, ["r-hall", "r-kitchen"], "r-office", (12.0, 3.0))
+    pts = [tuple(seg[0]) for seg in drawing.route] + [tuple(drawing.route[-1][1])]
+    assert pts[0][:2] == pytest.approx((12.0, 3.0))  # from the robot
+    assert (10.0, 2.0) in [p[:2] for p in pts] and (6.0, 2.0) in [p[:2] for p in pts]  # doors
+    assert pts[-1][:2] == pytest.approx(layout.rooms["r-kitchen"].centroid)
+    assert _inside_rooms(layout, pts)
+    assert drawing.search == ["r-kitchen"]
+    # Rooms on the route get no second arrow; off the route, a move points to its door.
+    assert len(drawing.moves) == 0
+    drawing = policy_geometry(layout, actions, ["r-kitchen"], "r-kitchen", None)
+    (start, end), *_ = drawing.moves
+    assert start[0] > end[0] and 10.0 <= end[0] < 12.0 and abs(end[1] - 2.0) < 1e-6
 
 
-def test_route_starts_in_the_robots_room():
-    layout = layout_from_site(three_room_dict())
-    pts = route_points(layout, ["r-hall", "r-kitchen"], "r-office")
-    assert [p[:2] for p in pts] == [
-        layout.rooms[r].centroid for r in ("r-office", "r-hall", "r-kitchen")
+def test_paths_in_the_demo_office_never_cross_a_wall():
+    layout = layout_from_site(json.loads(DEMO.read_text()))
+    rooms = list(layout.rooms)
+    for a, b in [(rooms[0], rooms[-1]), ("r-office-116", "r-reception"), ("r-wc-men", "r-lab")]:
+        pts = path_points(layout, [a, b], 1.0)
+        assert len(pts) >= 3 and _inside_rooms(layout, pts), (a, b)
+
+
+def _top_camera(layout, w=1000, h=700):
+    pos, target = fit_camera(layout.bounds, 0.0, math.radians(50), w, h)
+    return ScreenCamera.looking_at(pos, target, math.radians(50), w, h)
+
+
+@pytest.mark.parametrize("size", [(1000, 900), (624, 700), (400, 300), (1600, 500)])
+def test_fit_camera_shows_every_corner(size):
+    layout = layout_from_site(json.loads(DEMO.read_text()))
+    w, h = size
+    cam = _top_camera(layout, w, h)
+    x0, y0, x1, y1 = layout.bounds
+    for corner in [(x, y, z) for x in (x0, x1) for y in (y0, y1) for z in (0.0, 1.1)]:
+        u, v = cam.project(corner)
+        assert 0 <= u <= w and 0 <= v <= h, (size, corner, (u, v))
+    # and uses the canvas: the building is not a speck in the middle
+    us = [cam.project((x, y, 0.0))[0] for x in (x0, x1) for y in (y0, y1)]
+    vs = [cam.project((x, y, 0.0))[1] for x in (x0, x1) for y in (y0, y1)]
+    assert max(us) - min(us) > 0.6 * w or max(vs) - min(vs) > 0.6 * h
+
+
+def test_screen_camera_projects_like_a_pinhole():
+    cam = ScreenCamera.looking_at((0.0, -10.0, 0.0), (0.0, 0.0, 0.0), math.radians(90), 800, 600)
+    assert cam.project((0.0, 0.0, 0.0)) == pytest.approx((400.0, 300.0))
+    u, v = cam.project((1.0, 0.0, 1.0))  # right and up of the centre
+    assert u > 400 and v < 300
+    assert cam.project((0.0, -20.0, 0.0)) is None  # behind
+
+
+@given(st.lists(st.tuples(st.floats(0, 40), st.floats(0, 20)), min_size=1, max_size=30))
+def test_declutter_never_overlaps_and_keeps_out_of_the_robot(points):
+    layout = layout_from_site(json.loads(DEMO.read_text()))
+    cam = _top_camera(layout)
+    items = [
+        LabelItem(f"l{i}", (x, y, 0.3), room_label_texts(f"Room {i} long name", 0.5), float(i))
+        for i, (x, y) in enumerate(points)
     ]
-    # The route's own first room is not repeated; unknown rooms are left out.
-    pts = route_points(layout, ["r-office", "r-nowhere", "r-hall"], "r-office")
-    assert len(pts) == 2
+    robot = cam.project((points[0][0], points[0][1], 0.5))
+    avoid = [(robot[0], robot[1], 20.0)]
+    placed = declutter(items, cam, avoid)
+    boxes = [p.box for p in placed.values() if p.text is not None]
+    for i, a in enumerate(boxes):
+        assert not (a[0] < robot[0] < a[2] and a[1] < robot[1] < a[3])
+        for b in boxes[i + 1 :]:
+            assert not (a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3])
+    # Alone on screen and away from the robot, a label shows in full.
+    lone = declutter([items[0]], cam, [])
+    assert lone["l0"].text == items[0].texts[0]
+
+
+def test_label_box_grows_with_text_and_lines():
+    one = label_box((100, 100), "Kitchen", 0.7, "center-center")
+    two = label_box((100, 100), "Kitchen\n0.54", 0.7, "center-center")
+    long = label_box((100, 100), "Battery Charging Room", 0.7, "center-center")
+    assert two[3] - two[1] > one[3] - one[1] and long[2] - long[0] > one[2] - one[0]
+    above = label_box((100, 100), "Kitchen", 0.7, "bottom-center")
+    assert above[3] <= 100 + 4 and above[1] < one[1]
 
 
 def test_ring_fov_and_yaw_shapes():

@@ -69,7 +69,7 @@ def test_events_of_another_mission_are_ignored():
 
 def test_unknown_event_type_is_skipped_but_consumes_seq():
     view = MissionView()
-    assert view.apply(ev(0, "camera", {"png": "..."})) == set()
+    assert view.apply(ev(0, "thermal", {"png": "..."})) == set()
     assert view.last_seq == 0
 
 
@@ -84,6 +84,7 @@ def test_unknown_event_type_is_skipped_but_consumes_seq():
         (ev(0, "detection", {"label": "x", "position": [1], "status": "candidate"}), "position"),
         (ev(0, "detection", {"label": "x", "position": [1, 2], "status": "maybe"}), "status"),
         (ev(0, "state", {}), "payload.status"),
+        (ev(0, "camera", {"png": "..."}), "payload.rgb"),
         ({"type": "state", "seq": "1", "payload": {}}, "seq"),
     ],
 )
@@ -111,11 +112,80 @@ def test_trail_is_bounded_and_keeps_ends():
     assert view.trail[-1][:2] == pytest.approx((x, y))
 
 
-def test_status_markdown_mentions_status_controller_and_result(mission_events):
-    view = MissionView(mission_id="m-1")
+def test_status_markdown_says_in_words_what_the_robot_does(mission_events):
+    view = MissionView(mission_id="m-1", room_labels={"r-hall": "Corridor 2.01"})
     view.apply_all(mission_events[:6])
     text = view.status_markdown()
-    assert "running" in text and "navigate" in text and "r-kitchen" in text
+    assert "running" in text and "walking to Corridor 2.01 (r-hall)" in text
+    assert "most likely room: r-kitchen" in text
     view.apply_all(mission_events)
     text = view.status_markdown()
-    assert "succeeded" in text and "found" in text and "SPL 0.93" in text
+    assert "succeeded" in text and "result: **found**" in text
+    assert "walking" not in text and "plan:" not in text  # the plan is over
+
+
+def test_result_banner_says_found_or_not_and_why(mission_events):
+    view = MissionView(mission_id="m-1")
+    view.apply_all(mission_events)
+    banner = view.result_html()
+    assert "FOUND: fire extinguisher" in banner and "SPL 0.93" in banner
+    assert "data-success='true'" in banner and "walked 10.2 m" in banner
+    failed = MissionView(mission_id="m-2")
+    failed.apply_all(
+        [
+            ev(0, "belief", {"target": "mug", "rooms": {"r": 0.5}}, "m-2"),
+            ev(1, "state", {"status": "failed"}, "m-2"),
+            ev(
+                2,
+                "result",
+                {
+                    "success": False,
+                    "outcome": "distance_budget",
+                    "reason": "no mug found: walked 1500 m, the whole distance budget of 1500 m",
+                    "path_length": 1500.0,
+                    "spl": 0.0,
+                },
+                "m-2",
+            ),
+        ]
+    )
+    banner = failed.result_html()
+    assert "NOT FOUND: mug" in banner and "No mug found: walked 1500 m" in banner
+    assert "data-success='false'" in banner and failed.found_position() is None
+    assert view.found_position() == (5.6, 0.3, 0.4)
+
+
+def test_progress_counts_rooms_distance_time_and_mass(mission_events):
+    view = MissionView(mission_id="m-1")
+    events = list(mission_events)
+    events.insert(
+        3,
+        ev(
+            3,
+            "progress",
+            {
+                "rooms_total": 3,
+                "rooms_searched": ["r-office"],
+                "rooms_entered": ["r-office", "r-hall"],
+                "distance_m": 0.0,
+                "max_distance_m": 1500.0,
+                "mission_time_s": 0.0,
+                "max_time_s": 3600.0,
+                "mass_left": 0.8,
+            },
+        ),
+    )
+    for i, e in enumerate(events):
+        e["seq"] = i
+    poses = [e for e in events if e["type"] == "pose"]
+    for k, e in enumerate(poses):
+        e["payload"]["t"] = 10.0 + k * 0.5
+    view.apply_all(events)
+    n = view.progress_numbers()
+    assert n["rooms_searched"] == 1 and n["rooms_total"] == 3 and n["rooms_entered"] == 2
+    assert n["distance_m"] == pytest.approx(0.5 * (len(poses) - 1))  # x falls 0.5 a pose
+    assert n["elapsed_s"] == pytest.approx(0.5 * (len(poses) - 1))
+    assert n["mass_left"] == 0.8 and n["max_distance_m"] == 1500.0
+    html = view.progress_html()
+    assert "rooms visited <b>2 / 3</b>, searched room by room <b>1</b>" in html
+    assert "80 %</b> of the start" in html and "/ 1500 m" in html

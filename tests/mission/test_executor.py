@@ -124,7 +124,7 @@ def test_receding_horizon_replans_after_each_action(three_room_site) -> None:
         assert pl["distance_m"] == step.distance
         b = step.belief
         left = sum(b.prob(r) for r in b.rooms if r not in pl["rooms_searched"])
-        assert pl["mass_left"] == pytest.approx(left / sum(b.p))
+        assert pl["mass_left"] == pytest.approx(min(1.0, left / sum(PRIOR.values())))
     masses = [pl["mass_left"] for pl in progress]
     assert 0.0 <= masses[-1] < 1.0
 
