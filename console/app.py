@@ -668,6 +668,15 @@ class Session:
         self._replay_thread.start()
 
     def _play_loop(self) -> None:
+        try:
+            self._play()
+        except Exception:  # noqa: BLE001 - a thread: say why the replay stopped
+            log.exception("replay stopped")
+            self.message("**error:** the replay stopped (see the console's log)")
+        finally:
+            self.replay_playing = False
+
+    def _play(self) -> None:
         events = self.replay_events
         while self.replay_playing and not self._closed:
             i = self.replay_index
@@ -685,7 +694,6 @@ class Session:
                 j += 1
             self.scrub(j)
             self.gui.scrub.value = j
-        self.replay_playing = False
 
 
 @dataclass

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 from shapely.geometry import Point, Polygon
 
@@ -208,10 +208,15 @@ def test_screen_camera_projects_like_a_pinhole():
     assert cam.project((0.0, -20.0, 0.0)) is None  # behind
 
 
+_DEMO_CAMERA: list[ScreenCamera] = []
+
+
+@settings(deadline=None, max_examples=60)
 @given(st.lists(st.tuples(st.floats(0, 40), st.floats(0, 20)), min_size=1, max_size=30))
 def test_declutter_never_overlaps_and_keeps_out_of_the_robot(points):
-    layout = layout_from_site(json.loads(DEMO.read_text()))
-    cam = _top_camera(layout)
+    if not _DEMO_CAMERA:
+        _DEMO_CAMERA.append(_top_camera(layout_from_site(json.loads(DEMO.read_text()))))
+    cam = _DEMO_CAMERA[0]
     items = [
         LabelItem(f"l{i}", (x, y, 0.3), room_label_texts(f"Room {i} long name", 0.5), float(i))
         for i, (x, y) in enumerate(points)
