@@ -28,6 +28,8 @@ class IfcBenchParams:
     unit: str = "millimetre"
     schema: str = "IFC4"
     boundaries: bool = True
+    walls: bool = False
+    space_body: str = "extrusion"
 
 
 def run_ifc_bench(params: IfcBenchParams) -> dict[str, Any]:
@@ -52,6 +54,8 @@ def run_ifc_bench(params: IfcBenchParams) -> dict[str, Any]:
                     schema=params.schema,  # type: ignore[arg-type]
                     unit=params.unit,  # type: ignore[arg-type]
                     boundaries=params.boundaries,
+                    walls=params.walls,
+                    space_body=params.space_body,  # type: ignore[arg-type]
                     rotation_deg=17.0,
                     offset=(250.0, -80.0, 0.0),
                 ),

@@ -57,6 +57,12 @@ def ifc(
     boundaries: bool = typer.Option(
         True, "--boundaries/--no-boundaries", help="Write IfcRelSpaceBoundary for doors."
     ),
+    walls: bool = typer.Option(
+        False, "--walls/--no-walls", help="Doors in wall openings (ArchiCAD-style)."
+    ),
+    space_body: str = typer.Option(
+        "extrusion", "--space-body", help="Spaces as extrusion, brep or footprint."
+    ),
     json_out: bool = typer.Option(False, "--json", help="Print the result as JSON."),
 ) -> None:
     """Time `seek site import --from ifc` on written IFC buildings (open + convert).
@@ -70,7 +76,11 @@ def ifc(
         _err.print("error: --unit must be metre|millimetre|foot and --schema IFC4|IFC2X3|IFC4X3")
         raise typer.Exit(2)
     try:
-        p = IfcBenchParams(spaces, storeys, seeds, unit, schema, boundaries)
+        if space_body not in ("extrusion", "brep", "footprint"):
+            raise ValueError(
+                f"--space-body must be extrusion, brep or footprint, not {space_body!r}"
+            )
+        p = IfcBenchParams(spaces, storeys, seeds, unit, schema, boundaries, walls, space_body)
         with _err.status(f"writing and importing {seeds} IFC buildings of {spaces} spaces"):
             out = run_ifc_bench(p)
     except ValueError as exc:  # e.g. a building size the generator cannot make
