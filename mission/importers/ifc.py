@@ -26,10 +26,10 @@ Mapping:
   1. `IfcDoor` -> `door`, `IfcOpeningElement` in a wall without a filling and
      `IfcVirtualElement` -> `opening`: between the spaces that name the element in an
      `IfcRelSpaceBoundary` (a door in an opening is found through the opening too); when no
-     boundary names it, between the two nearest space outlines within `door_reach` of the
-     element's centre on its storey. Position is the element's centre, width its
-     `OverallWidth` or the long side of its plan outline. An element reaching only one
-     space (an exterior door) joins nothing.
+     boundary names it (or only one space does), the nearest space outlines within
+     `door_reach` of the element's centre on its storey complete the pair. Position is
+     the element's centre, width its `OverallWidth` or the long side of its plan outline.
+     An element reaching only one space (an exterior door) joins nothing.
   2. `IfcStair` (with its flights), `IfcStairFlight`, `IfcRamp` -> `stairs`, and
      `IfcTransportElement` elevators -> `elevator`: each pair of consecutive storeys the
      element's vertical extent spans is joined between the space on each that overlaps the
@@ -733,15 +733,20 @@ def site_from_ifc(model: Any, name: str, params: IfcImportParams = IfcImportPara
             cx, cy, cz = xyz
         pt = Point(cx, cy)
         named = [by_elem[i] for i in sorted(named_by.get(el.id(), ()))]
-        if named:
-            pair = sorted(named, key=lambda sp: sp.outline.distance(pt))[:2]
-        else:
+        pair = sorted(named, key=lambda sp: sp.outline.distance(pt))[:2]
+        if len(pair) < 2:
+            # no boundary names it, or only one space does (an exterior door, or a model
+            # whose boundaries are one-sided): the nearest outlines complete the pair
             st = storey_for(el, cz)
             if st is OTHER_BUILDING:
                 continue
             pfid = floor_of_storey.get(st.id()) if st is not None else None
-            pair = [t[2] for t in all_index.near(pt, params.door_reach, pfid)[:2]]
-        if len(pair) < 2 or pair[0].id == pair[1].id:
+            for _d, _k, sp in all_index.near(pt, params.door_reach, pfid):
+                if len(pair) == 2:
+                    break
+                if sp not in pair:
+                    pair.append(sp)
+        if len(pair) < 2:
             continue  # reaches one space: an exterior door
         conn: dict[str, Any] = {"position": [round(cx, 4), round(cy, 4)], "kind": kind}
         w = _width_of(el, psh, scale)

@@ -408,3 +408,18 @@ def test_spaces_with_only_a_footprint_curve(two_storey_site: Site, tmp_path: Pat
         assert got.footprint().symmetric_difference(want).area < 1e-3 * want.area
     assert [f.height for f in res.site.floors] == [2.8, 2.8]
     assert sum("outline from its FootPrint curve" in w for w in res.warnings) == 4
+
+
+def test_one_sided_boundaries_are_completed_by_position(tmp_path: Path) -> None:
+    """Some exporters write each door's boundary for one of its spaces only."""
+    truth = generate_site(GeneratorParams(kind="office", n_rooms=14, floors=1, seed=9))
+    model = write_bim_model(truth, BimWriteParams(unit="millimetre"))
+    seen: set[int] = set()
+    for rel in list(model.by_type("IfcRelSpaceBoundary")):
+        el = rel.RelatedBuildingElement.id()
+        if el in seen:
+            model.remove(rel)  # keep the first side only
+        seen.add(el)
+    res = site_from_ifc(_reopen(model, tmp_path), "one-sided")
+    assert len(res.site.connections) == len(truth.connections)
+    assert res.unreached == ()
