@@ -768,7 +768,9 @@ def site_from_ifc(model: Any, name: str, params: IfcImportParams = IfcImportPara
     lifts = [
         t
         for t in model.by_type("IfcTransportElement")
-        if str(ue.get_predefined_type(t) or "").upper() in ("ELEVATOR", "LIFT")
+        # IFC4 says PredefinedType, IFC2X3 OperationType
+        if {str(ue.get_predefined_type(t) or "").upper(), str(getattr(t, "OperationType", ""))}
+        & {"ELEVATOR", "LIFT"}
     ]
     groups: list[tuple[Any, list[Any], str]] = [
         (s, [s, *ue.get_decomposition(s)], "stairs") for s in stairs

@@ -241,7 +241,8 @@ def test_other_schemas_are_refused() -> None:
         site_from_ifc(Fake(), "old")
 
 
-def test_elevator_joins_every_storey_it_spans(tmp_path: Path) -> None:
+@pytest.mark.parametrize("schema", ["IFC4", "IFC2X3"])
+def test_elevator_joins_every_storey_it_spans(schema: str, tmp_path: Path) -> None:
     import ifcopenshell.api.root
 
     square = [[0, 0], [5, 0], [5, 5], [0, 5]]
@@ -255,10 +256,18 @@ def test_elevator_joins_every_storey_it_spans(tmp_path: Path) -> None:
         ],
     }
     site = Site.model_validate(doc)
-    params = BimWriteParams(unit="millimetre", rotation_deg=45, offset=(10.0, 0.0, 0.0))
+    params = BimWriteParams(
+        schema=schema,  # type: ignore[arg-type]
+        unit="millimetre",
+        rotation_deg=45,
+        offset=(10.0, 0.0, 0.0),
+    )
     model = write_bim_model(site, params)
     lift = ifcopenshell.api.root.create_entity(model, ifc_class="IfcTransportElement")
-    lift.PredefinedType = "ELEVATOR"
+    if schema == "IFC2X3":
+        lift.OperationType = "ELEVATOR"
+    else:
+        lift.PredefinedType = "ELEVATOR"
     w = model.by_type("IfcBuilding")[0]
     # the shaft at world (2.5, 2.5), written in the rotated, offset building frame in mm
     a = math.radians(-45)
