@@ -46,9 +46,12 @@ Mapping:
 - objects: every furnishing (`IfcFurnishingElement`, `IfcFurniture`), flow terminal
   (`IfcFireSuppressionTerminal`, `IfcSanitaryTerminal`, `IfcElectricAppliance`,
   `IfcLightFixture`, `IfcOutlet`, ... in IFC4; `IfcFlowTerminal` with a type in IFC2X3) and
-  control element (`IfcAlarm`, `IfcSensor`, ...), with a class from its predefined type
+  control element (`IfcAlarm`, `IfcSensor`, ...), and every `IfcBuildingElementProxy` no
+  larger than `PROXY_MAX_SIZE` (3 m: exporters write unmapped families such as
+  extinguishers as proxies; larger ones are building parts), with a class from its predefined type
   ("FIREHYDRANT" -> "fire hydrant", "TOILETPAN" -> "toilet"), else its user-defined type,
-  else its type object's name, else its IFC class in words; position and size from its
+  else its type object's name, else its own Name (up to a ':', Revit's "Family:Type:Id"),
+  else its IFC class in words; position and size from its
   geometry's bounding box; room from its spatial container when that is a space, else the
   space on its storey that contains (or lies nearest, within `door_reach`) its centre.
 - text: ifcopenshell already decodes the STEP string encodings; `plan_text` decodes any
@@ -229,7 +232,10 @@ _OBJECT_CLASSES = (
     "IfcFurnishingElement",  # IfcFurniture, IfcSystemFurnitureElement in IFC4
     "IfcFlowTerminal",  # fire suppression / sanitary terminals, appliances, lights, ...
     "IfcDistributionControlElement",  # alarms, sensors, ...
+    "IfcBuildingElementProxy",  # what exporters write for unmapped families (extinguishers)
 )
+PROXY_MAX_SIZE = 3.0
+"""A proxy larger than this (metres, any side) is a building part, not an object."""
 
 
 def _class_words(ifc_class: str) -> str:
@@ -242,6 +248,7 @@ def object_class(
     predefined: str | None,
     type_name: str | None = None,
     object_type: str | None = None,
+    name: str | None = None,
 ) -> str:
     """The readable class of a BIM element (see the module docstring for the order)."""
     p = plan_text(predefined)
@@ -251,7 +258,7 @@ def object_class(
         if p.isupper() and " " not in p:  # an enum value this table does not know
             return p.lower().replace("_", " ")
         return p
-    for text in (type_name, object_type):
+    for text in (type_name, object_type, name):
         t = plan_text(text).split(":")[0].strip()  # "Desk:1600x800:12345" (Revit) -> "Desk"
         if t and t.upper() not in _VAGUE:
             return t
@@ -908,8 +915,12 @@ def site_from_ifc(model: Any, name: str, params: IfcImportParams = IfcImportPara
     kept_index = _SpaceIndex(kept)
     kept_by_elem = {sp.element.id(): k for k, sp in enumerate(kept)}
     lost_objects = 0
+    big_proxies = 0
     for e in obj_els:
         osh = oshapes.get(e.id())
+        if e.is_a("IfcBuildingElementProxy") and (osh is None or max(osh.size) > PROXY_MAX_SIZE):
+            big_proxies += 1  # without a size it cannot be told from a building part
+            continue
         if osh is not None:
             pos, size = osh.center, osh.size
         else:
@@ -949,11 +960,17 @@ def site_from_ifc(model: Any, name: str, params: IfcImportParams = IfcImportPara
                     ue.get_predefined_type(e),
                     getattr(typ, "Name", None) if typ is not None else None,
                     getattr(e, "ObjectType", None),
+                    getattr(e, "Name", None),
                 ),
                 "room": room.id,
                 "position": [round(float(v), 4) for v in pos],
                 "size": [round(max(float(v), 0.05), 4) for v in size],
             }
+        )
+    if big_proxies:
+        warnings.append(
+            f"{big_proxies} IfcBuildingElementProxy without geometry or larger than "
+            f"{PROXY_MAX_SIZE:g} m taken as building parts, not objects"
         )
     if lost_objects:
         warnings.append(

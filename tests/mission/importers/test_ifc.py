@@ -432,3 +432,31 @@ def test_one_sided_boundaries_are_completed_by_position(tmp_path: Path) -> None:
     res = site_from_ifc(_reopen(model, tmp_path), "one-sided")
     assert len(res.site.connections) == len(truth.connections)
     assert res.unreached == ()
+
+
+def test_small_proxies_are_objects_large_ones_building_parts(
+    two_storey_site: Site, tmp_path: Path
+) -> None:
+    import ifcopenshell.api.root
+
+    from server.bench.bim_model import _Writer
+
+    model = write_bim_model(two_storey_site)
+    w = _Writer.__new__(_Writer)
+    w.f, w.body = model, model.by_type("IfcGeometricRepresentationSubContext")[0]
+    hall = next(s for s in model.by_type("IfcSpace") if s.Name == "0.01")
+    for name, (sx, sy, sz) in (
+        ("Fire Extinguisher:FE-6kg:351234", (0.2, 0.2, 0.6)),
+        ("Generic Model:Canopy:9", (10.0, 2.0, 0.3)),
+    ):
+        p = ifcopenshell.api.root.create_entity(model, ifc_class="IfcBuildingElementProxy")
+        p.Name = name
+        p.ObjectPlacement = w.placement(hall.ObjectPlacement, (4.0, 1.0, 0.0))
+        p.Representation = w.extrusion(
+            [(-sx / 2, -sy / 2), (sx / 2, -sy / 2), (sx / 2, sy / 2), (-sx / 2, sy / 2)], sz
+        )
+        w.contain(hall, [p])
+    res = site_from_ifc(_reopen(model, tmp_path), "proxies")
+    labels = sorted(o.label for o in res.site.objects if o.room == "0.01")
+    assert labels == ["Fire Extinguisher", "fire extinguisher"]
+    assert any("1 IfcBuildingElementProxy" in w for w in res.warnings)
