@@ -75,8 +75,11 @@ TABLE1_METHODS = (
 SEEK_ROWS = ("seek", "seek_paper")
 """The rows compared (paired) with every other method."""
 SETS = ("demo-office", "procthor", "generated-houses", "generated-offices")
-PARTS = ("dev", "table1", "placement", "rsn", "memory", "sim")
+PARTS = ("dev", "table1", "belief_search", "placement", "rsn", "memory", "sim")
 DEV_METHODS = ("seek", "seek_paper", "seek_bs", "room_coverage")
+BS_METHODS = ("seek_bs", "seek_paper", "seek", "room_coverage")
+"""The belief-search comparison (issue 15): `seek_bs` paired against each of the others."""
+BS_PRIORS = ("rsn", "table", "uniform")
 
 
 def default_procthor_dir() -> Path:
@@ -206,8 +209,16 @@ def table1_methods(methods: tuple[str, ...] = TABLE1_METHODS) -> tuple[str, ...]
     return tuple(m for m in methods if m in PLANNERS and (m != "llm" or llm_available()))
 
 
-def compare(rows: list[dict[str, Any]], methods: tuple[str, ...], seed: int) -> dict[str, Any]:
-    """Per-method SPL intervals (all, fixed, movable) and paired differences, from rows."""
+def compare(
+    rows: list[dict[str, Any]],
+    methods: tuple[str, ...],
+    seed: int,
+    against: tuple[str, ...] | None = None,
+) -> dict[str, Any]:
+    """Per-method SPL intervals (all, fixed, movable) and paired differences, from rows.
+
+    `against`: the rows paired with every other method (default: both SEEK rows, seek also
+    against seek_paper; with `against` given, each of them against every other method)."""
     from server.bench.classes import object_category
     from server.bench.stats import by_episode, mean_ci, paired
 
@@ -227,11 +238,13 @@ def compare(rows: list[dict[str, Any]], methods: tuple[str, ...], seed: int) -> 
         cells[m] = cell
     table = by_episode(rows)
     pairs: dict[str, dict[str, Any]] = {}
-    for a in SEEK_ROWS:
+    for a in against or SEEK_ROWS:
         if a not in table:
             continue
         for b in methods:
-            if b == a or b == "oracle" or b not in table or (b in SEEK_ROWS and a != "seek"):
+            if b == a or b == "oracle" or b not in table:
+                continue
+            if against is None and b in SEEK_ROWS and a != "seek":
                 continue
             pr = paired(table, a, b, seed=seed)
             if pr is not None:
@@ -249,9 +262,11 @@ def _run_seeded(
     out: Path,
     progress: Progress,
     label: str,
+    prior: str = "rsn",
+    against: tuple[str, ...] | None = None,
 ) -> dict[str, dict[str, Any]]:
     """Run every set x perception x seed; rows tagged with their seed, then compared."""
-    from server.bench.runner import BenchConfig, run_bench, write_outputs
+    from server.bench.runner import BenchConfig, make_prior_fn, run_bench, write_outputs
 
     tables: dict[str, dict[str, Any]] = {}
     rows: dict[tuple[str, str], list[dict[str, Any]]] = {}
@@ -265,10 +280,11 @@ def _run_seeded(
                 config = BenchConfig(
                     methods=methods,
                     perception=perception,  # type: ignore[arg-type]
-                    prior="rsn",
+                    prior=prior,  # type: ignore[arg-type]
                     seed=seed,
                 )
-                res = run_bench(sites, eps, config, rsn.prior_fn, rsn.semantic_distance)
+                prior_fn = make_prior_fn(prior, perception, rsn)  # type: ignore[arg-type]
+                res = run_bench(sites, eps, config, prior_fn, rsn.semantic_distance)
                 write_outputs(res, out / perception / set_name / f"seed{seed}", [e for _, e in eps])
                 key = (perception, set_name)
                 rows.setdefault(key, []).extend({**r, "seed": seed} for r in res.rows)
@@ -280,7 +296,7 @@ def _run_seeded(
         entry = {
             **info[(perception, set_name)],
             "seeds": list(seeds),
-            **compare(rs, methods, seed=0),
+            **compare(rs, methods, seed=0, against=against),
         }
         tables.setdefault(perception, {})[set_name] = entry
     return tables
@@ -321,6 +337,36 @@ def run_dev(p: PaperParams, out: Path, rsn: Any, progress: Progress) -> dict[str
         "dev set",
     )
     return {"methods": list(methods), "seeds": list(seeds), "tables": tables}
+
+
+def run_belief_search(p: PaperParams, out: Path, rsn: Any, progress: Progress) -> dict[str, Any]:
+    """`seek_bs` paired against `seek_paper`, `seek` and Room Coverage on the same episodes:
+    every evaluation set, both perception models, the RSN, table and uniform priors, over
+    the evaluation seeds (issue 15). Its parameters were chosen on the dev buildings."""
+    methods = table1_methods(BS_METHODS)
+    if "seek_bs" not in methods:
+        return {"methods": list(methods), "seeds": list(p.seeds), "priors": {}}
+    priors: dict[str, Any] = {}
+    for prior in BS_PRIORS:
+        priors[prior] = _run_seeded(
+            lambda seed: building_sets(p, seed),
+            p.seeds,
+            p.episodes,
+            methods,
+            p.perceptions,
+            rsn,
+            out / "belief_search" / prior,
+            progress,
+            f"belief search, prior {prior}",
+            prior=prior,
+            against=("seek_bs",),
+        )
+    return {
+        "methods": list(methods),
+        "seeds": list(p.seeds),
+        "episodes": p.episodes,
+        "priors": priors,
+    }
 
 
 def run_placement(p: PaperParams, out: Path, rsn: Any, progress: Progress) -> dict[str, Any]:
@@ -412,6 +458,7 @@ def run_paper(p: PaperParams, out: Path, progress: Progress | None = None) -> di
     runners: dict[str, Callable[[], dict[str, Any]]] = {
         "dev": lambda: run_dev(p, out, rsn, say),
         "table1": lambda: run_table1(p, out, rsn, say),
+        "belief_search": lambda: run_belief_search(p, out, rsn, say),
         "placement": lambda: run_placement(p, out, rsn, say),
         "rsn": lambda: run_rsn_table(p, out, say),
         "memory": lambda: run_memory(p, out, rsn, say),
@@ -424,6 +471,17 @@ def run_paper(p: PaperParams, out: Path, progress: Progress | None = None) -> di
     report["timings_s"]["total"] = round(time.perf_counter() - t0, 1)
     (out / "paper.json").write_text(json.dumps(report, indent=1, default=str))
     return report
+
+
+def merge_reports(base: dict[str, Any], new: dict[str, Any]) -> dict[str, Any]:
+    """`base` with the parts of `new` (run later, with `new["params"]`) put in."""
+    out = {**base, "parts": {**base["parts"], **new["parts"]}}
+    out["timings_s"] = {**base.get("timings_s", {})}
+    for k, v in new.get("timings_s", {}).items():
+        if k != "total":
+            out["timings_s"][k] = v
+    out["added"] = [*base.get("added", []), {"parts": list(new["parts"]), "params": new["params"]}]
+    return out
 
 
 def _params_dict(p: PaperParams) -> dict[str, Any]:

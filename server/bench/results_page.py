@@ -183,6 +183,106 @@ def summary_sentences(report: dict[str, Any]) -> list[str]:
     return lines
 
 
+BS_AGAINST = ("seek_paper", "seek", "room_coverage")
+
+
+def belief_search_verdicts(report: dict[str, Any]) -> dict[str, dict[str, list[Any]]]:
+    """`seek_bs` against each rival: the cells (prior, perception, set) it is ahead, level,
+    behind on."""
+    part = report["parts"].get("belief_search") or {}
+    out: dict[str, dict[str, list[Any]]] = {}
+    for prior, tables in part.get("priors", {}).items():
+        for perception, sets in tables.items():
+            for set_name, entry in sets.items():
+                for b, pr in entry.get("paired", {}).get("seek_bs", {}).items():
+                    cells = out.setdefault(b, {"ahead": [], "level": [], "behind": []})
+                    cells[pr["verdict"]].append((prior, perception, set_name, pr))
+    return out
+
+
+def belief_search_sentences(report: dict[str, Any]) -> list[str]:
+    """What the paired table says, and whether seek_bs meets the bar to become the default
+    (at least level on every cell against seek and seek_paper, ahead on most)."""
+    verdicts = belief_search_verdicts(report)
+    if not verdicts:
+        return []
+    lines = []
+    for b in BS_AGAINST:
+        v = verdicts.get(b)
+        if not v:
+            continue
+        n = sum(len(x) for x in v.values())
+        sentence = (
+            f"{_name('seek_bs')} against {_name(b)}: ahead on {len(v['ahead'])}, level on "
+            f"{len(v['level'])}, behind on {len(v['behind'])} of {n} cells"
+        )
+        if v["behind"]:
+            sentence += "; it loses on " + "; ".join(
+                f"{SET_TITLES.get(sn, sn)}, `{pc}`, prior {pr_}, {_diff(pr['diff'])}"
+                for pr_, pc, sn, pr in v["behind"]
+            )
+        lines.append(f"- {sentence}.")
+    rivals = [verdicts[b] for b in ("seek", "seek_paper") if b in verdicts]
+    if rivals:
+        never_behind = all(not v["behind"] for v in rivals)
+        most_ahead = all(len(v["ahead"]) > sum(len(x) for x in v.values()) / 2 for v in rivals)
+        met = never_behind and most_ahead
+        lines.append(
+            "- Default rule (at least level on every cell against both SEEK rows and ahead on "
+            f"most): {'met' if met else 'not met'}; `seek` "
+            + ("can become seek_bs." if met else "stays the default, seek_bs a named method.")
+        )
+    return lines
+
+
+def _belief_search(report: dict[str, Any]) -> list[str]:
+    part = report["parts"].get("belief_search")
+    if not part or not part.get("priors"):
+        return []
+    seeds = ", ".join(str(x) for x in part.get("seeds", []))
+    lines = [
+        "## Belief search (`seek_bs`) against the SEEK rows and Room Coverage",
+        "",
+        "`seek_bs` plans the whole remaining search over the belief (docs/planner.md). Its "
+        "parameters were chosen on the development buildings only. Every cell: the same "
+        f"episodes for every method, evaluation seeds {seeds}; SPL of `seek_bs` with its 95 % "
+        "bootstrap interval, then the paired difference `seek_bs` - rival [95 %] and its "
+        "verdict (ahead / behind only when the interval excludes zero).",
+        "",
+        *belief_search_sentences(report),
+        "",
+    ]
+    for prior, tables in part["priors"].items():
+        lines += [
+            f"### Prior `{prior}`",
+            "",
+            "| Set | Perception | episodes | "
+            + _name("seek_bs")
+            + " SPL | "
+            + " | ".join(f"- {_name(b)}" for b in BS_AGAINST)
+            + " |",
+            "|---|---|---|---|" + "---|" * len(BS_AGAINST),
+        ]
+        for perception, sets in tables.items():
+            for set_name, entry in sets.items():
+                mine = entry["methods"].get("seek_bs")
+                pairs = entry.get("paired", {}).get("seek_bs", {})
+                cells = []
+                for b in BS_AGAINST:
+                    pr = pairs.get(b)
+                    cells.append(
+                        f"{_diff(pr['diff'])} {_verdict_word(pr)}" if pr is not None else "n/a"
+                    )
+                lines.append(
+                    f"| {SET_TITLES.get(set_name, set_name)} | `{perception}` | "
+                    f"{entry['episodes']} | {_ci(mine['spl'] if mine else None)} | "
+                    + " | ".join(cells)
+                    + " |"
+                )
+        lines.append("")
+    return lines
+
+
 def _dev(report: dict[str, Any]) -> list[str]:
     if "dev" not in report["parts"]:
         return []
@@ -394,6 +494,7 @@ def results_markdown(report: dict[str, Any]) -> str:
         lines += ["## Table I: global planning (evaluation sets)", ""]
         for perception in report["parts"]["table1"]["tables"]:
             lines += _table1(report, perception)
+    lines += _belief_search(report)
     lines += _placement(report)
     lines += _appendix_c(report)
     lines += _memory(report)

@@ -23,7 +23,15 @@ def bench_paper(
         "<!-- results:begin --> and <!-- results:end --> markers).",
     ),
     parts: str = typer.Option(
-        "dev,table1,placement,rsn,memory,sim", "--parts", help="Comma-separated parts to run."
+        "dev,table1,belief_search,placement,rsn,memory,sim",
+        "--parts",
+        help="Comma-separated parts to run.",
+    ),
+    add_to: Path | None = typer.Option(
+        None,
+        "--add-to",
+        help="An earlier paper.json: the parts run now replace its parts of the same name, "
+        "the others are kept, and the pages are generated from the merged report.",
     ),
     seeds: str = typer.Option(
         "0,1,2", "--seeds", help="Evaluation seeds of Table I (at least three for a report)."
@@ -90,9 +98,27 @@ def bench_paper(
         from dataclasses import replace
 
         p = replace(p, episodes=episodes)
+    base = None
+    if add_to is not None:
+        import json
+
+        try:
+            base = json.loads(add_to.read_text())
+            base["parts"]
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            err.print(f"error: --add-to {add_to}: not a paper.json ({exc})")
+            raise typer.Exit(2) from None
     with err.status("seek bench paper") as status:
         report = run_paper(p, out, progress=lambda msg: (status.update(msg), err.print(msg)))
     err.print(f"wrote {out / 'paper.json'} ({report['timings_s']['total']} s)")
+    if base is not None:
+        import json
+
+        from server.bench.paper import merge_reports
+
+        report = merge_reports(base, report)
+        (out / "paper.json").write_text(json.dumps(report, indent=1, default=str))
+        err.print(f"merged into {add_to}'s parts: {out / 'paper.json'}")
     _publish(report, out, results, readme, err)
 
 
