@@ -153,45 +153,40 @@ def build_looks(problem: PlanningProblem, state: SearchState, params: BeliefSear
     v = v * params.visible_trust
     d = params.p_detect
     search = np.maximum(np.asarray(problem.costs.search, dtype=float), 0.0)
-    visited = state.visited | {state.room}
-    room_l: list[int] = []
-    own_l: list[float] = []
-    miss_l: list[float] = []
-    kind_l: list[int] = []
-    partner_l: list[int] = []
     here = rooms.index(state.room)
     if params.start_look and state.room not in state.visited:
         f_here = 1.0 - p[here] * v[here]
         p[here] = p[here] * (1.0 - v[here]) / f_here if f_here > 0 else 0.0
         p[here] = max(float(p[here]), params.p_floor)
-    for i, r in enumerate(rooms):
-        pi = float(p[i])
-        if r not in visited:
-            vi = float(v[i])
-            e = len(room_l)
-            room_l += [i, i]
-            own_l += [0.0, float(search[i])]
-            f_enter = 1.0 - pi * vi
-            p_after = pi * (1.0 - vi) / f_enter if f_enter > 0 else 0.0
-            miss_l += [f_enter, 1.0 - p_after * d]
-            kind_l += [KIND_ENTER, KIND_SEARCH]
-            partner_l += [e + 1, e]
-        else:
-            # not searched yet, or searched already: one (more) search
-            room_l.append(i)
-            own_l.append(float(search[i]))
-            miss_l.append(1.0 - pi * d)
-            kind_l.append(KIND_SEARCH)
-            partner_l.append(-1)
+    seen = state.visited | {state.room}
+    fresh = np.fromiter((r not in seen for r in rooms), dtype=bool, count=len(rooms))
+    # per room, in room order: [E, S] for a room not entered yet, else [S] (one more search)
+    count = 1 + fresh.astype(np.int64)
+    first = np.concatenate(([0], np.cumsum(count)[:-1]))
+    n_looks = int(count.sum())
+    room_a = np.repeat(np.arange(len(rooms)), count)
+    is_e = np.zeros(n_looks, dtype=bool)
+    is_e[first[fresh]] = True
+    kind = np.where(is_e, KIND_ENTER, KIND_SEARCH).astype(np.int64)
+    own = np.where(is_e, 0.0, search[room_a])
+    f_enter = 1.0 - p * v
+    with np.errstate(divide="ignore", invalid="ignore"):
+        p_after = np.where(f_enter > 0, p * (1.0 - v) / f_enter, 0.0)
+    p_s = np.where(fresh, p_after, p)
+    miss = np.where(is_e, f_enter[room_a], 1.0 - p_s[room_a] * d)
+    partner = np.full(n_looks, -1, dtype=np.int64)
+    e_pos = first[fresh]
+    partner[e_pos] = e_pos + 1
+    partner[e_pos + 1] = e_pos
     z = float(np.prod(1.0 - p)) if params.condition_on_existence else 0.0
     if z >= 1.0 - 1e-12:
         z = 0.0
     return Looks(
-        room=np.asarray(room_l, dtype=np.int64),
-        own=np.asarray(own_l, dtype=float),
-        miss=np.clip(np.asarray(miss_l, dtype=float), 1e-9, 1.0),
-        kind=np.asarray(kind_l, dtype=np.int64),
-        partner=np.asarray(partner_l, dtype=np.int64),
+        room=room_a.astype(np.int64),
+        own=own.astype(float),
+        miss=np.clip(miss.astype(float), 1e-9, 1.0),
+        kind=kind,
+        partner=partner,
         z=z,
     )
 
@@ -509,7 +504,7 @@ class BeliefSearchPlanner:
     params: BeliefSearchParams = field(default_factory=BeliefSearchParams)
     should_stop: Callable[[], bool] | None = None
     name: str = "seek_bs"
-    _last: list[tuple[int, int]] | None = None  # previous plan as (room, kind) looks
+    _last: np.ndarray | None = None  # previous plan's looks as room * 2 + kind
     last_info: dict[str, float] = field(default_factory=dict)
 
     def plan(self, problem: PlanningProblem, state: SearchState) -> Plan:
@@ -537,7 +532,7 @@ class BeliefSearchPlanner:
             order, _ = exact_order(looks, here, travel)
             info["exact"] = 1.0
         else:
-            order = greedy_order(looks, here, travel, stop)
+            order = greedy_order(looks, here, travel, stop, deadline)
             cost = expected_cost(order, looks, here, travel)
             warm = self._warm(looks) if p.warm_start else None
             if warm is not None:
@@ -547,7 +542,7 @@ class BeliefSearchPlanner:
             order, moves = improve(order, looks, here, travel, p, deadline, stop)
             info["moves"] = float(moves)
         info["expected_cost"] = expected_cost(order, looks, here, travel)
-        self._last = [(int(looks.room[k]), int(looks.kind[k])) for k in order]
+        self._last = looks.room[order] * 2 + looks.kind[order]
         first = int(order[0])
         r = rooms[int(looks.room[first])]
         if looks.kind[first] == KIND_ENTER:
@@ -556,15 +551,22 @@ class BeliefSearchPlanner:
 
     def _warm(self, looks: Looks) -> np.ndarray | None:
         """The previous plan's looks that are still to be made, in the same order."""
-        if not self._last:
+        if self._last is None or self._last.size == 0:
             return None
-        key = {(int(looks.room[k]), int(looks.kind[k])): k for k in range(len(looks))}
-        seq = [key.pop(x) for x in self._last if x in key]
-        if not seq:
+        n = len(looks)
+        ids = np.full(2 * (int(looks.room.max()) + 1 if n else 1), -1, dtype=np.int64)
+        ids[looks.room * 2 + looks.kind] = np.arange(n)
+        old = self._last[self._last < ids.size]
+        seq = ids[old]
+        seq = seq[seq >= 0]
+        if seq.size == 0:
             return None
         # looks the old plan did not have (e.g. a second search) go last, index order
-        rest = sorted(key.values(), key=lambda k: -(1.0 - looks.miss[k]) / (looks.own[k] + 1.0))
-        return _fix_precedence(np.asarray(seq + rest, dtype=np.int64), looks)
+        left = np.ones(n, dtype=bool)
+        left[seq] = False
+        rest = np.flatnonzero(left)
+        rest = rest[np.argsort(-(1.0 - looks.miss[rest]) / (looks.own[rest] + 1.0), kind="stable")]
+        return _fix_precedence(np.concatenate((seq, rest)), looks)
 
 
 def make_belief_search(ctx: PlannerContext) -> BeliefSearchPlanner:
