@@ -222,7 +222,6 @@ def greedy_order(
     waiting = (looks.kind == KIND_SEARCH) & (partner >= 0)
     q_av = np.where(waiting, -1.0, q_av)
     q_all = 1.0 - looks.miss + 1e-12
-    cost_rows = np.maximum(travel[:, rooms] + own[None, :], 1e-6)  # (room, look)
     order = np.empty(n, dtype=np.int64)
     cur = start
     for k in range(n):
@@ -237,7 +236,7 @@ def greedy_order(
             rest = rest[np.argsort(-idx, kind="stable")]
             order[k:] = _fix_precedence(rest, looks)
             return order
-        j = int(np.argmax(q_av / cost_rows[cur]))
+        j = int(np.argmax(q_av / np.maximum(travel[cur][rooms] + own, 1e-6)))
         order[k] = j
         q_av[j] = -1.0
         if looks.kind[j] == KIND_ENTER:
@@ -250,6 +249,14 @@ def order_mask_left(done: np.ndarray, n: int) -> np.ndarray:
     left = np.ones(n, dtype=bool)
     left[done] = False
     return left
+
+
+def _precedence_ok(seq: np.ndarray, looks: Looks) -> bool:
+    """Every S look with an E look comes after it."""
+    pos = np.empty(seq.size, dtype=np.int64)
+    pos[seq] = np.arange(seq.size)
+    dep = (looks.kind == KIND_SEARCH) & (looks.partner >= 0)
+    return bool(np.all(pos[dep] > pos[looks.partner[dep]]))
 
 
 def _fix_precedence(seq: np.ndarray, looks: Looks) -> np.ndarray:
@@ -566,7 +573,8 @@ class BeliefSearchPlanner:
         left[seq] = False
         rest = np.flatnonzero(left)
         rest = rest[np.argsort(-(1.0 - looks.miss[rest]) / (looks.own[rest] + 1.0), kind="stable")]
-        return _fix_precedence(np.concatenate((seq, rest)), looks)
+        warm = np.concatenate((seq, rest))
+        return warm if _precedence_ok(warm, looks) else _fix_precedence(warm, looks)
 
 
 def make_belief_search(ctx: PlannerContext) -> BeliefSearchPlanner:
