@@ -989,6 +989,11 @@ def site_from_ifc(model: Any, name: str, params: IfcImportParams = IfcImportPara
             break
     if btype is None and params.building_type:
         btype, source = params.building_type, "option"
+    elif btype is not None and params.building_type and params.building_type != btype:
+        warnings.append(
+            f"the model says the building is {btype!r} (Pset_BuildingCommon.OccupancyType "
+            f"or ObjectType); kept that, not the building_type given ({params.building_type!r})"
+        )
     doc: dict[str, Any] = {
         "schema": "seek.site/v1",
         "name": name,

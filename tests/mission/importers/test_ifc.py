@@ -173,6 +173,7 @@ def test_building_type_from_the_model_wins(two_storey_site: Site, tmp_path: Path
     res = site_from_ifc(model, "x", IfcImportParams(building_type="office"))
     assert (res.building_type, res.building_type_source) == ("Hospital", "model")
     assert res.site.building_type == "Hospital" and res.site.building_kind() == "hospital"
+    assert any("kept that, not the building_type given ('office')" in w for w in res.warnings)
 
 
 def test_doorless_spaces_joined_only_through_a_shared_boundary(
