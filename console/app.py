@@ -40,7 +40,7 @@ from console.state import EventError, MissionView
 
 log = logging.getLogger(__name__)
 
-STATUS_EVERY_S = 0.5
+STATUS_EVERY_S = 1.0  # text panels on pose-only changes: each is a re-render in the page
 MIN_DRAW_GAP_S = 0.02
 RSN_RETRY_S = 10.0
 
@@ -402,7 +402,15 @@ class Session:
             self.message("nothing found to show")
             return
         target = (pos[0], pos[1], pos[2])
-        position = (pos[0], pos[1] - 3.5, pos[2] + 5.0)
+        # Look from the side away from the robot (it stands next to what it inspected, and
+        # would hide it), from above.
+        away = (0.0, -1.0)
+        if self.view.pose is not None:
+            dx, dy = pos[0] - self.view.pose.x, pos[1] - self.view.pose.y
+            norm = math.hypot(dx, dy)
+            if norm > 0.05:
+                away = (dx / norm, dy / norm)
+        position = (pos[0] + 3.5 * away[0], pos[1] + 3.5 * away[1], pos[2] + 5.0)
         cam = self.client.camera
         with self.client.atomic():
             cam.position = position

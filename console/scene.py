@@ -58,6 +58,8 @@ ARROW_COLOR = (90, 90, 110)  # the other rooms' moves: faint grey
 SEARCH_COLOR = (230, 40, 120)
 ROBOT_COLOR = (230, 0, 120)
 HEADING_COLOR = (255, 255, 255)
+# The material of every surface: software WebGL's frame time is mostly fragment shading.
+SURFACE_MATERIAL: Literal["standard", "toon3", "toon5"] = "standard"
 TRAIL_COLOR = (0, 170, 200)
 FOV_COLOR = (0, 200, 255)
 DETECTION_COLORS = {
@@ -666,28 +668,40 @@ def declutter(
     items: list[LabelItem],
     camera: ScreenCamera,
     avoid: list[tuple[float, float, float]] = (),  # type: ignore[assignment]
+    previous: dict[str, LabelPlacement] | None = None,
 ) -> dict[str, LabelPlacement]:
     """Place labels by priority so that none overlaps another or an `avoid` circle
     (u, v, radius in CSS px: the robot): each label tries its texts (full, then shorter)
-    centred, above and below its point; a label that fits nowhere is hidden."""
+    centred, above and below its point; a label that fits nowhere is hidden. A label
+    keeps its `previous` text and anchor while they still fit (no flicker as the robot
+    walks by, and fewer updates for the page)."""
     placed: list[tuple[float, float, float, float]] = []
     out: dict[str, LabelPlacement] = {}
     anchors: tuple[LabelAnchor, ...] = ("center-center", "bottom-center", "top-center")
+    previous = previous or {}
     for item in sorted(items, key=lambda it: -it.priority):
         uv = camera.project(item.position)
         choice = LabelPlacement(None)
         if uv is not None and 0 <= uv[0] <= camera.width and 0 <= uv[1] <= camera.height:
-            for text in item.texts:
-                for anchor in anchors:
-                    box = label_box(uv, text, item.scale, anchor)
-                    if any(_hits_circle(box, c) for c in avoid):
-                        continue
-                    if any(_overlaps(box, b) for b in placed):
-                        continue
-                    choice = LabelPlacement(text, anchor, box)
-                    break
-                if choice.text is not None:
-                    break
+            options = [(t, a) for t in item.texts for a in anchors]
+            before = previous.get(item.key)
+            if before is not None and before.text in item.texts:
+                # The fullest text first still (a shortened label grows back when it can),
+                # but at the same fullness the anchor it had.
+                options.sort(
+                    key=lambda ta: (
+                        item.texts.index(ta[0]),
+                        0 if ta == (before.text, before.anchor) else 1,
+                    )
+                )
+            for text, anchor in options:
+                box = label_box(uv, text, item.scale, anchor)
+                if any(_hits_circle(box, c) for c in avoid):
+                    continue
+                if any(_overlaps(box, b) for b in placed):
+                    continue
+                choice = LabelPlacement(text, anchor, box)
+                break
         if choice.box is not None:
             placed.append(choice.box)
         out[item.key] = choice
@@ -864,6 +878,7 @@ class SceneView:
             v, f = prism_mesh(ground, cz - 0.03, 0.02)
             scene.add_mesh_simple(
                 "/building/ground", v, f, color=(245, 245, 248), flat_shading=True,
+                    material=SURFACE_MATERIAL,
                 cast_shadow=False, receive_shadow=False,
             )  # fmt: skip
             for rid, room in layout.rooms.items():
@@ -874,6 +889,7 @@ class SceneView:
                     f,
                     color=NO_BELIEF_COLOR,
                     flat_shading=True,
+                    material=SURFACE_MATERIAL,
                     cast_shadow=False,
                 )
                 self._set_label(
@@ -891,6 +907,7 @@ class SceneView:
                     f,
                     color=(225, 225, 232),
                     flat_shading=True,
+                    material=SURFACE_MATERIAL,
                     side="double",
                     cast_shadow=False,
                 )
@@ -918,6 +935,7 @@ class SceneView:
                     ).astype(np.uint32),
                     color=(120, 80, 40),
                     flat_shading=True,
+                    material=SURFACE_MATERIAL,
                     cast_shadow=False,
                 )
             self.draw_objects(objects)
@@ -994,6 +1012,7 @@ class SceneView:
                     list(self._label_items.values()),
                     self.camera,
                     [circle] if circle is not None else [],
+                    previous=self.placements,
                 )
             self.placements = placements
             for key, place in placements.items():
@@ -1192,14 +1211,23 @@ class SceneView:
                 (0.4 * math.cos(a), 0.4 * math.sin(a)) for a in np.linspace(0, 2 * math.pi, 17)[:-1]
             ]
             v, f = prism_mesh(circle, 0.0, 0.6)
-            scene.add_mesh_simple("/robot/body", v, f, color=ROBOT_COLOR, flat_shading=True)
+            scene.add_mesh_simple(
+                "/robot/body", v, f, color=ROBOT_COLOR, flat_shading=True,
+                material=SURFACE_MATERIAL,
+            )  # fmt: skip
             # A disc just above the walls with a white heading arrow: seen from any angle
             # above, never hidden by a wall.
             angles = np.linspace(0, 2 * math.pi, 25)[:-1]
             disc = [(0.55 * math.cos(a), 0.55 * math.sin(a)) for a in angles]
             v, f = prism_mesh(disc, ROBOT_TOP_M - 0.04, 0.04)
             scene.add_mesh_simple(
-                "/robot/top", v, f, color=ROBOT_COLOR, flat_shading=True, cast_shadow=False
+                "/robot/top",
+                v,
+                f,
+                color=ROBOT_COLOR,
+                flat_shading=True,
+                material=SURFACE_MATERIAL,
+                cast_shadow=False,
             )
             scene.add_arrows(
                 "/robot/heading",

@@ -276,7 +276,7 @@ def test_console_page_renders_the_demo_office(
     tab = tab_session(console)
     layout = tab.scene.layout
     assert wait_for(lambda: tab._camera_size is not None, 30)
-    page.wait_for_timeout(1500)  # viser fades new nodes in; the camera settles
+    wait_camera_still(page)  # viser animates the move to the fitted view
     state = check_legible(page, f"start {w}x{h}")
     for u, v in corners_on_screen(page, layout):
         assert 0 <= u <= state["width"] and 0 <= v <= state["height"], (u, v, state)
@@ -314,6 +314,8 @@ def test_mission_from_the_browser_finds_the_target_end_to_end(
     assert wait_for(lambda: tab.gui.target.value == "fire extinguisher", 10)
     assert wait_for(lambda: tab.gui.start_room.value == "r-office-116", 10)
     page.get_by_role("button", name="Start mission").click()
+    frames0 = page.evaluate("() => window.__viserTestpoints.rendererInfo.render.frame")
+    wall0 = time.monotonic()
 
     # Server side: exactly one mission, for what was typed, on the demo office.
     with server.client() as c:
@@ -365,6 +367,8 @@ def test_mission_from_the_browser_finds_the_target_end_to_end(
     running = [e["t"] for e in events if e["type"] == "pose"]
     assert len(cams) >= 0.9 * (running[-1] - running[0]), (len(cams), running[-1] - running[0])
 
+    frames = page.evaluate("() => window.__viserTestpoints.rendererInfo.render.frame") - frames0
+    fps = frames / (time.monotonic() - wall0)
     # Page side: the console saw every event and says how it ended.
     assert wait_for(lambda: tab.view.last_seq == events[-1]["seq"], 15)
     page.wait_for_function(
@@ -409,6 +413,7 @@ def test_mission_from_the_browser_finds_the_target_end_to_end(
         artifacts, f"pose_to_console_draw_ms_{tag}", summary_ms(list(tab.console.pose_draw_lag_s))
     )
     record_timing(artifacts, f"load_average_1min_{tag}", load)
+    record_timing(artifacts, f"page_frames_per_s_during_mission_{tag}", round(fps, 2))
     # The goal (median <= 150 ms, issue 17) is a figure measured here and reported with
     # the load; the assertion only says the page followed the robot live, not in bulk at
     # the end (software WebGL on a shared 2-core machine is slow).
@@ -506,6 +511,7 @@ def test_page_shows_stream_lost_and_recovers(api_server, console_app, browser_pa
         "() => document.body.innerText.includes('stream ended')"
         " && document.body.innerText.includes('interrupted')"
         " && !document.body.innerText.includes('server unreachable')",
-        timeout=60_000,
+        timeout=180_000,  # the restarted server reloads the RSN first
     )
+    assert "INTERRUPTED" in panel_text(page)  # the banner says how it ended
     screenshot(page, artifacts / "recovered.png")

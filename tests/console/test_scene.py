@@ -15,6 +15,7 @@ from shapely.geometry import Point, Polygon
 from console.scene import (
     RAMP_STEPS,
     LabelItem,
+    LabelPlacement,
     ScreenCamera,
     belief_color,
     declutter,
@@ -284,3 +285,16 @@ def test_rooms_sit_on_their_floors_elevation():
     assert layout.room_point("r-office", 0.5)[2] == pytest.approx(3.5)
     office_walls = [w for w in layout.walls if w.z == 3.0]
     assert office_walls and all(10.0 <= w.a[0] <= 14.0 for w in office_walls)
+
+
+def test_declutter_keeps_a_label_where_it_was_while_it_fits():
+    cam = ScreenCamera.looking_at((0.0, 0.0, 20.0), (0.0, 0.0, 0.0), math.radians(60), 800, 600)
+    item = LabelItem("k", (0.0, 0.0, 0.0), ("Kitchen\n0.54", "Kitchen"), 1.0)
+    first = declutter([item], cam)
+    assert first["k"].anchor == "center-center" and first["k"].text == "Kitchen\n0.54"
+    moved = {"k": LabelPlacement("Kitchen\n0.54", "top-center")}
+    again = declutter([item], cam, [], previous=moved)
+    assert again["k"].anchor == "top-center"  # still fits there: no jump back
+    # Shortened before, it grows back to the full text as soon as that fits.
+    short = {"k": LabelPlacement("Kitchen", "center-center")}
+    assert declutter([item], cam, [], previous=short)["k"].text == "Kitchen\n0.54"
