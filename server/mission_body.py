@@ -133,7 +133,13 @@ def make_sim_mission_body(  # noqa: ANN201
         from server.priors import prior_from_request
 
         # the request's prior (a name or an uploaded table); missing pairs use the RSN
-        prior_fn = prior_from_request(req.get("prior"), network.prior_fn, "geometric").fn
+        # the site's building type selects the RSN's prior (unknown: the stated mix)
+        rsn_prior = (
+            network.prior_factory(site.building_type)
+            if hasattr(network, "prior_factory")
+            else network.prior_fn
+        )
+        prior_fn = prior_from_request(req.get("prior"), rsn_prior, "geometric").fn
         start = req.get("start") or {}
         start_room = m.get("start_room")
         s = SimSettings()

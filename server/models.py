@@ -169,6 +169,13 @@ class BeliefOut(BaseModel):
 class RsnPredictIn(_Request):
     object: str = Field(min_length=1, max_length=256, examples=["fire extinguisher"])
     rooms: list[str] = Field(min_length=1, max_length=MAX_ROOMS_PER_QUERY)
+    building_type: str | None = Field(
+        default=None,
+        min_length=1,
+        max_length=200,
+        description="home, office, industrial, hospital, school, retail or free text; "
+        "absent = unknown (the stated mix of building types)",
+    )
 
     @field_validator("object")
     @classmethod

@@ -94,7 +94,10 @@ def initial_belief(
 
     rooms = [r.id for r in site.rooms]
     labels = [r.label for r in site.rooms]
-    belief = next_prior(store, site_id, target, rooms, labels, rsn.prior_fn)
+    prior_fn = (
+        rsn.prior_factory(site.building_type) if hasattr(rsn, "prior_factory") else rsn.prior_fn
+    )
+    belief = next_prior(store, site_id, target, rooms, labels, prior_fn)
     stored = store.get_posterior(site_id, target)
     objects = store.list_objects(site_id, target)
     if not stored and not objects:

@@ -247,13 +247,31 @@ _rsn_lock = threading.Lock()
 _rsn: dict[str, RelationalSemanticNetwork] = {}
 
 
-def load_rsn(checkpoint: str | os.PathLike[str] | None = None) -> RelationalSemanticNetwork:
-    """The ready RSN (MiniLM encoder + checkpoint), cached per process and checkpoint path."""
-    path = str(Path(checkpoint) if checkpoint is not None else default_checkpoint())
+def shipped_checkpoint() -> Path:
+    """The checkpoint `load_rsn()` uses: the v2 one when it is shipped, else the v1 one."""
+    v2 = default_checkpoint_v2()
+    return v2 if v2.is_file() else default_checkpoint()
+
+
+def load_rsn(checkpoint: str | os.PathLike[str] | None = None) -> Any:
+    """The ready RSN (MiniLM encoder + checkpoint), cached per process and checkpoint path:
+    a `PresenceNetwork` for a v2 checkpoint, a `RelationalSemanticNetwork` for a v1 one."""
+    path = str(Path(checkpoint) if checkpoint is not None else shipped_checkpoint())
     with _rsn_lock:
         hit = _rsn.get(path)
         if hit is not None:
             return hit
+        if Path(path).is_file() and checkpoint_format(path) == CHECKPOINT_FORMAT_V2:
+            v2 = load_checkpoint_v2(path)
+            if v2.encoder != ENCODER_NAME:
+                raise RsnUnavailable(
+                    f"checkpoint {path} was trained with encoder {v2.encoder!r}, "
+                    f"not {ENCODER_NAME!r}"
+                )
+            net = v2.network(load_encoder())
+            _rsn[path] = net
+            log.info("RSN v2 loaded from %s (%d training objects)", path, len(v2.train_objects))
+            return net
         ckpt = load_checkpoint(path)
         if ckpt.encoder != ENCODER_NAME:
             raise RsnUnavailable(
@@ -263,3 +281,179 @@ def load_rsn(checkpoint: str | os.PathLike[str] | None = None) -> RelationalSema
         _rsn[path] = rsn
         log.info("RSN loaded from %s (%d training objects)", path, len(ckpt.train_objects))
         return rsn
+
+
+# ---- v2: presence over building types x extended room types ---------------------------
+
+CHECKPOINT_FORMAT_V2 = "seek.rsn/v2"
+
+
+def objects_dir() -> Path:
+    return data_dir() / "objects"
+
+
+def load_objects_v2(folder: str | os.PathLike[str] | None = None) -> list[Any]:
+    """Every record of `data/objects/*.jsonl` (sorted by file), validated, names unique."""
+    from mission.rsn.presence import check_unique, parse_presence_jsonl
+
+    d = Path(folder) if folder is not None else objects_dir()
+    files = sorted(d.glob("*.jsonl"))
+    if not files:
+        raise FileNotFoundError(f"no object data under {d}")
+    recs = []
+    for f in files:
+        recs += parse_presence_jsonl(f.read_text(encoding="utf-8"), str(f))
+    check_unique(recs)
+    return recs
+
+
+def splits_v2_path() -> Path:
+    return data_dir() / "splits_v2.json"
+
+
+def load_splits_v2() -> dict[str, Any]:
+    """The frozen v2 split: held-out categories, held-out objects, near-duplicates moved."""
+    import json
+
+    p = splits_v2_path()
+    if not p.is_file():
+        raise RsnUnavailable(f"no frozen v2 split at {p}; run `seek rsn split --freeze`")
+    return dict(json.loads(p.read_text(encoding="utf-8")))
+
+
+def v2_train_heldout(records: Sequence[Any]) -> tuple[list[Any], list[Any]]:
+    """(training, held-out) records by the frozen split; `HeldoutChanged` if the data
+    disagree with it (a held-out object missing, or a new object in a held-out category)."""
+    frozen = load_splits_v2()
+    held_names = set(frozen["heldout"])
+    cats = set(frozen["heldout_categories"])
+    have = {r.name for r in records}
+    lost = sorted(held_names - have)
+    new = sorted(
+        r.name
+        for r in records
+        if r.category in cats
+        and r.name not in held_names
+        and r.name not in {m[0] for m in frozen["moved_to_training"]}
+    )
+    if lost or new:
+        raise HeldoutChanged(
+            f"the v2 data disagree with the frozen split {splits_v2_path()}: held-out "
+            f"objects missing {lost[:5]}, new objects in held-out categories {new[:5]}; a new "
+            "held-out set is a new release (`seek rsn split --freeze`)"
+        )
+    train = [r for r in records if r.name not in held_names]
+    held = [r for r in records if r.name in held_names]
+    return train, held
+
+
+def default_checkpoint_v2() -> Path:
+    return data_dir() / "rsn-v2-minilm.pt"
+
+
+@dataclass(frozen=True)
+class CheckpointV2:
+    encoder: str
+    model: Any  # mission.rsn.prior_model.PriorModel
+    train_objects: tuple[str, ...]
+    mapper: Any  # mission.rsn.labels.PlanLabelMapper (chosen on the validation labels)
+    info: Mapping[str, Any]
+
+    def network(self, encoder: TextEncoder) -> Any:
+        from mission.rsn.presence_network import PresenceNetwork
+
+        return PresenceNetwork(encoder, self.model, self.mapper, self.train_objects)
+
+
+def save_checkpoint_v2(path: str | os.PathLike[str], ckpt: CheckpointV2) -> None:
+    """Atomic write; embeddings and targets as float16 (a few MB for ~1,000 objects)."""
+    import torch
+
+    def t(a: np.ndarray) -> Any:
+        return torch.from_numpy(np.array(a, order="C"))
+
+    m = ckpt.model
+    obj = {
+        "format": CHECKPOINT_FORMAT_V2,
+        "encoder": ckpt.encoder,
+        "kind": m.kind,
+        "k": m.k,
+        "temperature": m.temperature,
+        "layers": [[t(w), t(b)] for w, b in m.mlp.layers] if m.mlp is not None else [],
+        "train_objects": list(ckpt.train_objects),
+        "train_embeddings": t(m.train_embeddings.astype(np.float16)),
+        "train_targets": t(m.train_targets.astype(np.float16)),
+        "mapper": {
+            "phrases": list(ckpt.mapper.phrases),
+            "prototypes": t(ckpt.mapper.prototypes.astype(np.float16)),
+            "prototype_type": t(ckpt.mapper.prototype_type),
+            "canonicalize": ckpt.mapper.canonicalize,
+            "phrase_bonus": ckpt.mapper.phrase_bonus,
+            "temperature": ckpt.mapper.temperature,
+            "top_k": ckpt.mapper.top_k,
+        },
+        "info": dict(ckpt.info),
+    }
+    p = Path(path)
+    tmp = p.with_name(p.name + ".tmp")
+    torch.save(obj, tmp)
+    os.replace(tmp, p)
+
+
+def load_checkpoint_v2(path: str | os.PathLike[str]) -> CheckpointV2:
+    import torch
+
+    from mission.rsn.prior_model import PriorModel
+
+    p = Path(path)
+    if not p.is_file():
+        raise RsnUnavailable(f"no RSN checkpoint at {p}; run `seek rsn train` to write one")
+    try:
+        obj = torch.load(p, map_location="cpu", weights_only=True)
+    except Exception as exc:  # noqa: BLE001 - any unpickling failure means a bad file
+        raise RsnUnavailable(f"cannot read RSN checkpoint {p}: {exc}") from exc
+    if not isinstance(obj, dict) or obj.get("format") != CHECKPOINT_FORMAT_V2:
+        raise RsnUnavailable(f"{p} is not a {CHECKPOINT_FORMAT_V2} checkpoint")
+
+    def n(x: Any, dtype: Any = np.float32) -> np.ndarray:
+        return _frozen(x.numpy().astype(dtype))
+
+    layers = tuple((n(w), n(b)) for w, b in obj["layers"])
+    model = PriorModel(
+        kind=obj["kind"],
+        train_embeddings=_frozen(l2_normalize(n(obj["train_embeddings"]))),
+        train_targets=n(obj["train_targets"]),
+        k=int(obj["k"]),
+        temperature=float(obj["temperature"]),
+        mlp=MlpWeights(layers) if layers else None,
+    )
+    from mission.rsn.labels import PlanLabelMapper
+
+    mm = obj["mapper"]
+    mapper = PlanLabelMapper(
+        phrases=tuple(mm["phrases"]),
+        prototypes=_frozen(l2_normalize(n(mm["prototypes"]))),
+        prototype_type=n(mm["prototype_type"], np.int64),
+        canonicalize=bool(mm["canonicalize"]),
+        phrase_bonus=float(mm["phrase_bonus"]),
+        temperature=float(mm["temperature"]),
+        top_k=int(mm["top_k"]),
+    )
+    return CheckpointV2(
+        encoder=str(obj["encoder"]),
+        model=model,
+        train_objects=tuple(obj["train_objects"]),
+        mapper=mapper,
+        info=MappingProxyType(dict(obj.get("info", {}))),
+    )
+
+
+def checkpoint_format(path: str | os.PathLike[str]) -> str:
+    """The checkpoint's format string, or "" if unreadable."""
+    import torch
+
+    try:
+        obj = torch.load(Path(path), map_location="cpu", weights_only=True)
+    except Exception:  # noqa: BLE001
+        return ""
+    return str(obj.get("format", "")) if isinstance(obj, dict) else ""

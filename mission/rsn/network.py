@@ -81,7 +81,9 @@ class RsnPrediction:
 class RoomPredictor(Protocol):
     """What the MLP RSN and the open-vocabulary (LLM) RSN both offer."""
 
-    def predict(self, object_label: str, room_labels: Sequence[str]) -> RsnPrediction: ...
+    def predict(
+        self, object_label: str, room_labels: Sequence[str], building_type: str | None = None
+    ) -> RsnPrediction: ...
 
     def prior_fn(self, object_label: str, room_label: str) -> tuple[float, float]: ...
 
@@ -191,7 +193,14 @@ class RelationalSemanticNetwork:
         order = np.argsort(-sims)[:k]
         return tuple((self.train_objects[i], float(sims[i])) for i in order)
 
-    def predict(self, object_label: str, room_labels: Sequence[str]) -> RsnPrediction:
+    def predict(
+        self,
+        object_label: str,
+        room_labels: Sequence[str],
+        building_type: str | None = None,
+    ) -> RsnPrediction:
+        """`building_type` is accepted and ignored: this 27-type model has no building types
+        (the v2 `PresenceNetwork` uses it)."""
         obj = check_text(object_label)
         probs = self.type_probabilities(obj)
         w = self.label_weights(room_labels)
@@ -211,6 +220,10 @@ class RelationalSemanticNetwork:
         probs = self.type_probabilities(object_label)
         w = self.label_weights([room_label])[0]
         return float(np.clip(w @ probs[:N_ROOM_TYPES], 0.0, 1.0)), float(probs[N_ROOM_TYPES])
+
+    def prior_factory(self, building_type: str | None = None) -> Any:
+        """The `PriorFn` for a building type; this model has none, so always `prior_fn`."""
+        return self.prior_fn
 
     def semantic_distance(self, a: str, b: str) -> float:
         """Cosine distance (1 - cos) of the two texts' embeddings, in [0, 2]."""

@@ -89,7 +89,13 @@ class OpenVocabularyRsn:
             return
         raise OpenVocabularyError(f"no valid LLM answer for {obj!r}: {last}")
 
-    def predict(self, object_label: str, room_labels: Sequence[str]) -> RsnPrediction:
+    def predict(
+        self,
+        object_label: str,
+        room_labels: Sequence[str],
+        building_type: str | None = None,
+    ) -> RsnPrediction:
+        """`building_type` is not sent to the LLM yet (the prompt names room labels only)."""
         obj = check_text(object_label)
         labels = [check_text(lbl, "room label") for lbl in room_labels]
         todo = list(dict.fromkeys(lbl for lbl in labels if (obj, lbl) not in self._p))

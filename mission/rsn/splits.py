@@ -30,6 +30,11 @@ from mission.rsn.dataset import ObjectRecord, normalize_object
 VALIDATION_FRACTION: Final[float] = 0.2
 SPLIT_SEED: Final[int] = 0
 NEAR_DUPLICATE_COSINE: Final[float] = 0.7
+# The v2 data (~760 objects, names and aliases compared): 0.7 would call 73 of the 90
+# leisure/tools objects near-duplicates (skateboard ~ whiteboard 0.75, sports ball ~ cotton
+# swabs 0.72): short names are all close under MiniLM at that scale. 0.8 is the issue's
+# bound (wine bottle / wine glass 0.833 is still caught).
+NEAR_DUPLICATE_COSINE_V2: Final[float] = 0.8
 # SHA-256 of mission/rsn/data/heldout.jsonl as frozen for this release. Changing the
 # held-out set is a new release of the evaluation: update this only together with the file,
 # and say so in the commit.

@@ -208,9 +208,9 @@ def bench_memory(
     if prior == "rsn":
         import hashlib
 
-        from storage.rsn_store import default_checkpoint
+        from storage.rsn_store import shipped_checkpoint
 
-        ckpt = default_checkpoint()
+        ckpt = shipped_checkpoint()
         provenance["rsn_checkpoint"] = str(ckpt)
         provenance["rsn_checkpoint_sha256"] = hashlib.sha256(ckpt.read_bytes()).hexdigest()
     for path in write_outputs(on, off, out, provenance):

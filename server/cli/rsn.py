@@ -57,7 +57,7 @@ def _load(checkpoint: Path | None, source: str) -> Any:
         _fail(str(exc), 2)
 
 
-def _parse_query(line: str, where: str) -> tuple[str, list[str]]:
+def _parse_query(line: str, where: str) -> tuple[str, list[str], str | None]:
     try:
         obj = json.loads(line)
     except json.JSONDecodeError as exc:
@@ -69,7 +69,17 @@ def _parse_query(line: str, where: str) -> tuple[str, list[str]]:
         raise ValueError(f"{where}: 'object' must be text")
     if not isinstance(rooms, list) or not all(isinstance(r, str) for r in rooms):
         raise ValueError(f"{where}: 'rooms' must be a list of room labels (text)")
-    return name, rooms
+    building = obj.get("building_type")
+    if building is not None and (not isinstance(building, str) or not building.strip()):
+        raise ValueError(f"{where}: 'building_type' must be non-empty text (or left out)")
+    return name, rooms, building
+
+
+def _with_building(d: dict[str, Any], building: str | None) -> dict[str, Any]:
+    from mission.building_type import normalize_building_type
+
+    d["building_type"] = normalize_building_type(building)
+    return d
 
 
 @app.command()
@@ -81,7 +91,13 @@ def predict(
     input_: Path | None = typer.Option(
         None,
         "--input",
-        help='JSON lines of {"object": ..., "rooms": [...]}; one model load for all.',
+        help='JSON lines of {"object": ..., "rooms": [...], "building_type"?: ...};'
+        " one model load for all.",
+    ),
+    building_type: str | None = typer.Option(
+        None,
+        "--building-type",
+        help="home, office, industrial, hospital, school, retail or free text (default: unknown).",
     ),
     output: Path | None = typer.Option(
         None, "--output", help="Where to write the JSON-lines answers (default: stdout)."
@@ -102,7 +118,7 @@ def predict(
             _fail("give either --input or --object/--rooms, not both", 2)
         if not input_.is_file():
             _fail(f"--input {input_}: no such file", 2)
-        queries: list[tuple[str, list[str]]] = []
+        queries: list[tuple[str, list[str], str | None]] = []
         try:
             for n, line in enumerate(input_.read_text(encoding="utf-8").splitlines(), 1):
                 if line.strip():
@@ -111,11 +127,12 @@ def predict(
             _fail(str(exc), 2)
         model = _load(checkpoint, source)
         if hasattr(model, "warm"):
-            model.warm([name for name, _ in queries])
+            model.warm([q[0] for q in queries])
         lines = []
-        for n, (name, labels) in enumerate(queries, 1):
+        for n, (name, labels, building) in enumerate(queries, 1):
             try:
-                lines.append(json.dumps(model.predict(name, labels).to_dict()))
+                pred = model.predict(name, labels, building or building_type)
+                lines.append(json.dumps(_with_building(pred.to_dict(), building or building_type)))
             except RsnInputError as exc:
                 _fail(f"query {n}: {exc}", 2)
         text = "".join(line + "\n" for line in lines)
@@ -135,11 +152,11 @@ def predict(
         _fail("--rooms holds no room label", 2)
     model = _load(checkpoint, source)
     try:
-        pred = model.predict(object_, labels)
+        pred = model.predict(object_, labels, building_type)
     except RsnInputError as exc:
         _fail(str(exc), 2)
     if json_out:
-        _out.print_json(json.dumps(pred.to_dict()))
+        _out.print_json(json.dumps(_with_building(pred.to_dict(), building_type)))
         return
     table = Table(title=f"P({pred.object} in room)")
     table.add_column("room label")
@@ -166,7 +183,38 @@ def _floats(text: str, what: str) -> tuple[float, ...]:
 
 
 @app.command()
+def split(
+    freeze: bool = typer.Option(
+        False, "--freeze", help="Write mission/rsn/data/splits_v2.json (a new held-out release)."
+    ),
+) -> None:
+    """The v2 held-out split: whole categories, minus near-duplicates of training objects."""
+    from server.bench.rsn_v2 import freeze_split
+    from storage.rsn_store import RsnUnavailable, splits_v2_path
+
+    if not freeze:
+        from storage.rsn_store import load_splits_v2
+
+        try:
+            doc = load_splits_v2()
+        except RsnUnavailable as exc:
+            _fail(str(exc), 2)
+    else:
+        with _err.status("freezing the v2 split") as status:
+            doc = freeze_split(say=status.update)
+        _err.print(f"wrote {splits_v2_path()}")
+    _out.print(
+        f"held-out categories {doc['heldout_categories']}: {len(doc['heldout'])} held-out "
+        f"objects; {len(doc['moved_to_training'])} near-duplicates (cosine >= "
+        f"{doc['near_duplicate_cosine']}) moved to training"
+    )
+
+
+@app.command()
 def train(
+    data: str = typer.Option(
+        "v2", "--data", help="v2: objects/*.jsonl (building types, 51 room types); v1: train.jsonl."
+    ),
     seed: int = typer.Option(0, "--seed", help="Random seed (same seed, same weights)."),
     epochs: int = typer.Option(
         2500, "--epochs", min=1, help="Most epochs tried; the number used is chosen on validation."
@@ -189,10 +237,15 @@ def train(
     ),
     train_set: str = typer.Option("train", "--train", help="Training set: 'train' or a .jsonl."),
 ) -> None:
-    """Train the MLP with all-MiniLM-L6-v2; every choice on a validation split of training.
+    """Train the RSN with all-MiniLM-L6-v2; every choice on a validation split of training.
 
     The held-out set is not read: `seek rsn eval` scores it.
     """
+    if data == "v2":
+        _train_v2(seed, epochs, epoch_step, lrs, validation_fraction, split_seed, out)
+        return
+    if data != "v1":
+        _fail(f"--data {data!r}: choose v2 or v1", 2)
     from mission.rsn.dataset import DatasetError
     from mission.rsn.mlp import TrainParams
     from mission.rsn.training import ChoiceGrid, choose_and_fit
@@ -271,15 +324,70 @@ def train(
     )
 
 
+def _train_v2(
+    seed: int,
+    epochs: int,
+    epoch_step: int,
+    lrs: str,
+    validation_fraction: float,
+    split_seed: int,
+    out: Path | None,
+) -> None:
+    from mission.rsn.dataset import DatasetError
+    from mission.rsn.training_v2 import GridV2
+    from server.bench.rsn_v2 import train_v2
+    from storage.rsn_store import RsnUnavailable
+
+    rates = _floats(lrs, "--lrs")
+    grid = GridV2(
+        max_epochs=min(epochs, 2500),
+        epoch_step=min(epoch_step, epochs),
+        lr=rates[0],
+        split_seed=split_seed,
+        validation_fraction=validation_fraction,
+    )
+    try:
+        with _err.status("training the RSN v2") as status:
+            path, fitted, info = train_v2(out, seed, grid, say=status.update)
+    except (FileNotFoundError, DatasetError, RsnUnavailable, ValueError) as exc:
+        _fail(str(exc), 2)
+    c = fitted.choices
+    scores = ", ".join(f"{k} {v:.5f}" for k, v in c.scores.items() if " " not in k)
+    _out.print(
+        f"wrote {path} ({path.stat().st_size // 1024} KiB); chosen on the {c.chosen_on}: "
+        f"'{c.kind}' ships (validation MSE {scores}); k={c.k}, MLP epochs {c.epochs}, "
+        f"temperature {c.temperature:.3f} (temperature scaling of the presence logits); "
+        f"{info['train_seconds']} s wall, {info['train_cpu_seconds']} s CPU"
+    )
+
+
 @app.command("eval")
 def eval_(
+    data: str = typer.Option("v2", "--data", help="v2 (objects/*.jsonl) or v1 (heldout.jsonl)."),
     checkpoint: Path | None = typer.Option(
         None, "--checkpoint", help="RSN checkpoint (default: the shipped one)."
     ),
     seed: int = typer.Option(0, "--seed", help="Seed for encoders trained here."),
     json_out: bool = typer.Option(False, "--json", help="Print JSON instead of tables."),
+    encoders: list[str] = typer.Option(
+        [],
+        "--encoder",
+        help="v2 Appendix C: NAME=DIR of a local sentence-transformers folder (repeatable);"
+        " all-MiniLM-L6-v2 and char trigrams are always in.",
+    ),
+    appendix: bool = typer.Option(
+        False, "--appendix", help="v2: also the Appendix C table per encoder (trains each)."
+    ),
+    procthor_dir: Path | None = typer.Option(
+        None, "--procthor-dir", help="ProcTHOR houses to check against (default: shared/data)."
+    ),
 ) -> None:
-    """Appendix C table: held-out MSE and parameters per offline encoder, plus baselines."""
+    """Held-out scores (frozen split), room-label accuracy and checks against AI2-THOR."""
+    if data == "v2":
+        _eval_v2(checkpoint, seed, json_out, encoders, appendix, procthor_dir)
+        return
+    if data != "v1":
+        _fail(f"--data {data!r}: choose v2 or v1", 2)
     from server.bench.rsn_eval import appendix_c
     from storage.rsn_store import RsnUnavailable
 
@@ -343,6 +451,114 @@ def eval_(
             "yes" if m.mapper == res["mapper_in_use"] else "",
         )
     _out.print(lt)
+
+
+def _default_procthor_dir() -> Path:
+    from server.bench.paper import default_procthor_dir
+
+    return default_procthor_dir()
+
+
+def _eval_v2(
+    checkpoint: Path | None,
+    seed: int,
+    json_out: bool,
+    encoders: list[str],
+    appendix: bool,
+    procthor_dir: Path | None,
+) -> None:
+    from server.bench.rsn_checks import run_checks
+    from server.bench.rsn_v2 import appendix_c_v2, heldout_table
+    from storage.rsn_labels import room_label_table
+    from storage.rsn_store import (
+        RsnUnavailable,
+        SentenceTransformerEncoder,
+        default_checkpoint_v2,
+        load_encoder,
+        load_rsn,
+    )
+
+    extra: dict[str, Any] = {}
+    for spec in encoders:
+        name, sep, folder = spec.partition("=")
+        if not sep or not Path(folder).is_dir():
+            _fail(f"--encoder {spec!r}: expected NAME=DIR of a local model folder", 2)
+        extra[name] = folder
+    try:
+        with _err.status("evaluating the RSN v2") as status:
+            res: dict[str, Any] = {"heldout": heldout_table(checkpoint, say=status.update)}
+            rsn = load_rsn(checkpoint or default_checkpoint_v2())
+            status.update("room labels: mapper chosen on validation, scored on test")
+            res["room_labels"] = room_label_table(load_encoder()).rows()
+            status.update("checking against AI2-THOR / ProcTHOR (checking only)")
+            res["checks"] = run_checks(rsn, procthor_dir or _default_procthor_dir())
+            if appendix:
+                from mission.rsn.encoder import CharTrigramEncoder
+                from mission.rsn.training_v2 import GridV2
+
+                encs: dict[str, Any] = {"all-MiniLM-L6-v2": load_encoder()}
+                for name, folder in extra.items():
+                    encs[name] = SentenceTransformerEncoder(folder, name)
+                encs["char trigrams (no pretrained knowledge)"] = CharTrigramEncoder()
+                res["appendix_c"] = appendix_c_v2(
+                    encs, GridV2(max_epochs=400, epoch_step=100), seed, say=status.update
+                )
+    except RsnUnavailable as exc:
+        _fail(str(exc), 2)
+    if json_out:
+        _out.print_json(json.dumps(res, default=float))
+        return
+    h = res["heldout"]
+    t = Table(
+        title=f"RSN v2 on {h['heldout_objects']} frozen held-out objects (new categories);"
+        f" '{h['kind']}' ships (chosen on validation)"
+    )
+    for c in ("model", "MSE (all outputs)", "MSE presence", "MSE p_visible", "Brier (expected)"):
+        t.add_column(c, justify="left" if c == "model" else "right")
+    for r in h["rows"]:
+        t.add_row(
+            r["model"],
+            f"{r['mse']:.5f}",
+            f"{r['mse_presence']:.5f}",
+            f"{r['mse_visible']:.4f}",
+            f"{r['brier']:.5f}",
+        )
+    _out.print(t)
+    lt = Table(title="Room labels -> extended room types (chosen on validation, test once)")
+    for c in ("split", "mapper", "labels", "top-1", "top-3"):
+        lt.add_column(c)
+    for r in res["room_labels"]:
+        lt.add_row(r["split"], r["mapper"], str(r["n"]), f"{r['top1']:.3f}", f"{r['top3']:.3f}")
+    _out.print(lt)
+    ct = Table(title="Checked against data nobody here wrote (home, never used for training)")
+    for c in ("reference", "AUC", "rank correlation", "Brier", "Brier of a constant", "pairs"):
+        ct.add_column(c)
+    chk = res["checks"]
+    if "unavailable" in chk:
+        _out.print(f"[yellow]AI2-THOR annotations not checked:[/yellow] {chk['unavailable']}")
+    for key, title, rho in (
+        ("placement_annotations", "AI2-THOR placement annotations (0/1/2)", "spearman"),
+        ("ithor_rooms", "iTHOR 120 rooms: objects present", "spearman_share"),
+        ("procthor_houses", "20 ProcTHOR houses: objects present", "spearman_share"),
+    ):
+        if key in chk:
+            r = chk[key]
+            ct.add_row(
+                title,
+                f"{r['auc']:.3f}",
+                f"{r[rho]:.3f}",
+                f"{r['brier']:.4f}" if "brier" in r else "",
+                f"{r['brier_constant']:.4f}" if "brier_constant" in r else "",
+                str(r["pairs"]),
+            )
+    _out.print(ct)
+    for row in res.get("appendix_c", []):
+        _out.print(
+            f"Appendix C, {row['encoder']} ({row['encoder_params'] / 1e6:.1f} M): chosen "
+            f"{row['chosen']}; held-out MSE {row['heldout_chosen']['mse']:.5f}, k-NN "
+            f"{row['heldout_knn']['mse']:.5f}"
+            + (f", MLP {row['heldout_mlp']['mse']:.5f}" if "heldout_mlp" in row else "")
+        )
 
 
 @app.command()
@@ -429,6 +645,13 @@ def distill(
         raise typer.Exit(1)
 
 
+def fresh_batch(n: int) -> list[str]:
+    """`n` distinct object names no bench step asked before (nor training names)."""
+    colours = ("grey", "green", "yellow", "white", "black", "orange", "purple", "brown")
+    things = ("hose", "clamp", "switch", "cover", "bracket", "drum", "filter", "gauge", "box")
+    return [f"{colours[k % 8]} {things[(k // 8) % 9]} no {k}" for k in range(n)]
+
+
 def _rss_mb() -> float:
     with open("/proc/self/status") as f:
         for line in f:
@@ -478,6 +701,18 @@ def bench(
         rsn.predict(obj + " x", [f"{lbl} {k}x" for lbl in labels])
         lat_new_labels.append((time.perf_counter() - t) * 1000.0)
     a, b = np.asarray(lat), np.asarray(lat_new_labels)
+    # One batch: 1,000 objects never asked before x 40 room labels never seen before.
+    batch_labels = [f"{lbl} B{k}" for k, lbl in enumerate((labels * 2)[:40])]
+    batch_objects = [f"{obj} batch" for obj in fresh_batch(1000)]
+    rsn.clear_label_cache()
+    tb, cb = time.perf_counter(), time.process_time()
+    if hasattr(rsn, "predict_matrix"):
+        mat, _vis = rsn.predict_matrix(batch_objects, batch_labels)
+        batch_shape = list(mat.shape)
+    else:
+        rsn.warm(batch_objects)
+        batch_shape = [len([rsn.predict(o, batch_labels) for o in batch_objects]), 40]
+    batch_s, batch_cpu_s = time.perf_counter() - tb, time.process_time() - cb
     res = {
         "site": site,
         "rooms": len(labels),
@@ -501,7 +736,13 @@ def bench(
             "p95": round(float(np.percentile(b, 95)), 2),
             "max": round(float(b.max()), 2),
         },
-        "targets": {"predict_ms": 20, "load_s": 10, "rss_mb": 600},
+        "batch_1000x40": {
+            "shape": batch_shape,
+            "seconds": round(batch_s, 2),
+            "cpu_seconds": round(batch_cpu_s, 2),
+        },
+        "model": type(rsn).__name__,
+        "targets": {"predict_ms": 10, "load_s": 5, "rss_mb": 500, "batch_1000x40_s": 10},
     }
     if json_out:
         _out.print_json(json.dumps(res))
@@ -513,3 +754,7 @@ def bench(
     _out.print(f"new object, {len(labels)} rooms, CPU time: {res['predict_cpu_ms_new_object']} ms")
     _out.print(f"new object, {len(labels)} rooms: {res['predict_ms_new_object']} ms")
     _out.print(f"new object and new labels: {res['predict_ms_new_object_new_site']} ms")
+    _out.print(
+        f"one batch of 1,000 new objects x 40 new room labels: {res['batch_1000x40']['seconds']}"
+        f" s ({res['batch_1000x40']['cpu_seconds']} s CPU)"
+    )

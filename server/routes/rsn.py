@@ -26,7 +26,7 @@ async def predict(state: StateDep, _: Viewer, body: RsnPredictIn) -> Any:
 
         rsn = _rsn_or_503(state)
         try:
-            pred = rsn.predict(body.object, body.rooms)
+            pred = rsn.predict(body.object, body.rooms, body.building_type)
         except RsnInputError as exc:
             raise HTTPException(422, [{"field": "body", "msg": str(exc)}]) from None
         out = pred.to_dict()

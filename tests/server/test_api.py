@@ -521,3 +521,13 @@ def test_rsn_predict_and_objects(live: Any) -> None:
         assert c.post("/api/rsn/predict", json={"object": "mug", "rooms": [" "]}).status_code == 422
         objects = c.get("/api/rsn/objects").json()
         assert len(objects) > 50 and "fire extinguisher" in objects
+        by_type = {
+            b: c.post(
+                "/api/rsn/predict",
+                json={"object": "fire extinguisher", "rooms": ["kitchen"], "building_type": b},
+            ).json()["rooms"]["kitchen"]
+            for b in ("home", "office")
+        }
+        assert by_type["office"] > by_type["home"]
+        bad = {"object": "mug", "rooms": ["kitchen"], "building_type": ""}
+        assert c.post("/api/rsn/predict", json=bad).status_code == 422

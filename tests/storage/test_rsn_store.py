@@ -15,6 +15,7 @@ from mission.rsn.splits import NEAR_DUPLICATE_COSINE, near_duplicates
 from storage.rsn_store import (
     HeldoutChanged,
     RsnUnavailable,
+    default_checkpoint,
     load_checkpoint,
     load_dataset,
     load_heldout,
@@ -55,11 +56,12 @@ DEMO_LABELS = {
 
 @pytest.fixture(scope="module")
 def rsn():  # type: ignore[no-untyped-def]
-    return load_rsn()
+    """The v1 (27 Matterport types) checkpoint; the shipped v2 one: test_rsn_v2.py."""
+    return load_rsn(default_checkpoint())
 
 
 def test_cached_per_process(rsn) -> None:  # type: ignore[no-untyped-def]
-    assert load_rsn() is rsn
+    assert load_rsn(default_checkpoint()) is rsn
     assert rsn.encoder.name == "all-MiniLM-L6-v2"
     assert rsn.encoder.n_params > 20_000_000
 

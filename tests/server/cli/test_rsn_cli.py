@@ -118,7 +118,18 @@ def test_predict_thousand_queries_one_process(tmp_path: Path) -> None:
     assert len(out.read_text().splitlines()) == 1000
 
 
-FAST_TRAIN = ["--epochs", "30", "--epoch-step", "10", "--lrs", "2e-3,4e-3", "--label-l2", "1e-3"]
+FAST_TRAIN = [
+    "--data",
+    "v1",
+    "--epochs",
+    "30",
+    "--epoch-step",
+    "10",
+    "--lrs",
+    "2e-3,4e-3",
+    "--label-l2",
+    "1e-3",
+]
 
 
 def test_train_is_seeded_and_reproducible(tmp_path: Path) -> None:
@@ -178,12 +189,16 @@ def test_train_chooses_on_validation_and_never_reads_heldout(tmp_path: Path) -> 
 def test_train_bad_grid_is_refused(tmp_path: Path) -> None:
     r = runner.invoke(app, ["rsn", "train", "--lrs", "fast", "--out", str(tmp_path / "x.pt")])
     assert r.exit_code == 2 and "--lrs" in r.output
+    r = runner.invoke(
+        app, ["rsn", "train", "--data", "v1", "--lrs", "fast", "--out", str(tmp_path / "x.pt")]
+    )
+    assert r.exit_code == 2 and "--lrs" in r.output
     assert not (tmp_path / "x.pt").exists()
 
 
 @pytest.mark.slow
 def test_eval_table() -> None:
-    r = runner.invoke(app, ["rsn", "eval", "--json"])
+    r = runner.invoke(app, ["rsn", "eval", "--data", "v1", "--json"])
     assert r.exit_code == 0, r.output
     data = json.loads(r.output)
     rows = {row["model"]: row for row in data["rows"]}
@@ -267,6 +282,32 @@ def test_bench_json() -> None:
     assert res["rooms"] == 21
     assert res["predict_ms_new_object"]["p50"] > 0
     assert res["rss_mb_after_bench"] > 0
+    assert res["batch_1000x40"]["shape"] == [1000, 40]
+    assert res["model"] == "PresenceNetwork"
+
+
+def test_train_v2_and_eval_v2(tmp_path: Path) -> None:
+    """`seek rsn train` (v2) writes a checkpoint whose choices are on validation and which
+    holds no held-out object; `seek rsn eval --json` scores it: held-out MSE / Brier beside
+    the training mean and nearest neighbours, the room-label table, the AI2-THOR checks."""
+    from storage.rsn_store import load_checkpoint_v2, load_splits_v2
+
+    out = tmp_path / "v2.pt"
+    r = runner.invoke(
+        app, ["rsn", "train", "--epochs", "20", "--epoch-step", "10", "--out", str(out)]
+    )
+    assert r.exit_code == 0, r.output
+    ck = load_checkpoint_v2(out)
+    assert ck.info["choices"]["chosen_on"].startswith("validation split")
+    assert not set(load_splits_v2()["heldout"]) & set(ck.train_objects)
+    r = runner.invoke(app, ["rsn", "eval", "--checkpoint", str(out), "--json"])
+    assert r.exit_code == 0, r.output
+    res = json.loads(r.output)
+    models = [row["model"] for row in res["heldout"]["rows"]]
+    assert models[1:3] == ["training mean", "nearest neighbour (k=1)"]
+    assert all(row["brier"] >= row["mse_presence"] for row in res["heldout"]["rows"])
+    assert {row["split"] for row in res["room_labels"]} == {"validation", "test"}
+    assert "procthor_houses" in res["checks"]
 
 
 def test_parse_distill_used_by_cli_is_strict() -> None:

@@ -1,0 +1,189 @@
+"""RSN v2 in the pure core: parsing, the held-out split rule, the models, building types."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mission.building_type import UNKNOWN_MIX
+from mission.rsn.dataset import DatasetError
+from mission.rsn.encoder import CharTrigramEncoder
+from mission.rsn.labels import build_plan_mapper
+from mission.rsn.metrics import auc, expected_brier, spearman
+from mission.rsn.presence import (
+    N_BUILDING,
+    N_ROOMS,
+    PRESENCE_BUILDING_TYPES,
+    parse_presence_jsonl,
+    presence_record,
+    split_heldout,
+    targets_v2,
+)
+from mission.rsn.presence_network import PresenceNetwork, building_weights
+from mission.rsn.prior_model import N_PRESENCE, PriorModel, fit_temperature, logit
+from mission.rsn.room_types import EXTENDED_ROOM_TYPES
+from mission.rsn.training_v2 import GridV2, choose_and_fit_v2
+
+
+def _line(name: str, cat: str = "c", office: float = 0.1, **extra: float) -> dict:
+    home = dict.fromkeys(EXTENDED_ROOM_TYPES, 0.01)
+    home.update({k.replace("_", " "): v for k, v in extra.items()})
+    return {
+        "object": name,
+        "category": cat,
+        "aliases": [],
+        "p_visible": 0.5,
+        "presence": {"home": home, "office": dict.fromkeys(EXTENDED_ROOM_TYPES, office)},
+    }
+
+
+def test_missing_building_types_are_the_office_values() -> None:
+    rec = presence_record(_line("lamp", office=0.3))
+    assert rec.presence.shape == (N_BUILDING, N_ROOMS)
+    office = PRESENCE_BUILDING_TYPES.index("office")
+    for b, name in enumerate(PRESENCE_BUILDING_TYPES):
+        if name != "home":
+            assert np.array_equal(rec.presence[b], rec.presence[office])
+    assert rec.listed == ("home", "office")
+
+
+@pytest.mark.parametrize(
+    ("mutate", "msg"),
+    [
+        (lambda d: d["presence"].pop("office"), "missing ['office']"),
+        (lambda d: d["presence"].update(castle={}), "unknown ['castle']"),
+        (lambda d: d["presence"]["home"].pop("kitchen"), "missing ['kitchen']"),
+        (lambda d: d["presence"]["home"].update(kitchen=2.0), "outside [0, 1]"),
+        (lambda d: d.update(category=""), "'category'"),
+    ],
+)
+def test_bad_lines_are_named(mutate, msg: str) -> None:  # type: ignore[no-untyped-def]
+    d = _line("x")
+    mutate(d)
+    with pytest.raises(DatasetError, match=msg.replace("[", r"\[").replace("]", r"\]")):
+        parse_presence_jsonl(json.dumps(d), "f.jsonl")
+
+
+def test_split_moves_near_duplicates_until_none_is_left() -> None:
+    recs = [
+        presence_record(_line("a", "train")),
+        presence_record(_line("b", "held")),  # near a
+        presence_record(_line("c", "held")),  # near b only: moves once b is training
+        presence_record(_line("d", "held")),  # far from all
+    ]
+    e = {
+        "a": np.array([1.0, 0.0, 0.0]),
+        "b": np.array([0.9, 0.436, 0.0]),
+        "c": np.array([0.6, 0.8, 0.0]),
+        "d": np.array([0.0, 0.0, 1.0]),
+    }
+    emb = {k: (v / np.linalg.norm(v)).astype(np.float32) for k, v in e.items()}
+    sp = split_heldout(recs, emb, 0.8, ("held",))
+    assert [r.name for r in sp.heldout] == ["d"]
+    assert [m[0] for m in sp.moved] == ["b", "c"]
+    assert all(m[2] >= 0.8 for m in sp.moved)
+
+
+def test_knn_averages_logits_so_rare_neighbours_stay_rare() -> None:
+    emb = np.eye(3, dtype=np.float32)
+    y = np.full((3, N_PRESENCE + 1), 0.01, dtype=np.float32)
+    y[1] = 0.3
+    m = PriorModel("knn", emb, y, k=2)
+    q = np.array([[0.7, 0.7, 0.0]], dtype=np.float32)
+    q /= np.linalg.norm(q)
+    p = m.predict(q)[0, 0]
+    # the probability mean would be 0.155; the logit mean is about 0.06
+    assert 0.03 < p < 0.08
+
+
+def test_knn_answers_a_training_object_from_its_own_values() -> None:
+    emb = np.eye(3, dtype=np.float32)
+    y = np.random.default_rng(1).random((3, N_PRESENCE + 1)).astype(np.float32)
+    m = PriorModel("knn", emb, y, k=3, temperature=1.5)
+    assert np.array_equal(m.predict(emb[1:2])[0], y[1])
+    q = np.array([[0.6, 0.8, 0.0]], dtype=np.float32)
+    assert not np.allclose(m.predict(q)[0], y[1])
+
+
+def test_temperature_fit_recovers_a_known_temperature() -> None:
+    rng = np.random.default_rng(0)
+    z = rng.normal(0, 3, size=(200, 20)).astype(np.float32)
+    y = 1.0 / (1.0 + np.exp(-z / 2.0))
+    t = fit_temperature(z, y.astype(np.float32), grid=tuple(np.linspace(0.5, 3.0, 26)))
+    assert abs(t - 2.0) < 0.11
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.lists(st.floats(0, 1), min_size=4, max_size=40), st.integers(0, 10_000))
+def test_auc_is_rank_based_and_spearman_bounded(scores: list[float], seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    y = rng.random(len(scores)) < 0.5
+    a = auc(scores, y)
+    if y.all() or not y.any():
+        assert np.isnan(a)
+    else:
+        assert 0.0 <= a <= 1.0
+        assert abs(auc(np.asarray(scores) * 3, y) - a) < 1e-12  # monotone invariance
+        assert abs(auc([-s for s in scores], y) - (1 - a)) < 1e-9
+    r = spearman(scores, rng.random(len(scores)))
+    assert np.isnan(r) or -1.0 - 1e-9 <= r <= 1.0 + 1e-9
+
+
+def test_expected_brier_is_mse_plus_outcome_noise() -> None:
+    p, t = np.array([0.2, 0.5]), np.array([0.1, 0.5])
+    assert expected_brier(p, t) == pytest.approx(np.mean((p - t) ** 2 + t * (1 - t)))
+
+
+def test_unknown_building_is_the_stated_mix() -> None:
+    w = building_weights(None)
+    assert w == pytest.approx([UNKNOWN_MIX[b] for b in PRESENCE_BUILDING_TYPES])
+    assert building_weights("Warehouse").tolist() == [
+        float(b == "industrial") for b in PRESENCE_BUILDING_TYPES
+    ]
+
+
+@pytest.fixture(scope="module")
+def small_net() -> PresenceNetwork:
+    """Trigram encoder, 60 synthetic objects: 'x ...' objects live in kitchens (more in
+    offices), 'y ...' ones in bathrooms; the model is chosen on validation."""
+    enc = CharTrigramEncoder()
+    recs = []
+    for i in range(30):
+        kit = _line(f"x kitchen thing {i}", kitchen=0.6)
+        kit["presence"]["office"] = dict(kit["presence"]["home"], kitchen=0.9)
+        recs.append(presence_record(kit))
+        recs.append(presence_record(_line(f"y bath item {i}", bathroom=0.7)))
+    fitted = choose_and_fit_v2(enc, recs, GridV2(max_epochs=60, epoch_step=20))
+    return PresenceNetwork(enc, fitted.model, build_plan_mapper(enc), fitted.train_objects)
+
+
+def test_building_type_changes_the_prior(small_net: PresenceNetwork) -> None:
+    home = small_net.prior_factory("home")("x kitchen thing 99", "kitchen")[0]
+    office = small_net.prior_factory("office building")("x kitchen thing 99", "kitchen")[0]
+    unknown = small_net.prior_fn("x kitchen thing 99", "kitchen")[0]
+    assert office > home
+    assert min(home, office) <= unknown <= max(home, office)
+    pred = small_net.predict("y bath item 99", ["kitchen", "bathroom"], "home")
+    assert pred.rooms["bathroom"] > 3 * pred.rooms["kitchen"]
+
+
+def test_batch_matrix_equals_single_predictions(small_net: PresenceNetwork) -> None:
+    objs, rooms = ["x kitchen thing 7", "y bath item 3", "unseen gizmo"], ["kitchen", "bathroom"]
+    mat, vis = small_net.predict_matrix(objs, rooms, "office")
+    for i, o in enumerate(objs):
+        p = small_net.predict(o, rooms, "office")
+        assert [p.rooms[r] for r in rooms] == pytest.approx(mat[i].tolist(), abs=1e-6)
+        assert p.p_visible == pytest.approx(float(vis[i]), abs=1e-6)
+
+
+def test_targets_are_building_major() -> None:
+    rec = presence_record(_line("z", office=0.4, kitchen=0.8))
+    y = targets_v2([rec])
+    assert y.shape == (1, N_PRESENCE + 1)
+    assert y[0, EXTENDED_ROOM_TYPES.index("kitchen")] == pytest.approx(0.8)
+    assert y[0, N_ROOMS] == pytest.approx(0.4)
+    assert float(logit(np.array([0.0]))[0]) < -5
