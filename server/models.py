@@ -246,4 +246,6 @@ class SiteImportReport(BaseModel):
 
 
 class SiteImportOut(SiteOut):
-    report: SiteImportReport
+    report: SiteImportReport | None = Field(
+        default=None, description="What an IFC import found (none for Spark-DSG)."
+    )

@@ -44,3 +44,24 @@ def save_spark_dsg(graph: Any, path: str | os.PathLike[str]) -> None:
     tmp = p.with_name(f".{p.stem}.tmp{p.suffix}")  # keep the suffix: it picks the encoding
     graph.save(str(tmp), include_mesh=False)
     tmp.replace(p)
+
+
+def spark_dsg_from_bytes(data: bytes, where: str = "upload") -> Any:
+    """A Spark-DSG graph from file contents held in memory (an API upload): the binary
+    encoding, or the JSON one (which Spark-DSG reads only from a file, so it goes through
+    a temporary file)."""
+    import tempfile
+
+    spark_dsg = _spark_dsg()
+    if data.lstrip()[:1] == b"{":
+        with tempfile.TemporaryDirectory(prefix="seek-dsg-") as tmp:
+            p = Path(tmp) / "graph.json"
+            p.write_bytes(data)
+            try:
+                return spark_dsg.DynamicSceneGraph.load(str(p))
+            except Exception as exc:  # the bindings raise RuntimeError/ValueError
+                raise SceneGraphFileError(f"{where}: not a Spark-DSG scene graph ({exc})") from exc
+    try:
+        return spark_dsg.DynamicSceneGraph.from_binary(data)
+    except Exception as exc:
+        raise SceneGraphFileError(f"{where}: not a Spark-DSG scene graph ({exc})") from exc

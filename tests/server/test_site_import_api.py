@@ -81,3 +81,32 @@ def test_two_buildings_through_the_api(live: Any) -> None:
         assert r.status_code == 422 and "Annex" in r.json()["detail"][0]["msg"]
         r = c.post("/api/sites/import?format=ifc&building=Annex", content=body, headers=STEP)
         assert r.status_code == 201 and r.json()["name"] == "Annex" and r.json()["rooms"] == 1
+
+
+def test_spark_dsg_upload_binary_and_json(live: Any, tmp_path: Any) -> None:
+    from mission.importers.hydra import spark_dsg_from_site
+    from storage.files import load_site_named
+    from storage.scene_graph_files import save_spark_dsg
+
+    demo = load_site_named("demo")
+    graph = spark_dsg_from_site(demo)
+    path = tmp_path / "demo.json"
+    save_spark_dsg(graph, path)
+    srv = live(mission_body=scripted_body())
+    binary = {"Content-Type": "application/octet-stream"}
+    with srv.client("admin") as c:
+        r = c.post("/api/sites/import?format=spark-dsg", content=graph.to_binary(), headers=binary)
+        assert r.status_code == 201, r.text
+        assert r.json()["site"] == demo.to_dict() and r.json()["report"] is None
+        r = c.post(
+            "/api/sites/import?format=spark-dsg&name=demo from json",
+            content=path.read_bytes(),
+            headers={"Content-Type": "application/json"},
+        )
+        assert r.status_code == 201 and r.json()["rooms"] == len(demo.rooms)
+        r = c.post("/api/sites/import?format=spark-dsg", content=b"nope", headers=binary)
+        assert r.status_code == 422 and "not a Spark-DSG scene graph" in r.text
+        assert (
+            c.post("/api/sites/import?format=spark-dsg", content=b"x", headers=STEP).status_code
+            == 415
+        )
