@@ -461,3 +461,72 @@ def test_small_proxies_are_objects_large_ones_building_parts(
     labels = sorted(o.label for o in res.site.objects if o.room == "0.01")
     assert labels == ["Fire Extinguisher", "fire extinguisher"]
     assert any("1 IfcBuildingElementProxy" in w for w in res.warnings)
+
+
+def _prism_mesh(poly: Polygon, z0: float, z1: float) -> tuple[Any, Any]:
+    """A closed triangle mesh of `poly` extruded from z0 to z1 (outward-facing triangles)."""
+    import numpy as np
+    import shapely
+
+    poly = shapely.geometry.polygon.orient(poly, 1.0)
+    tris = [
+        np.asarray(t.exterior.coords)[:3]
+        for t in shapely.constrained_delaunay_triangles(poly).geoms
+    ]
+    verts: list[tuple[float, float, float]] = []
+    faces: list[tuple[int, int, int]] = []
+
+    def tri(a: Any, b: Any, c: Any) -> None:
+        k = len(verts)
+        verts.extend([tuple(a), tuple(b), tuple(c)])
+        faces.append((k, k + 1, k + 2))
+
+    for t in tris:
+        a, b, c = t
+        if (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]) < 0:
+            b, c = c, b
+        tri((*a, z1), (*b, z1), (*c, z1))  # top: counter-clockwise seen from above
+        tri((*a, z0), (*c, z0), (*b, z0))  # bottom: clockwise
+    ring = np.asarray(poly.exterior.coords)
+    for p, q in zip(ring[:-1], ring[1:], strict=True):
+        tri((*p, z0), (*q, z0), (*q, z1))
+        tri((*p, z0), (*q, z1), (*p, z1))
+    return np.asarray(verts, dtype=float), np.asarray(faces, dtype=int)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    boxes=st.lists(
+        st.tuples(st.floats(-20, 20), st.floats(-20, 20), st.floats(0.5, 8), st.floats(0.5, 8)),
+        min_size=1,
+        max_size=4,
+    )
+)
+def test_plan_outline_of_any_prism_is_its_polygon(boxes: list[tuple[float, ...]]) -> None:
+    """The outline of an extruded (possibly concave) polygon is that polygon."""
+    import shapely
+    from shapely.geometry import box as rect
+
+    from mission.importers.ifc import _outline
+
+    shape = shapely.union_all([rect(x, y, x + w, y + h) for x, y, w, h in boxes])
+    poly = max(getattr(shape, "geoms", [shape]), key=lambda g: g.area)
+    poly = Polygon(poly.exterior)  # the importer keeps the exterior only
+    verts, faces = _prism_mesh(poly, 0.0, 3.0)
+    got = _outline(verts, faces)
+    assert got is not None
+    assert got.symmetric_difference(poly).area < 1e-6 * poly.area + 1e-6
+
+
+def test_plan_outline_of_an_overhang_is_its_shadow() -> None:
+    """Two prisms stacked with an overhang (upward triangles overlap): the general union."""
+    import numpy as np
+    from shapely.geometry import box as rect
+
+    from mission.importers.ifc import _outline
+
+    v1, f1 = _prism_mesh(rect(0, 0, 4, 4), 0.0, 1.5)
+    v2, f2 = _prism_mesh(rect(2, 0, 7, 4), 1.5, 3.0)
+    got = _outline(np.r_[v1, v2], np.r_[f1, f2 + len(v1)])
+    assert got is not None
+    assert got.symmetric_difference(rect(0, 0, 7, 4)).area < 1e-6
