@@ -241,6 +241,10 @@ class SiteImportReport(BaseModel):
     objects: int
     building_type: str | None
     building_type_source: str = Field(description="model, option (the query) or unknown.")
+    shift: list[float] = Field(
+        default_factory=lambda: [0.0, 0.0],
+        description="Metres added to x and y (recenter); model coordinates = site - shift.",
+    )
 
     model_config = ConfigDict(populate_by_name=True)
 

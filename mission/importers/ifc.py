@@ -99,6 +99,9 @@ class IfcImportParams:
     building_type: used when the model does not say what kind of building it is.
     building: which `IfcBuilding` (Name or GlobalId) when the model holds several with
         spaces; a site is one building.
+    recenter: shift the plan (x, y; whole metres) so the building's south-west corner is
+        at the origin, for models placed in survey coordinates hundreds of kilometres
+        out; the shift is reported (`IfcImport.shift`) to map positions back.
     """
 
     door_reach: float = 0.8
@@ -108,6 +111,7 @@ class IfcImportParams:
     room_ids: Literal["auto", "name", "globalid"] = "auto"
     building_type: str | None = None
     building: str | None = None
+    recenter: bool = False
 
 
 @dataclass(frozen=True)
@@ -130,6 +134,8 @@ class IfcImport:
     building_type: str | None
     building_type_source: Literal["model", "option", "unknown"]
     warnings: tuple[str, ...] = field(default_factory=tuple)
+    shift: tuple[float, float] = (0.0, 0.0)
+    """Metres added to every x and y (`recenter`); model coordinates = site - shift."""
 
 
 # -- text ----------------------------------------------------------------------------------
@@ -1012,6 +1018,12 @@ def site_from_ifc(model: Any, name: str, params: IfcImportParams = IfcImportPara
     }
     if btype is not None:
         doc["building_type"] = btype[:200]  # free text, as the plan says; the RSN maps it
+    shift = (0.0, 0.0)
+    if params.recenter:
+        x0 = min(x for r in doc["rooms"] for x, _ in r["polygon"])
+        y0 = min(y for r in doc["rooms"] for _, y in r["polygon"])
+        shift = (-float(math.floor(x0)), -float(math.floor(y0)))
+        _shift_doc(doc, shift)
     try:
         site = site_from_dict(doc)
     except SiteError as exc:
@@ -1033,4 +1045,18 @@ def site_from_ifc(model: Any, name: str, params: IfcImportParams = IfcImportPara
         building_type=btype,
         building_type_source=source,
         warnings=tuple(warnings),
+        shift=shift,
     )
+
+
+def _shift_doc(doc: dict[str, Any], shift: tuple[float, float]) -> None:
+    """Translate every plan coordinate of a site document by `shift` (in place)."""
+    dx, dy = shift
+    for r in doc["rooms"]:
+        r["polygon"] = [[round(x + dx, 4), round(y + dy, 4)] for x, y in r["polygon"]]
+    for c in doc["connections"]:
+        if "position" in c:
+            c["position"] = [round(c["position"][0] + dx, 4), round(c["position"][1] + dy, 4)]
+    for o in doc["objects"]:
+        x, y, z = o["position"]
+        o["position"] = [round(x + dx, 4), round(y + dy, 4), z]

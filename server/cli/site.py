@@ -119,6 +119,7 @@ def _import_ifc(
     room_ids: str,
     building: str | None = None,
     report: dict[str, object] | None = None,
+    recenter: bool = False,
 ) -> object:
     """Import an IFC model; prints what it found, or fills `report` (for --json) instead."""
     import time
@@ -144,6 +145,7 @@ def _import_ifc(
         room_ids=room_ids,  # type: ignore[arg-type]
         building_type=building_type,
         building=building,
+        recenter=recenter,
     )
     with _err.status(f"converting {source} (geometry of spaces, doors, stairs, objects)"):
         try:
@@ -181,6 +183,7 @@ def _import_ifc(
                 "objects": result.objects,
                 "building_type": result.building_type,
                 "building_type_source": result.building_type_source,
+                "shift": list(result.shift),
                 "read_s": round(t1 - t0, 3),
                 "convert_s": round(t2 - t1, 3),
                 "warnings": list(result.warnings),
@@ -201,7 +204,12 @@ def _import_ifc(
         f"  objects: {result.objects}\n"
         f"  building type: {result.building_type or 'unknown'} "
         f"({btype_from[result.building_type_source]})\n"
-        f"  time: {t1 - t0:.2f} s reading, {t2 - t1:.2f} s converting",
+        + (
+            f"  plan shifted by ({result.shift[0]:g}, {result.shift[1]:g}) m (--recenter)\n"
+            if recenter
+            else ""
+        )
+        + f"  time: {t1 - t0:.2f} s reading, {t2 - t1:.2f} s converting",
         highlight=False,
     )
     return site
@@ -230,6 +238,12 @@ def import_site(
         "--building",
         help="ifc: the IfcBuilding (Name or GlobalId) when the model holds several.",
     ),
+    recenter: bool = typer.Option(
+        False,
+        "--recenter",
+        help="ifc: shift the plan so the building's south-west corner is at the origin "
+        "(models in survey coordinates); the shift is printed.",
+    ),
     force: bool = typer.Option(False, "--force", help="Overwrite OUT if it exists."),
     json_out: bool = typer.Option(
         False, "--json", help="Print the result (and for ifc what was found) as JSON."
@@ -255,7 +269,7 @@ def import_site(
         site = _import_procthor(source, name or source.stem)
     elif from_format == "ifc":
         found: dict[str, object] | None = {} if json_out else None
-        site = _import_ifc(source, name, building_type, room_ids, building, found)
+        site = _import_ifc(source, name, building_type, room_ids, building, found, recenter)
     else:
         site = _import_spark_dsg(source, name)
     _write_site(site, out)

@@ -69,6 +69,10 @@ async def import_site(
             description="The IfcBuilding (Name or GlobalId) when the model holds several.",
         ),
     ] = None,
+    recenter: Annotated[
+        bool,
+        Query(description="IFC: shift the plan so the building's south-west corner is at 0."),
+    ] = False,
 ) -> Any:
     ctype = request.headers.get("content-type", "").split(";")[0].strip().lower()
     allowed = (
@@ -84,7 +88,7 @@ async def import_site(
 
     def work() -> Any:
         if format == "ifc":
-            site, report, warnings = _from_ifc(body, name, building_type, building)
+            site, report, warnings = _from_ifc(body, name, building_type, building, recenter)
         else:
             site, report, warnings = _from_spark_dsg(body, name)
         return _store(state, site, report, warnings)
@@ -96,7 +100,11 @@ async def import_site(
 
 
 def _from_ifc(
-    body: bytes, name: str | None, building_type: str | None, building: str | None
+    body: bytes,
+    name: str | None,
+    building_type: str | None,
+    building: str | None,
+    recenter: bool = False,
 ) -> tuple[Any, dict[str, Any], list[str]]:
     try:
         from mission.importers.ifc import IfcImportError, IfcImportParams, site_from_ifc
@@ -116,7 +124,7 @@ def _from_ifc(
         chosen = [b for b in model.by_type("IfcBuilding") if building in (None, b.Name, b.GlobalId)]
         one = chosen[0].Name if len(chosen) == 1 else None
         site_name = one or "IFC"
-    params = IfcImportParams(building_type=building_type, building=building)
+    params = IfcImportParams(building_type=building_type, building=building, recenter=recenter)
     try:
         res = site_from_ifc(model, site_name, params)
     except (IfcImportError, SiteError) as exc:
@@ -136,6 +144,7 @@ def _from_ifc(
         "objects": res.objects,
         "building_type": res.building_type,
         "building_type_source": res.building_type_source,
+        "shift": list(res.shift),
     }
     return res.site, report, list(res.warnings)
 

@@ -530,3 +530,30 @@ def test_plan_outline_of_an_overhang_is_its_shadow() -> None:
     got = _outline(np.r_[v1, v2], np.r_[f1, f2 + len(v1)])
     assert got is not None
     assert got.symmetric_difference(rect(0, 0, 7, 4)).area < 1e-6
+
+
+def test_recenter_moves_a_survey_placed_model_to_the_origin(tmp_path: Path) -> None:
+    from mission.importers.ifc import _shift_doc
+    from mission.site import site_from_dict
+    from tests.mission.importers.conftest import two_storey_doc
+
+    doc = two_storey_doc()
+    _shift_doc(doc, (412_345.6, 5_301_234.5))  # the building in survey coordinates
+    params = BimWriteParams(unit="millimetre", offset=(412_000.0, 5_301_000.0, 0.0))
+    model = _reopen(write_bim_model(site_from_dict(doc), params), tmp_path)
+    as_is = site_from_ifc(model, "survey").site
+    assert min(x for r in as_is.rooms for x, _ in r.polygon or []) > 412_000
+    res = site_from_ifc(model, "survey", IfcImportParams(recenter=True))
+    assert res.shift == (-412_345.0, -5_301_234.0)
+    xs = [x for r in res.site.rooms for x, _ in r.polygon or []]
+    ys = [y for r in res.site.rooms for _, y in r.polygon or []]
+    assert 0.0 <= min(xs) < 1.0 and 0.0 <= min(ys) < 1.0
+    dx, dy = res.shift
+    for a, b in zip(as_is.rooms, res.site.rooms, strict=True):
+        moved = [c for x, y in a.polygon or [] for c in (x + dx, y + dy)]
+        assert [c for p in b.polygon or [] for c in p] == pytest.approx(moved, abs=2e-4)
+    assert len(res.site.objects) == len(as_is.objects) == 3
+    for a, b in zip(as_is.objects, res.site.objects, strict=True):
+        assert b.position == pytest.approx(
+            (a.position[0] + dx, a.position[1] + dy, a.position[2]), abs=2e-4
+        )

@@ -123,3 +123,18 @@ def test_import_json_report(tmp_path: Path) -> None:
     assert found["storeys"] == 2 and found["spaces"] == 4 and found["door_connections"] == 2
     assert found["vertical_connections"] == 1 and found["unreached"] == []
     assert found["building_type_source"] == "unknown"
+
+
+def test_recenter_prints_the_shift(tmp_path: Path) -> None:
+    from mission.importers.ifc import _shift_doc
+    from tests.mission.importers.conftest import two_storey_doc
+
+    doc = two_storey_doc()
+    _shift_doc(doc, (600_010.2, 20.7))
+    src = tmp_path / "survey.ifc"
+    write_bim_model(Site.model_validate(doc)).write(str(src))
+    out = tmp_path / "s.json"
+    res = runner.invoke(app, ["site", "import", "--from", "ifc", str(src), str(out), "--recenter"])
+    assert res.exit_code == 0, res.output
+    assert "plan shifted by (-600010, -20) m (--recenter)" in res.output
+    assert min(x for r in load_site(out).rooms for x, _ in r.polygon or []) < 1.0
