@@ -109,6 +109,8 @@ class PaperParams:
     seed: int = 0
     seeds: tuple[int, ...] = (0, 1, 2)
     dev_buildings: int = 40
+    # seeds of the belief-search comparison (None: `seeds`); quick runs use one
+    belief_search_seeds: tuple[int, ...] | None = None
     perceptions: tuple[str, ...] = ("reveal-on-entry", "geometric")
     sets: tuple[str, ...] = SETS
     parts: tuple[str, ...] = PARTS
@@ -128,6 +130,7 @@ class PaperParams:
             episodes=6,
             generated=3,
             dev_buildings=4,
+            belief_search_seeds=(0,),
             placement_seeds=1,
             placement_starts=("r-reception",),
             memory_runs=3,
@@ -344,13 +347,14 @@ def run_belief_search(p: PaperParams, out: Path, rsn: Any, progress: Progress) -
     every evaluation set, both perception models, the RSN, table and uniform priors, over
     the evaluation seeds (issue 15). Its parameters were chosen on the dev buildings."""
     methods = table1_methods(BS_METHODS)
+    seeds = p.belief_search_seeds or p.seeds
     if "seek_bs" not in methods:
-        return {"methods": list(methods), "seeds": list(p.seeds), "priors": {}}
+        return {"methods": list(methods), "seeds": list(seeds), "priors": {}}
     priors: dict[str, Any] = {}
     for prior in BS_PRIORS:
         priors[prior] = _run_seeded(
             lambda seed: building_sets(p, seed),
-            p.seeds,
+            seeds,
             p.episodes,
             methods,
             p.perceptions,
@@ -363,7 +367,7 @@ def run_belief_search(p: PaperParams, out: Path, rsn: Any, progress: Progress) -
         )
     return {
         "methods": list(methods),
-        "seeds": list(p.seeds),
+        "seeds": list(seeds),
         "episodes": p.episodes,
         "priors": priors,
     }
