@@ -458,7 +458,12 @@ def run_paper(p: PaperParams, out: Path, progress: Progress | None = None) -> di
     out.mkdir(parents=True, exist_ok=True)
     rsn = load_rsn()
     t0 = time.perf_counter()
-    report: dict[str, Any] = {"params": _params_dict(p), "parts": {}, "timings_s": {}}
+    report: dict[str, Any] = {
+        "params": _params_dict(p),
+        "provenance": provenance(),
+        "parts": {},
+        "timings_s": {},
+    }
     runners: dict[str, Callable[[], dict[str, Any]]] = {
         "dev": lambda: run_dev(p, out, rsn, say),
         "table1": lambda: run_table1(p, out, rsn, say),
@@ -486,6 +491,43 @@ def merge_reports(base: dict[str, Any], new: dict[str, Any]) -> dict[str, Any]:
             out["timings_s"][k] = v
     out["added"] = [*base.get("added", []), {"parts": list(new["parts"]), "params": new["params"]}]
     return out
+
+
+def provenance() -> dict[str, Any]:
+    """What the numbers were measured with: the git commit and the RSN checkpoint's hash."""
+    import hashlib
+    import os
+    import subprocess
+
+    from storage.rsn_store import shipped_checkpoint
+
+    here = Path(__file__).resolve().parents[2]
+    try:
+        commit = subprocess.run(
+            ["git", "-C", str(here), "rev-parse", "--short", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+        ).stdout.strip()
+        dirty = bool(
+            subprocess.run(
+                ["git", "-C", str(here), "status", "--porcelain", "--untracked-files=no"],
+                capture_output=True,
+                text=True,
+                timeout=10,
+            ).stdout.strip()
+        )
+    except (OSError, subprocess.SubprocessError):
+        commit, dirty = "", False
+    ckpt = Path(shipped_checkpoint())
+    digest = hashlib.sha256(ckpt.read_bytes()).hexdigest()[:12] if ckpt.is_file() else None
+    return {
+        "commit": commit or None,
+        "dirty": dirty,
+        "rsn_checkpoint": ckpt.name,
+        "rsn_sha256": digest,
+        "load_average_1m": round(os.getloadavg()[0], 2),
+    }
 
 
 def _params_dict(p: PaperParams) -> dict[str, Any]:

@@ -461,6 +461,19 @@ def _sim_sentence(m: dict[str, Any]) -> list[str]:
     ]
 
 
+def _provenance(report: dict[str, Any]) -> str:
+    pv = report.get("provenance")
+    if not pv:
+        return ""
+    commit = pv.get("commit") or "unknown"
+    if pv.get("dirty"):
+        commit += " with uncommitted changes"
+    return (
+        f" Measured at commit {commit} with RSN checkpoint {pv.get('rsn_checkpoint')} "
+        f"(sha256 {pv.get('rsn_sha256')}), load average {pv.get('load_average_1m')} at start."
+    )
+
+
 def results_markdown(report: dict[str, Any]) -> str:
     p = report["params"]
     seeds = ", ".join(str(x) for x in p.get("seeds", [p["seed"]]))
@@ -471,7 +484,7 @@ def results_markdown(report: dict[str, Any]) -> str:
         f"{p['episodes']} episodes per method per building set and seed, evaluation seeds "
         f"{seeds}, {p['generated']} generated houses and {p['generated']} generated offices "
         f"per seed. Total run time {report['timings_s'].get('total', 0):.0f} s on this "
-        "machine (2 cores).",
+        "machine (2 cores)." + _provenance(report),
         "",
         "Methods (docs/planner.md): `SEEK (ours, default)` is value iteration on the room MDP "
         "with two deviations from the paper (a failed search hands over to a greedy base "
@@ -545,7 +558,7 @@ def readme_block(report: dict[str, Any]) -> str:
         "The full tables, the development-set runs the choices were made on, and the paper's "
         "numbers beside ours are in [docs/RESULTS.md](docs/RESULTS.md). The whole run "
         f"(`seek bench paper`) took {report['timings_s'].get('total', 0):.0f} s on this "
-        "machine (2 cores, shared).",
+        "machine (2 cores, shared)." + _provenance(report),
         README_END,
     ]
     return "\n".join(lines)
