@@ -665,8 +665,12 @@ def bench(
     site: str = typer.Option("demo", "--site", help="Site whose room labels are queried."),
     n: int = typer.Option(200, "--n", min=10, help="Timed predictions of new objects."),
     json_out: bool = typer.Option(False, "--json", help="Print JSON."),
+    checkpoint: Path | None = typer.Option(
+        None, "--checkpoint", help="RSN checkpoint (default: the shipped one)."
+    ),
 ) -> None:
-    """Model load time, resident memory and warm prediction latency for a new object."""
+    """Model load time, resident memory, warm latency for a new object, and one batch of
+    1,000 new objects x 40 new room labels."""
     import numpy as np
 
     from storage.files import load_site_named
@@ -676,7 +680,7 @@ def bench(
     t0, c0 = time.perf_counter(), time.process_time()
     from storage.rsn_store import load_rsn
 
-    rsn = load_rsn()
+    rsn = load_rsn(checkpoint)
     load_s = time.perf_counter() - t0
     load_cpu_s = time.process_time() - c0
     rss1 = _rss_mb()
