@@ -245,7 +245,8 @@ def _belief_search(report: dict[str, Any]) -> list[str]:
         "",
         "`seek_bs` plans the whole remaining search over the belief (docs/planner.md). Its "
         "parameters were chosen on the development buildings only. Every cell: the same "
-        f"episodes for every method, evaluation seeds {seeds}; SPL of `seek_bs` with its 95 % "
+        f"episodes for every method, {part.get('episodes', '?')} per set and evaluation seed "
+        f"(seeds {seeds}); SPL of `seek_bs` with its 95 % "
         "bootstrap interval, then the paired difference `seek_bs` - rival [95 %] and its "
         "verdict (ahead / behind only when the interval excludes zero).",
         "",
