@@ -14,11 +14,13 @@ Mapping:
   order, the storey's Name as the floor label. Elevation is the storey placement's world z
   (its `Elevation` attribute when it has no placement); height is the tallest space on it,
   else the distance to the next storey, else 2.8 m.
+- building: a site is one building; a model with several `IfcBuilding`s holding spaces
+  needs `building` (Name or GlobalId), and another building's elements are left out.
 - rooms: one per `IfcSpace` with a body geometry (else a 'FootPrint' polyline, with a
-  height of 2.8 m). The footprint is the plan outline: the
-  space's triangulated body in world coordinates (local placements composed, units
-  converted to metres by the geometry kernel) projected onto the floor plane and unioned
-  (shapely); a space in several pieces keeps its largest piece, holes are dropped. The id
+  height of 2.8 m). The footprint is the plan outline: the space's triangulated body in
+  world coordinates (local placements composed, units converted to metres by the geometry
+  kernel) projected onto the floor plane and unioned (shapely); a space in several pieces
+  keeps its largest piece, holes are dropped. The id
   is the space's Name when every space has a distinct one, else its GlobalId (`room_ids`
   chooses); the label keeps the plan's words: the LongName, followed by the Name where the
   Name adds a number ("Office" + "1.02" -> "Office 1.02"), else whichever of the two is set.
@@ -40,7 +42,8 @@ Mapping:
      between them (walls have thickness, so walled neighbours are never that close; models
      that draw spaces to wall centre lines touch everywhere, which is why this rule is
      applied to unreached spaces only). Spaces still unreached are left out of the site and
-     listed, with their objects, so the site is valid and connected.
+     listed, with their objects, so the site is valid and connected; a storey no stair or
+     elevator joins is left out as a whole, with one warning saying what is missing.
 - building_type: the building's `Pset_BuildingCommon.OccupancyType`, else its
   `ObjectType`; else the caller's `building_type` (the CLI's `--building-type`).
 - objects: every furnishing (`IfcFurnishingElement`, `IfcFurniture`), flow terminal
@@ -48,12 +51,14 @@ Mapping:
   `IfcLightFixture`, `IfcOutlet`, ... in IFC4; `IfcFlowTerminal` with a type in IFC2X3) and
   control element (`IfcAlarm`, `IfcSensor`, ...), and every `IfcBuildingElementProxy` no
   larger than `PROXY_MAX_SIZE` (3 m: exporters write unmapped families such as
-  extinguishers as proxies; larger ones are building parts), with a class from its predefined type
-  ("FIREHYDRANT" -> "fire hydrant", "TOILETPAN" -> "toilet"), else its user-defined type,
-  else its type object's name, else its own Name (up to a ':', Revit's "Family:Type:Id"),
-  else its IFC class in words; position and size from its
-  geometry's bounding box; room from its spatial container when that is a space, else the
-  space on its storey that contains (or lies nearest, within `door_reach`) its centre.
+  extinguishers as proxies; larger ones are building parts). Class from its predefined
+  type ("FIREHYDRANT" -> "fire hydrant", "TOILETPAN" -> "toilet"), else its user-defined
+  type, else its type object's name, else its own Name (up to a ':', Revit's
+  "Family:Type:Id"), else its IFC class in words; position and size from its geometry's
+  bounding box; room from its spatial container when that is a space, else the space on
+  its storey that contains (or lies nearest, within `door_reach`) its centre.
+- coordinates: the model's world frame, in metres; `recenter` shifts the plan by whole
+  metres so the building's south-west corner is at the origin (survey-placed models).
 - text: ifcopenshell already decodes the STEP string encodings; `plan_text` decodes any
   `\\X2\\...\\X0\\`, `\\X\\hh` and `\\S\\c` sequences left in a string by exporters that
   escape twice, with `mission.ifc_text.decode_ifc_text` (the RSN label mapper's decoder).
