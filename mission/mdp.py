@@ -64,6 +64,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -71,7 +72,7 @@ import numpy as np
 
 from mission.actions import GlobalAction, Move, Search
 from mission.belief import RoomBelief
-from mission.scene_graph import RoomCosts
+from mission.scene_graph import PlanningStopped, RoomCosts
 
 
 @dataclass(frozen=True)
@@ -138,15 +139,22 @@ class GlobalPolicy:
         return route
 
 
+STOP_CHECK_SWEEPS = 8
+"""Value-iteration sweeps between two `should_stop` checks (a sweep is one n x n numpy step;
+at the 500-room site cap that is a few ms, so a cancel is seen within tens of ms)."""
+
+
 def value_iteration(
     costs: RoomCosts,
     belief: RoomBelief,
     params: MdpParams = MdpParams(),
     visited: frozenset[str] | set[str] = frozenset(),
+    should_stop: Callable[[], bool] | None = None,
 ) -> GlobalPolicy:
     """Solve the room MDP for the current belief; returns the greedy policy and J.
 
     `visited` are the rooms already entered this mission (no reveal on re-entry).
+    `should_stop` is checked every `STOP_CHECK_SWEEPS` sweeps; True raises `PlanningStopped`.
     """
     t0 = time.perf_counter()
     if tuple(belief.rooms) != tuple(costs.rooms):
@@ -181,7 +189,7 @@ def value_iteration(
     stay_reveal = gamma * (1.0 - q_m)
     # "first-entry": iterate the MDP without entry reveals, then credit one (see docstring).
     stay = stay_reveal if params.reveal_model == "stationary" else np.full(n, gamma)
-    J, it = _sweeps(j_search, travel, stay, params)
+    J, it = _sweeps(j_search, travel, stay, params, should_stop)
     move_q = travel + (stay * J)[None, :]
     residual = float(np.max(np.abs(np.minimum(j_search, move_q.min(axis=1)) - J)))
     if params.reveal_model == "first-entry" and params.move_reveals:
@@ -210,7 +218,11 @@ def value_iteration(
 
 
 def _sweeps(
-    j_search: np.ndarray, travel: np.ndarray, stay: np.ndarray, params: MdpParams
+    j_search: np.ndarray,
+    travel: np.ndarray,
+    stay: np.ndarray,
+    params: MdpParams,
+    should_stop: Callable[[], bool] | None = None,
 ) -> tuple[np.ndarray, int]:
     """Value iteration J <- min(j_search, min_j travel_ij + stay_j J_j) from J = j_search.
 
@@ -229,6 +241,8 @@ def _sweeps(
     J = j_search.copy()
     it = 0
     for it in range(1, params.max_iterations + 1):  # noqa: B007
+        if should_stop is not None and it % STOP_CHECK_SWEEPS == 0 and should_stop():
+            raise PlanningStopped("stopped during value iteration")
         move_q = travel + (stay * J)[None, :]
         J_new = np.minimum(j_search, move_q.min(axis=1))
         residual = float(np.max(np.abs(J_new - J)))
@@ -238,6 +252,8 @@ def _sweeps(
     if it < params.polish_after or np.all(stay == 1.0):
         return J, it
     for _ in range(params.max_policy_iterations):
+        if should_stop is not None and should_stop():
+            raise PlanningStopped("stopped during policy iteration")
         move_q = travel + (stay * J)[None, :]
         best = move_q.argmin(axis=1)
         use_search = j_search <= move_q[np.arange(n), best]

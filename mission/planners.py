@@ -66,8 +66,10 @@ class PlanningProblem:
     costs: RoomCosts
 
     @classmethod
-    def from_graph(cls, graph: SceneGraph, target: str) -> PlanningProblem:
-        costs = graph.room_costs()
+    def from_graph(
+        cls, graph: SceneGraph, target: str, should_stop: Callable[[], bool] | None = None
+    ) -> PlanningProblem:
+        costs = graph.room_costs(should_stop)
         return cls(target, costs.rooms, tuple(graph.room_label(r) for r in costs.rooms), costs)
 
     def label(self, room: str) -> str:
@@ -115,8 +117,10 @@ class PlannerContext:
     arrival: what a baseline does on reaching the room it chose: "reveal" (move in; under
         reveal-on-entry perception entering shows the whole room) or "search" (run the room's
         coverage tour, as SEEK's Search does; the default, since a real camera looks ahead).
-    should_stop: polled by planners with a long solve (`seek_bs`); True means the mission
-        was cancelled, and the planner returns its best action so far at once.
+    should_stop: polled by planners with a long solve; True means the mission was
+        cancelled. `seek_bs` returns its best action so far at once; SEEK's value
+        iteration (`seek`, `seek_paper`) and the room-cost solve raise
+        `mission.scene_graph.PlanningStopped`.
     plan_deadline_ms: the anytime planners' (`seek_bs`) time budget per replan; None = the
         planner's default.
     """
@@ -157,11 +161,14 @@ class SeekPlanner:
     params: MdpParams = field(default_factory=MdpParams)
     name: str = "seek"
     use_visited: bool = True
+    should_stop: Callable[[], bool] | None = None
 
     def plan(self, problem: PlanningProblem, state: SearchState) -> Plan:
         def solve() -> tuple[GlobalAction, GlobalPolicy | None]:
             visited = state.visited if self.use_visited else frozenset()
-            policy = value_iteration(problem.costs, state.belief, self.params, visited)
+            policy = value_iteration(
+                problem.costs, state.belief, self.params, visited, self.should_stop
+            )
             return policy.actions[state.room], policy
 
         return _timed(solve)
@@ -355,12 +362,15 @@ def oracle_goal(
 
 
 def _make_seek(ctx: PlannerContext) -> Planner:
-    return SeekPlanner(ctx.mdp)
+    return SeekPlanner(ctx.mdp, should_stop=ctx.should_stop)
 
 
 def _make_seek_paper(ctx: PlannerContext) -> Planner:
     return SeekPlanner(
-        replace(PAPER_MDP, p_detect=ctx.mdp.p_detect), name="seek_paper", use_visited=False
+        replace(PAPER_MDP, p_detect=ctx.mdp.p_detect),
+        name="seek_paper",
+        use_visited=False,
+        should_stop=ctx.should_stop,
     )
 
 

@@ -25,7 +25,7 @@ the anchor: nearest neighbour, then 2-opt).
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any, Literal
 
@@ -93,6 +93,10 @@ def room_node(room_id: str) -> str:
 
 def floor_node(floor_id: str) -> str:
     return f"floor:{floor_id}"
+
+
+class PlanningStopped(RuntimeError):
+    """A long solve was stopped by its `should_stop` check (the mission was cancelled)."""
 
 
 class SceneGraph:
@@ -320,8 +324,12 @@ class SceneGraph:
         return dict(nx.single_source_dijkstra_path_length(self._nav, source, weight="weight"))
 
     # -- planning tables ----------------------------------------------------------
-    def room_costs(self) -> RoomCosts:
-        """Travel (anchor to anchor) and search (coverage tour) costs for every room."""
+    def room_costs(self, should_stop: Callable[[], bool] | None = None) -> RoomCosts:
+        """Travel (anchor to anchor) and search (coverage tour) costs for every room.
+
+        `should_stop`: checked before each room's coverage tour (the long part on a big
+        site); True raises `PlanningStopped` and nothing is cached.
+        """
         if self._costs is not None:
             return self._costs
         idx = self._loc_index
@@ -338,7 +346,12 @@ class SceneGraph:
         anchors = [idx[self.anchor(r)] for r in self._rooms]
         dist = dijkstra(mat, directed=False, indices=anchors)
         travel = dist[:, anchors]
-        search = np.array([self.path_length(self.search_tour(r)) for r in self._rooms])
+        tours = []
+        for r in self._rooms:
+            if should_stop is not None and should_stop():
+                raise PlanningStopped("stopped while computing room costs")
+            tours.append(self.path_length(self.search_tour(r)))
+        search = np.array(tours)
         self._costs = RoomCosts(tuple(self._rooms), travel, search)
         return self._costs
 

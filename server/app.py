@@ -1,9 +1,18 @@
-"""The FastAPI application: `create_app(settings)` builds the store, event bus, runner, metrics
-and routes, and nothing happens at import time.
+"""The FastAPI application: `create_app(settings)` builds the store, event bus, metrics and
+routes, and nothing happens at import time.
 
-Start-up (lifespan): missions a previous server left running are marked `interrupted`, the
-site files named in the settings are loaded, and the runner starts accepting missions.
-Shut-down: running missions are stopped and recorded `interrupted`, the engine is disposed.
+The API process never runs a mission: it stores it `queued` and a worker (`server.worker`,
+`seek worker`, or the worker processes `seek serve` starts) claims and runs it. Event
+streams read the stored events, woken by `server.event_watch` (PostgreSQL NOTIFY, SQLite a
+short poll), so any replica streams any mission.
+
+Start-up (lifespan): missions of workers that are gone are marked `interrupted`
+(`MissionRepo.expire_leases`, then every half lease), the site files named in the settings
+are loaded. Shut-down: the engine is disposed.
+
+`create_app(settings, mission_body=...)` (or `in_process_worker=True`) also runs a `Worker`
+in a thread of this process with that body: the test harness's way to run missions next to
+one app. Production runs workers as processes.
 """
 
 from __future__ import annotations
@@ -26,9 +35,10 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from server.auth import Role, TokenVerifier
 from server.auth_gate import AuthGate
 from server.dsg_cache import DsgCache
+from server.event_watch import EventWatcher
 from server.events import EventBus
 from server.metrics import RequestLatencyMiddleware, ServerMetrics
-from server.runner import MissionBody, MissionRunner
+from server.runner import MissionBody
 from server.service import MissionService
 from server.settings import Settings
 
@@ -44,14 +54,15 @@ class ServerState:
     store: Any
     store_adapter: MissionService
     bus: EventBus
-    runner: MissionRunner
     metrics: ServerMetrics
     verifier: TokenVerifier
     dsg: DsgCache
+    watcher: EventWatcher
+    worker: Any = None
+    """The in-process `server.worker.Worker` (tests), else None."""
     started_at: float = field(default_factory=time.time)
     _rsn: Any = None
     _rsn_lock: threading.Lock = field(default_factory=threading.Lock)
-    mission_lock: threading.Lock = field(default_factory=threading.Lock)
 
     def rsn(self) -> Any:
         """The RSN, loaded on first use (seconds: the encoder) and kept for the process."""
@@ -62,15 +73,20 @@ class ServerState:
                 self._rsn = load_rsn()
             return self._rsn
 
+    def wake_worker(self) -> None:
+        if self.worker is not None:
+            self.worker.wake()
+
 
 def create_app(
     settings: Settings | None = None,
     *,
     mission_body: MissionBody | None = None,
     store: Any = None,
+    in_process_worker: bool | None = None,
 ) -> FastAPI:
-    """Build the app. `mission_body` replaces the simulated-robot mission (tests of the
-    runner's failure handling use it); `store` an already open `Store`."""
+    """Build the app. `store`: an already open `Store`. `mission_body` / `in_process_worker`:
+    run a worker thread in this process (tests; `mission_body` None = the simulated robot)."""
     from storage.repo import Store
 
     settings = settings or Settings()
@@ -80,35 +96,26 @@ def create_app(
         store = Store.open(settings.resolved_database_url())
     service = MissionService(store)
     dsg_cache = DsgCache(store)
+    watcher = EventWatcher(store, poll_seconds=settings.event_poll_seconds)
     bus = EventBus(
         service.persist_events,
         service.events_after,
         service.is_final,
         flush_seconds=settings.event_flush_seconds,
+        wait=watcher.wait,
     )
-    runner_ref: dict[str, MissionRunner] = {}
+    holder: dict[str, ServerState] = {}
+
+    def in_process_published() -> int:  # the in-process worker's bus publishes the events
+        st = holder.get("state")
+        return st.worker.bus.published_total if st is not None and st.worker is not None else 0
+
     metrics = ServerMetrics(
         count_by_status=service.count_by_status,
         queue_depth=bus.queue_depth,
-        running=lambda: runner_ref["r"].executing() if "r" in runner_ref else 0,
-        published_total=lambda: bus.published_total,
+        running=lambda: store.count_status("running"),
+        published_total=lambda: bus.published_total + in_process_published(),
     )
-    if mission_body is None:
-        from server.mission_body import make_sim_mission_body
-
-        mission_body = make_sim_mission_body(
-            store, settings, rsn=lambda: state.rsn(), dsg=dsg_cache
-        )
-    runner = MissionRunner(
-        service,
-        bus,
-        mission_body,
-        max_workers=settings.max_concurrent_missions,
-        pace=settings.mission_pace,
-        step_sink=service.record_step,
-        on_plan_seconds=metrics.planning_seconds.observe,
-    )
-    runner_ref["r"] = runner
     static: dict[str, Role] = {}
     if settings.admin_token is not None and settings.admin_token.get_secret_value():
         static[settings.admin_token.get_secret_value()] = "admin"
@@ -118,13 +125,26 @@ def create_app(
         return None if rec is None else str(rec.role)
 
     verifier = TokenVerifier(lookup, static, cache_seconds=settings.token_cache_seconds)
-    state = ServerState(settings, store, service, bus, runner, metrics, verifier, dsg_cache)
+    state = ServerState(settings, store, service, bus, metrics, verifier, dsg_cache, watcher)
+    holder["state"] = state
+    if in_process_worker is None:
+        in_process_worker = mission_body is not None
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        marked = runner.recover()
+        marked = store.expire_leases()
         if marked:
-            log.warning("%d missions from a previous run marked interrupted", len(marked))
+            log.warning("%d missions of stopped workers marked interrupted", len(marked))
+        stop_reaper = threading.Event()
+
+        def reap() -> None:  # a worker that died: its missions end when the lease runs out
+            while not stop_reaper.wait(settings.lease_seconds / 2):
+                try:
+                    store.expire_leases()
+                except Exception as exc:
+                    log.warning("lease check failed: %s", exc)
+
+        threading.Thread(target=reap, name="seek-lease-reaper", daemon=True).start()
         if settings.preload_rsn:
 
             def warm() -> None:
@@ -138,10 +158,24 @@ def create_app(
             from server.sites import load_site_files
 
             load_site_files(store, settings.site_files, settings.site_limits())
+        if in_process_worker:
+            from server.worker import Worker
+
+            state.worker = Worker(
+                store,
+                settings,
+                mission_body,
+                rsn=state.rsn,
+                on_plan_seconds=metrics.planning_seconds.observe,
+            ).start()
         try:
             yield
         finally:
-            runner.shutdown(timeout_s=5.0)
+            stop_reaper.set()
+            if state.worker is not None:
+                state.worker.stop()
+                store.interrupt_queued()  # nothing else runs this app's queue
+            watcher.close()
             if owns_store:
                 store.close()
 

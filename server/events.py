@@ -5,7 +5,8 @@ mission, is kept in memory while the mission runs (so a subscriber that joins la
 from seq 0 without touching the database, then follows live), and is written to storage in
 small batches (at least every `flush_seconds`, at every global step, and at the end). A
 subscriber to a mission that is not running in this process reads storage instead, polling
-until the mission's `result` event (the last one of every mission) has been read.
+until the mission's `result` event (the last one of every mission) has been read; API
+processes, where no mission runs, wake such subscribers with `server.event_watch`.
 
 Subscribers are asyncio coroutines on the server's event loop; publishers are threads. The
 bridge is `loop.call_soon_threadsafe(asyncio.Event.set)`, so publishing never blocks on a
@@ -18,7 +19,7 @@ import asyncio
 import logging
 import threading
 import time
-from collections.abc import AsyncIterator, Callable
+from collections.abc import AsyncIterator, Awaitable, Callable
 from dataclasses import dataclass, field
 from typing import Any, Literal, get_args
 
@@ -88,12 +89,17 @@ class EventBus:
         is_final: Callable[[str], bool],
         flush_seconds: float = 0.2,
         poll_seconds: float = 0.5,
+        wait: Callable[[str, int, float], Awaitable[None]] | None = None,
     ) -> None:
+        """`wait(mission_id, after_seq, timeout)`: how a subscriber to a mission stored by
+        another process waits for more (`server.event_watch.EventWatcher.wait`); without
+        it, a plain sleep of `poll_seconds`."""
         self._persist = persist
         self._read = read
         self._is_final = is_final
         self._flush_seconds = flush_seconds
         self._poll_seconds = poll_seconds
+        self._wait = wait
         self._live: dict[str, _Log] = {}
         self._lock = threading.Lock()
         self._subscribers: set[_Waiter] = set()
@@ -268,7 +274,10 @@ class EventBus:
                 return
             if not batch and await asyncio.to_thread(self._is_final, mission_id):
                 return  # finished without a result event (e.g. a crash while finishing)
-            await asyncio.sleep(self._poll_seconds)
+            if self._wait is not None:
+                await self._wait(mission_id, cursor, 5.0)
+            else:
+                await asyncio.sleep(self._poll_seconds)
 
     def snapshot(self, mission_id: str, after_seq: int = 0) -> list[Event] | None:
         """The live events with seq > after_seq now, or None when the mission is not live."""

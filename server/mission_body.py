@@ -177,7 +177,9 @@ def make_sim_mission_body(  # noqa: ANN201
         from mission.planners import PlannerContext
 
         seed = int(req.get("seed") or 0)
-        context = PlannerContext(seed=seed, semantic_distance=network.semantic_distance)
+        context = PlannerContext(
+            seed=seed, semantic_distance=network.semantic_distance, should_stop=ctx.should_stop
+        )
         from sim.camera_image import ImageParams, camera_event_hooks
 
         # The operator's camera image (a `camera` event at settings.camera_fps).

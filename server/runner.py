@@ -101,6 +101,7 @@ class _Slot:
     done: threading.Event = field(default_factory=threading.Event)
     future: Future[None] | None = None
     current_action: dict[str, Any] | None = None
+    claimed: bool = False
 
 
 class MissionRunner:
@@ -130,15 +131,18 @@ class MissionRunner:
 
     # ----- public API (request threads) -----
 
-    def submit(self, mission_id: str, stored: list[dict[str, Any]] | None = None) -> None:
-        """Queue a stored `queued` mission for execution; `stored` are its events in storage
-        (read from storage when not given)."""
+    def submit(
+        self, mission_id: str, stored: list[dict[str, Any]] | None = None, *, claimed: bool = False
+    ) -> None:
+        """Queue a stored mission for execution; `stored` are its events in storage (read
+        from storage when not given). `claimed`: a worker's claim already made it `running`
+        (and stored that `state` event), so the runner does not set it again."""
         with self._lock:
             if self._closed:
                 raise RuntimeError("the mission runner is shut down")
             if mission_id in self._slots:
                 return
-            slot = _Slot(mission_id)
+            slot = _Slot(mission_id, claimed=claimed)
             self._slots[mission_id] = slot
         if stored is None:
             stored = self._store.events_after(mission_id, 0)
@@ -169,6 +173,25 @@ class MissionRunner:
             return True
         slot.done.wait(wait_s)
         return True
+
+    def stop(self, mission_id: str, reason: Outcome) -> bool:
+        """Ask a running mission to stop (no waiting): its body sees `should_stop()` at its
+        next check and the runner records `reason`. False when it is not here."""
+        with self._lock:
+            slot = self._slots.get(mission_id)
+        if slot is None:
+            return False
+        with slot.lock:
+            if slot.state == "done":
+                return False
+            slot.stop_reason = reason
+            slot.stop.set()
+        return True
+
+    def running_ids(self) -> list[str]:
+        """Missions this runner holds (queued in its pool or running)."""
+        with self._lock:
+            return list(self._slots)
 
     def is_active(self, mission_id: str) -> bool:
         with self._lock:
@@ -230,8 +253,9 @@ class MissionRunner:
         try:
             record = self._store.mission_record(mid)
             self._bus.flush(mid)
-            for ev in self._store.set_running(mid):
-                self._bus.add_persisted(mid, ev)
+            if not slot.claimed:
+                for ev in self._store.set_running(mid):
+                    self._bus.add_persisted(mid, ev)
         except Exception as exc:
             log.exception("mission %s could not start", mid)
             self._finish(slot, "failed", f"could not start: {type(exc).__name__}: {exc}", None)
@@ -284,7 +308,7 @@ class MissionRunner:
     def _stop_text(slot: _Slot) -> str:
         if slot.stop_reason == "cancelled":
             return "cancelled by an operator"
-        return "the server shut down while the mission ran"
+        return "the worker shut down while the mission ran"
 
     def _finish(
         self, slot: _Slot, status: Outcome, reason: str | None, result: dict[str, Any] | None

@@ -11,7 +11,6 @@ kept in the payload of its first event, `state` `queued`, under `request`.
 
 from __future__ import annotations
 
-import contextlib
 import logging
 import threading
 import time
@@ -46,12 +45,8 @@ class MissionService:
         self.store = store
         self._request_cache: dict[str, dict[str, Any]] = {}
         self._site_cache: dict[tuple[int, int], Any] = {}
-        # SQLite has one writer at a time; queueing writers on a Python lock instead of in
-        # SQLite's busy handler (which sleeps up to 100 ms between retries) keeps the tail
-        # latency of writes low when many threads write at once. PostgreSQL needs none.
-        self.write_lock: Any = (
-            threading.Lock() if store.dialect == "sqlite" else contextlib.nullcontext()
-        )
+        # No process-wide write lock: the database orders writers (SQLite's write lock, taken
+        # at BEGIN IMMEDIATE; PostgreSQL's row locks), across the API and worker processes.
         self._lock = threading.Lock()
 
     # ----- creating and reading -----
@@ -76,19 +71,18 @@ class MissionService:
         queued = MissionEventCreate(
             type="state", t=time.time(), payload={"status": "queued", "request": request}
         )
-        with self.write_lock:  # one transaction: the mission and its `queued` event
-            mission, created = self.store.create_mission(
-                MissionCreate(
-                    site_id=site_id,
-                    query=query,
-                    target=target,
-                    method=method,
-                    start_room=start_room,
-                    idempotency_key=idempotency_key,
-                    request_sha256=request_sha256,
-                ),
-                first_event=queued,
-            )
+        mission, created = self.store.create_mission(
+            MissionCreate(
+                site_id=site_id,
+                query=query,
+                target=target,
+                method=method,
+                start_room=start_room,
+                idempotency_key=idempotency_key,
+                request_sha256=request_sha256,
+            ),
+            first_event=queued,
+        )
         events: list[Event] = []
         if created:
             events.append(
@@ -174,6 +168,14 @@ class MissionService:
             "result": m.result,
         }
 
+    def current_action(self, m: MissionPublic) -> dict[str, Any] | None:
+        """The controller's latest state of a running mission (its newest `controller`
+        event, whichever worker runs it)."""
+        if m.status != "running":
+            return None
+        ev = self.store.latest_event(m.id, "controller")
+        return None if ev is None else dict(ev.payload)
+
     def events_after(self, mission_id: str, after_seq: int) -> list[Event]:
         return [event_dict(e) for e in self.store.events_after(mission_id, after_seq)]
 
@@ -203,8 +205,7 @@ class MissionService:
 
     def persist_events(self, mission_id: str, events: list[Event]) -> None:
         rows = [MissionEventCreate(type=e["type"], t=e["t"], payload=e["payload"]) for e in events]
-        with self.write_lock:
-            stored = self.store.append_events(mission_id, rows)
+        stored = self.store.append_events(mission_id, rows)
         for want, got in zip(events, stored, strict=True):
             if want["seq"] != got.seq:
                 log.error(
@@ -218,8 +219,7 @@ class MissionService:
         return self.events_after(mission_id, m.last_seq - n)
 
     def set_running(self, mission_id: str) -> list[Event]:
-        with self.write_lock:
-            m = self.store.set_status(mission_id, "running", t=time.time())
+        m = self.store.set_status(mission_id, "running", t=time.time())
         return self._last_events(mission_id, m, 1)
 
     def finish(
@@ -227,8 +227,7 @@ class MissionService:
     ) -> list[Event]:
         """Final status (its `state` event), then the `result` event, the stream's last: one
         transaction (`Store.finish`)."""
-        with self.write_lock:
-            events = self.store.finish(mission_id, status, result, reason=reason, t=time.time())
+        events = self.store.finish(mission_id, status, result, reason=reason, t=time.time())
         return [event_dict(e) for e in events]
 
     def record_step(self, mission_id: str, step: Any, events: list[Event]) -> None:
@@ -245,26 +244,12 @@ class MissionService:
         rows = tuple(
             MissionEventCreate(type=e["type"], t=e["t"], payload=e["payload"]) for e in events
         )
-        with self.write_lock:
-            self.store.record_step(mission_id, replace(step, events=rows))
+        self.store.record_step(mission_id, replace(step, events=rows))
 
     def recover_unfinished(self) -> list[str]:
-        """Missions a previous server left `running` or `queued` become `interrupted`, each
-        with a `result` event so its stream ends."""
-        reason = "the server stopped while the mission ran"
-        ids = list(self.store.mark_interrupted(reason=reason))
-        for queued in self.store.list_missions(status="queued", limit=100_000):
-            self.store.set_status(
-                queued.id, "interrupted", reason="the server stopped before it ran"
-            )
-            ids.append(queued.id)
-        for mid in ids:
-            m = self.store.get_mission(mid)
-            if m is not None and m.result is None:
-                self.store.set_result(
-                    mid, {"success": False, "path_length": 0.0, "reason": m.reason or reason}
-                )
-        return ids
+        """Missions of workers that are gone become `interrupted`, each with a `result`
+        event so its stream ends (`MissionRepo.expire_leases`); returns their ids."""
+        return list(self.store.expire_leases())
 
 
 def _prior_name(prior: Any) -> str:

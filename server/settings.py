@@ -94,6 +94,47 @@ class Settings(BaseSettings):
     )
     site_max_objects: int = Field(default=2000, ge=0, description="Objects per site file.")
 
+    workers: int = Field(
+        default=1,
+        ge=0,
+        le=64,
+        description="`seek serve`: worker processes it starts itself (0: missions run only "
+        "on `seek worker` processes elsewhere).",
+    )
+    lease_seconds: float = Field(
+        default=10.0,
+        ge=1.0,
+        le=600.0,
+        description="A worker's claim on a running mission lasts this long unless renewed; "
+        "a worker that dies leaves its missions `interrupted` after it.",
+    )
+    heartbeat_seconds: float = Field(
+        default=0.25,
+        gt=0.0,
+        le=5.0,
+        description="How often a worker reads its missions' cancel flags (and renews leases "
+        "every third of a lease).",
+    )
+    worker_poll_seconds: float = Field(
+        default=0.2, gt=0.0, le=10.0, description="How often an idle worker looks for work."
+    )
+    event_poll_seconds: float = Field(
+        default=0.1,
+        gt=0.0,
+        le=5.0,
+        description="How often an API process polls stored events for its streams on SQLite "
+        "(PostgreSQL streams wake on NOTIFY).",
+    )
+    shutdown_seconds: float = Field(
+        default=3.0,
+        gt=0.0,
+        le=60.0,
+        description="A stopping worker waits this long for its missions to record `interrupted`.",
+    )
+    exit_with_parent: bool = Field(
+        default=False, description="A worker stops when the process that started it is gone."
+    )
+
     preload_rsn: bool = Field(
         default=False,
         description="Load the RSN in the background at start so the first mission is quick.",

@@ -103,7 +103,8 @@ def run_sim_mission(
     room = start_room or rooms[0]
     if room not in rooms:
         raise ValueError(f"unknown start room {room!r}; rooms: {', '.join(rooms)}")
-    problem = PlanningProblem.from_graph(graph, target)
+    stop = planner_context.should_stop if planner_context is not None else None
+    problem = PlanningProblem.from_graph(graph, target, stop or should_stop)
     belief = initial_belief or prior_belief(target, problem.rooms, problem.labels, prior_fn)
     gt = GroundTruth(tuple((o.id, o.label, tuple(o.position)) for o in site.objects))
     ctx = planner_context or PlannerContext(seed=seed)

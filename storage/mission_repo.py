@@ -22,6 +22,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from sqlalchemy import func
 from sqlalchemy.exc import IntegrityError
 from sqlmodel import Session, col, select
 
@@ -136,6 +137,7 @@ class MissionRepo(Database):
                 _add_event(s, m, first_event.type, first_event.payload, first_event.t)
                 s.add(m)
                 s.flush()
+            _notify(s, QUEUE_CHANNEL, "")
             return MissionPublic.model_validate(m), True
 
         try:
@@ -344,6 +346,229 @@ class MissionRepo(Database):
                 DetectionPublic.model_validate(d) for d in s.exec(q.order_by(col(Detection.id)))
             ]
 
+    # -- workers: claim, lease, cancel ------------------------------------------------
+    def has_queued(self) -> bool:
+        """Whether any mission waits to be claimed (a cheap read before a claim's write)."""
+        with self._read() as s:
+            return (
+                s.exec(select(Mission.id).where(Mission.status == "queued").limit(1)).first()
+                is not None
+            )
+
+    def claim_next(
+        self, worker_id: str, lease_s: float
+    ) -> tuple[MissionPublic, MissionEventPublic] | None:
+        """Claim the oldest queued mission for `worker_id`: it becomes `running` with a lease
+        until now + `lease_s`, and its `running` state event is appended, in one transaction.
+
+        PostgreSQL: `SELECT ... FOR UPDATE SKIP LOCKED`, so workers claiming at once take
+        different missions without waiting on each other. SQLite: the transaction holds the
+        database's write lock from its first read (`BEGIN IMMEDIATE`), so the read and the
+        update are one atomic step. Returns `(mission, running event)` or None.
+        """
+        from datetime import timedelta
+
+        def tx(s: Session) -> tuple[MissionPublic, MissionEventPublic] | None:
+            q = (
+                select(Mission)
+                .where(Mission.status == "queued", col(Mission.cancel_requested).is_(False))
+                .order_by(col(Mission.created_at), col(Mission.id))
+                .limit(1)
+                .with_for_update(skip_locked=True)
+            )
+            m = s.exec(q).first()
+            if m is None:
+                return None
+            m.worker_id = worker_id
+            m.lease_expires_at = utcnow() + timedelta(seconds=lease_s)
+            ev = _change_status(s, m, "running", None, None)
+            s.add(m)
+            s.flush()
+            return MissionPublic.model_validate(m), ev
+
+        return self._write(tx)
+
+    def renew_leases(self, worker_id: str, mission_ids: Sequence[str], lease_s: float) -> int:
+        """The worker's heartbeat: extend the leases of its running missions (one statement).
+        Returns how many it still holds."""
+        from datetime import timedelta
+
+        from sqlalchemy import update
+
+        if not mission_ids:
+            return 0
+        until = utcnow() + timedelta(seconds=lease_s)
+
+        def tx(s: Session) -> int:
+            res = s.execute(
+                update(Mission)
+                .where(
+                    col(Mission.id).in_(list(mission_ids)),
+                    col(Mission.worker_id) == worker_id,
+                    col(Mission.status) == "running",
+                )
+                .values(lease_expires_at=until)
+            )
+            return int(getattr(res, "rowcount", 0) or 0)
+
+        return self._write(tx)
+
+    def claim_states(self, mission_ids: Sequence[str]) -> dict[str, tuple[str, str | None, bool]]:
+        """`id -> (status, worker_id, cancel_requested)` of the given missions (a read)."""
+        if not mission_ids:
+            return {}
+        with self._read() as s:
+            rows = s.exec(
+                select(
+                    Mission.id, Mission.status, Mission.worker_id, Mission.cancel_requested
+                ).where(col(Mission.id).in_(list(mission_ids)))
+            ).all()
+            return {str(i): (str(st), w, bool(c)) for i, st, w, c in rows}
+
+    def last_seqs(self, mission_ids: Sequence[str]) -> dict[str, tuple[int, str]]:
+        """`id -> (last_seq, status)`: what event-stream waiters poll."""
+        if not mission_ids:
+            return {}
+        with self._read() as s:
+            rows = s.exec(
+                select(Mission.id, Mission.last_seq, Mission.status).where(
+                    col(Mission.id).in_(list(mission_ids))
+                )
+            ).all()
+            return {str(i): (int(n), str(st)) for i, n, st in rows}
+
+    def latest_event(self, mission_id: str, type: str) -> MissionEventPublic | None:
+        """The newest event of one type (e.g. the controller's current action)."""
+        with self._read() as s:
+            ev = s.exec(
+                select(MissionEvent)
+                .where(MissionEvent.mission_id == mission_id, MissionEvent.type == type)
+                .order_by(col(MissionEvent.seq).desc())
+                .limit(1)
+            ).first()
+            return None if ev is None else MissionEventPublic.model_validate(ev)
+
+    def count_status(self, status: str) -> int:
+        with self._read() as s:
+            return int(
+                s.exec(
+                    select(func.count()).select_from(Mission).where(Mission.status == status)
+                ).one()
+            )
+
+    def request_cancel(
+        self, mission_id: str, *, t: float | None = None
+    ) -> tuple[MissionPublic, list[MissionEventPublic]]:
+        """Cancel a mission: a queued one is finished `cancelled` at once (its `state` and
+        `result` events, one transaction); a running one gets its cancel flag set, which
+        its worker reads within a heartbeat and stops. `ConflictError` when it is final."""
+
+        def tx(s: Session) -> tuple[MissionPublic, list[MissionEventPublic]]:
+            m = self._lock_mission(s, mission_id)
+            if m.status in FINAL_STATUSES:
+                raise ConflictError(f"mission {mission_id} is {m.status} already")
+            events: list[MissionEventPublic] = []
+            m.cancel_requested = True
+            if m.status == "queued":
+                reason = "cancelled before it started"
+                events.append(_change_status(s, m, "cancelled", reason, t))
+                events.append(
+                    _store_result(s, m, {"success": False, "path_length": 0.0, "reason": reason}, t)
+                )
+            s.add(m)
+            s.flush()
+            return MissionPublic.model_validate(m), events
+
+        return self._write(tx)
+
+    def expire_leases(
+        self, *, reason: str = "its worker stopped while the mission ran"
+    ) -> list[str]:
+        """Missions `running` whose worker is gone become `interrupted` with a `result`
+        event: the lease ran out (or was never set, a mission of an older server), or the
+        worker was a process of this host that no longer exists. Returns their ids."""
+        now = utcnow()
+
+        def tx(s: Session) -> list[str]:
+            rows = s.exec(
+                select(Mission).where(Mission.status == "running").with_for_update(skip_locked=True)
+            ).all()
+            out = []
+            for m in rows:
+                lease = m.lease_expires_at
+                if lease is not None and lease.tzinfo is None:
+                    from datetime import UTC
+
+                    lease = lease.replace(tzinfo=UTC)
+                if lease is not None and lease > now and not local_worker_gone(m.worker_id):
+                    continue
+                _change_status(s, m, "interrupted", reason, None)
+                _store_result(s, m, {"success": False, "path_length": 0.0, "reason": reason}, None)
+                s.add(m)
+                out.append(m.id)
+            return out
+
+        ids = self._write(tx)
+        if ids:
+            log.warning("marked %d mission(s) interrupted: %s", len(ids), ", ".join(ids))
+        return ids
+
+    def interrupt_queued(self, *, reason: str = "the server stopped before it ran") -> int:
+        """Every queued mission becomes `interrupted`, with its `state` and `result` events:
+        one UPDATE for the missions and one multi-row INSERT for the events, whatever their
+        number (a shutdown with 1,000 queued takes milliseconds, not a transaction each)."""
+
+        from sqlalchemy import insert, text
+
+        now = utcnow()
+        t = time.time()
+        result = {"success": False, "path_length": 0.0, "reason": reason}
+
+        def tx(s: Session) -> int:
+            rows = s.exec(
+                select(Mission.id, Mission.last_seq)
+                .where(Mission.status == "queued")
+                .with_for_update()
+            ).all()
+            if not rows:
+                return 0
+            ids = [str(i) for i, _ in rows]
+            from sqlalchemy import update
+
+            for k in range(0, len(ids), 500):  # bound the statement's parameter count
+                s.execute(
+                    update(Mission)
+                    .where(col(Mission.id).in_(ids[k : k + 500]), col(Mission.status) == "queued")
+                    .values(
+                        status="interrupted",
+                        reason=reason,
+                        finished_at=now,
+                        last_seq=Mission.last_seq + 2,
+                        result=result,
+                        success=False,
+                        path_length=0.0,
+                    )
+                )
+            events = []
+            for mid, last in rows:
+                events.append(
+                    {"mission_id": mid, "seq": int(last) + 1, "type": "state", "t": t,
+                     "payload": {"status": "interrupted", "reason": reason}}
+                )  # fmt: skip
+                events.append(
+                    {"mission_id": mid, "seq": int(last) + 2, "type": "result", "t": t,
+                     "payload": dict(result)}
+                )  # fmt: skip
+            s.execute(insert(MissionEvent), events)
+            if s.get_bind().dialect.name == "postgresql":
+                s.execute(text("SELECT pg_notify(:c, '*')"), {"c": EVENTS_CHANNEL})
+            return len(ids)
+
+        n = self._write(tx)
+        if n:
+            log.warning("marked %d queued mission(s) interrupted", n)
+        return n
+
     def mark_interrupted(
         self, *, reason: str = "server stopped while the mission ran"
     ) -> list[str]:
@@ -364,6 +589,48 @@ class MissionRepo(Database):
         if ids:
             log.warning("marked %d mission(s) interrupted: %s", len(ids), ", ".join(ids))
         return ids
+
+
+EVENTS_CHANNEL = "seek_events"
+"""PostgreSQL NOTIFY channel: a mission's stored events advanced (payload: its id)."""
+QUEUE_CHANNEL = "seek_queue"
+"""PostgreSQL NOTIFY channel: a mission was queued (workers wake up to claim it)."""
+
+
+def _notify(s: Session, channel: str, payload: str) -> None:
+    """NOTIFY on PostgreSQL, delivered when the transaction commits (identical notifications
+    of one transaction are delivered once); nothing on SQLite, where listeners poll."""
+    bind = s.get_bind()
+    if bind.dialect.name == "postgresql":
+        from sqlalchemy import text
+
+        s.execute(text("SELECT pg_notify(:c, :p)"), {"c": channel, "p": payload})
+
+
+def local_worker_gone(worker_id: str | None) -> bool:
+    """True when `worker_id` (`host:pid:nonce`, see `server.worker`) names a process on this
+    host that no longer exists: its missions need not wait for their lease to run out."""
+    import os
+    import socket
+
+    if not worker_id:
+        return False
+    parts = worker_id.split(":")
+    if len(parts) < 3 or ":".join(parts[:-2]) != socket.gethostname():
+        return False
+    try:
+        pid = int(parts[-2])
+    except ValueError:
+        return False
+    if pid == os.getpid():
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    except PermissionError:
+        return False
+    return False
 
 
 def _transition(m: Mission, status: str, reason: str | None) -> None:
@@ -395,6 +662,7 @@ def _add_event(
         payload=payload,
     )
     s.add(ev)
+    _notify(s, EVENTS_CHANNEL, m.id)
     return MissionEventPublic(mission_id=m.id, seq=ev.seq, type=type, t=ev.t, payload=payload)
 
 

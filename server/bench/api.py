@@ -4,7 +4,8 @@
     python -m server.bench.api --sustained 16 [--pace 1] [--site demo]
 
 Starts `seek serve` in a subprocess (its own process, so the load generator does not share
-its interpreter), on a fresh SQLite database (or `--db`) with a three-room site (or `--site`),
+its interpreter) with `--workers` worker processes (default 1) that run the missions, on a
+fresh SQLite database (or `--db`) with a three-room site (or `--site`),
 then runs `--clients` concurrent asyncio clients; each does `--requests` rounds of
 POST a mission + GET it. The missions really run (simulated robot, up to
 `--max-missions` at once, the rest queued), so the API is measured while missions execute.
@@ -82,14 +83,35 @@ def _cpu_seconds(pid: int) -> float | None:
         return None
 
 
+def _children(pid: int) -> list[int]:
+    try:
+        return [int(x) for x in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+    except (OSError, ValueError):
+        return []
+
+
+def _cpu_tree(pid: int) -> tuple[float | None, float | None]:
+    """`(API process CPU s, its worker processes' CPU s)`."""
+    own = _cpu_seconds(pid)
+    kids = [c for c in (_cpu_seconds(k) for k in _children(pid)) if c is not None]
+    return own, (sum(kids) if kids else None)
+
+
 def start_server(
-    db: str, port: int, site: Path, token: str, data: Path, pace: float, max_missions: int
+    db: str,
+    port: int,
+    site: Path,
+    token: str,
+    data: Path,
+    pace: float,
+    max_missions: int,
+    workers: int = 1,
 ) -> subprocess.Popen[bytes]:
     env = {**os.environ, "SEEK_ADMIN_TOKEN": token, "SEEK_DATA_DIR": str(data),
            "HF_HUB_OFFLINE": "1"}  # fmt: skip
     cmd = [sys.executable, "-m", "server.cli.main", "serve", "--db", db, "--port", str(port),
            "--site", str(site), "--pace", str(pace),
-           "--max-missions", str(max_missions)]  # fmt: skip
+           "--max-missions", str(max_missions), "--workers", str(workers)]  # fmt: skip
     log_file = open(data / "server.log", "wb")  # noqa: SIM115 - the child keeps it
     proc = subprocess.Popen(cmd, env=env, stdout=log_file, stderr=subprocess.STDOUT)
     deadline = time.monotonic() + 90
@@ -227,9 +249,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--clients", type=int, default=50, help="Concurrent clients (default 50).")
     ap.add_argument("--requests", type=int, default=20, help="POST+GET rounds per client.")
     ap.add_argument("--pace", type=float, default=1.0, help="Mission real-time factor.")
-    ap.add_argument("--max-missions", type=int, default=8, help="Missions executed at once.")
+    ap.add_argument(
+        "--max-missions", type=int, default=8, help="Missions each worker runs at once."
+    )
+    ap.add_argument(
+        "--workers", type=int, default=1, help="Worker processes seek serve starts (default 1)."
+    )
     ap.add_argument("--db", default=None, help="Database URL (default: a fresh SQLite file).")
     ap.add_argument("--json", action="store_true", help="Print the result as JSON only.")
+    ap.add_argument(
+        "--out", type=Path, default=None, help="Also write the result as JSON to this file."
+    )
     ap.add_argument(
         "--site", default=None, help="Site file or 'demo' (default: a three-room site)."
     )
@@ -257,26 +287,33 @@ def main(argv: list[str] | None = None) -> int:
     db = args.db or f"sqlite:///{tmp / 'bench.db'}"
     token = "seek_bench_" + os.urandom(16).hex()
     port = _free_port()
-    max_missions = args.sustained if args.sustained > 0 else args.max_missions
-    proc = start_server(db, port, site, token, tmp, args.pace, max_missions)
+    max_missions = args.max_missions
+    if args.sustained > 0:  # every mission runs at once, spread over the workers
+        max_missions = -(-args.sustained // max(1, args.workers))
+    proc = start_server(db, port, site, token, tmp, args.pace, max_missions, args.workers)
     try:
         base = f"http://127.0.0.1:{port}"
         sites = httpx.get(f"{base}/api/sites", headers={"Authorization": f"Bearer {token}"})
         site_id = int(sites.json()[0]["id"])
-        cpu0 = _cpu_seconds(proc.pid)
+        cpu0, wcpu0 = _cpu_tree(proc.pid)
         if args.sustained > 0:
             result = sustained(base, token, site_id, args.sustained, start)
         else:
             result = asyncio.run(load(base, token, site_id, args.clients, args.requests, start))
-        cpu1 = _cpu_seconds(proc.pid)
+        cpu1, wcpu1 = _cpu_tree(proc.pid)
         result.update(
             {
                 "database": db.split(":", 1)[0],
                 "pace": args.pace,
                 "cpus": os.cpu_count(),
                 "load_average_1m": round(os.getloadavg()[0], 2),
-                # CPU the server process used during the run (API and the missions it ran)
+                "workers": args.workers,
+                "max_missions_per_worker": max_missions,
+                # CPU used during the run by the API process and by its worker processes
                 "server_cpu_s": None if cpu0 is None or cpu1 is None else round(cpu1 - cpu0, 2),
+                "workers_cpu_s": None
+                if wcpu0 is None or wcpu1 is None
+                else round(wcpu1 - wcpu0, 2),
             }
         )
     finally:
@@ -285,6 +322,12 @@ def main(argv: list[str] | None = None) -> int:
             proc.wait(timeout=30)
         except subprocess.TimeoutExpired:
             proc.kill()
+    result["command"] = "seek bench api " + " ".join(argv if argv is not None else sys.argv[1:])
+    if args.db:
+        result["database"] = "postgresql" if args.db.startswith("postgres") else "sqlite"
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
     if args.json:
         print(json.dumps(result))
     else:

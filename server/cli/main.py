@@ -21,6 +21,7 @@ from server.cli import site as site_cli
 from server.cli import token as token_cli
 from server.cli.demo import demo as demo_cmd
 from server.cli.serve import serve as serve_cmd
+from server.cli.worker import worker as worker_cmd
 
 app = typer.Typer(
     name="seek",
@@ -36,6 +37,7 @@ app.add_typer(sim_cli.app, name="sim")
 app.command("plan")(plan_cli.plan)
 app.command("console")(console_cli.console)
 app.command("serve")(serve_cmd)
+app.command("worker")(worker_cmd)
 app.command("demo")(demo_cmd)
 app.add_typer(token_cli.app, name="token")
 app.add_typer(bench_cli.app, name="bench")

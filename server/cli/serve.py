@@ -130,8 +130,15 @@ def serve(
     cors: list[str] = typer.Option(
         None, "--cors", help="Allowed CORS origin (repeatable); CORS is off without it."
     ),
+    workers: int = typer.Option(
+        None,
+        "--workers",
+        help="Worker processes to start (default 1); 0 = API only, missions run on "
+        "`seek worker` processes elsewhere.",
+    ),
 ) -> None:
-    """Run the mission server: REST API under /api, OpenAPI at /docs, event streams."""
+    """Run the mission server: REST API under /api, OpenAPI at /docs, event streams; and
+    (unless --workers 0) the worker processes that run the missions."""
     settings = build_settings(
         host=host,
         port=port,
@@ -142,9 +149,68 @@ def serve(
         mission_pace=pace,
         max_concurrent_missions=max_missions,
         cors_origins=cors,
+        workers=workers,
         preload_rsn=True,
     )
     start_server(settings, with_console=console)
+
+
+class WorkerProcesses:
+    """The `seek worker` processes `seek serve` starts (same settings, same database).
+
+    They get `--exit-with-parent` and, on Linux, a parent-death signal, so a killed server
+    does not leave them running; `stop()` sends SIGTERM, waits `shutdown_seconds` + 1 s for
+    them to record their missions `interrupted`, then kills what is left.
+    """
+
+    def __init__(self, settings: Any) -> None:
+        self.settings = settings
+        self.procs: list[Any] = []
+
+    def start(self) -> WorkerProcesses:
+        import os
+        import subprocess
+        import sys
+
+        env = dict(os.environ)
+        env["SEEK_DATABASE_URL"] = self.settings.resolved_database_url()
+        env["SEEK_DATA_DIR"] = str(self.settings.data_dir)
+        env["SEEK_MISSION_PACE"] = str(self.settings.mission_pace)
+        env["SEEK_MAX_CONCURRENT_MISSIONS"] = str(self.settings.max_concurrent_missions)
+        env["SEEK_LEASE_SECONDS"] = str(self.settings.lease_seconds)
+        env["SEEK_EVENT_FLUSH_SECONDS"] = str(self.settings.event_flush_seconds)
+        here = str(Path(__file__).resolve().parents[2])
+        env["PYTHONPATH"] = here + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+        cmd = [sys.executable, "-m", "server.cli.main", "worker", "--exit-with-parent"]
+        for _ in range(self.settings.workers):
+            self.procs.append(subprocess.Popen(cmd, env=env, preexec_fn=_die_with_parent))
+        return self
+
+    def stop(self) -> None:
+        import time
+
+        for p in self.procs:
+            if p.poll() is None:
+                p.terminate()
+        deadline = time.monotonic() + self.settings.shutdown_seconds + 1.0
+        for p in self.procs:
+            try:
+                p.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except Exception:
+                p.kill()
+                p.wait(timeout=5)
+
+
+def _die_with_parent() -> None:
+    """In the child before exec: SIGTERM when the parent dies (Linux prctl PR_SET_PDEATHSIG)."""
+    try:
+        import ctypes
+        import signal
+
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG = 1
+    except Exception:  # not Linux: --exit-with-parent's poll does it
+        pass
 
 
 def start_server(
@@ -182,12 +248,19 @@ def start_server(
             )
             typer.echo(f"console: {handle['console'].url}", err=True)
 
+    workers = WorkerProcesses(settings).start() if settings.workers > 0 else None
     try:
         # With the console in the same process its polling would drown the terminal.
         run_uvicorn(app, settings, on_started=started, access_log=not with_console)
     finally:
         if "console" in handle:
             handle["console"].stop()
+        if workers is not None:
+            workers.stop()
+            # this server's own workers ran its queue; what is still queued will not run
+            n = store.interrupt_queued()
+            if n:
+                _err.print(f"{n} queued missions marked interrupted")
         store.close()
 
 

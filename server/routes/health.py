@@ -15,17 +15,13 @@ router = APIRouter(tags=["health"])
 async def health(state: StateDep) -> Health:
     from server.app import VERSION
 
-    def ping() -> str:
-        from sqlalchemy import text
+    def ping() -> int:
+        return int(state.store.count_status("running"))  # also proves the database answers
 
-        with state.store.engine.connect() as conn:
-            conn.execute(text("SELECT 1"))
-        return str(state.store.dialect)
-
-    database = await run_in_threadpool(ping)
+    running = await run_in_threadpool(ping)
     return Health(
         status="ok",
         version=VERSION,
-        database=database,
-        missions_executing=state.runner.executing(),
+        database=str(state.store.dialect),
+        missions_executing=running,
     )

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import asyncio
 import hashlib
 import json
+import time
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Header, HTTPException, Path, Query, Response
+from starlette.concurrency import run_in_threadpool
 
 from server.deps import Operator, StateDep, Viewer
 from server.models import ErrorOut, MissionCreate, MissionOut, MissionStatus
@@ -28,7 +31,7 @@ NOT_FOUND: dict[int | str, dict[str, Any]] = {404: {"model": ErrorOut}}
 
 
 def _out(state: Any, m: Any) -> dict[str, Any]:
-    return state.store_adapter.public(m, state.runner.current_action(m.id))
+    return state.store_adapter.public(m, state.store_adapter.current_action(m))
 
 
 def _get(state: Any, mission_id: str) -> Any:
@@ -125,10 +128,7 @@ def create_mission(
     except NotFoundError as exc:
         raise HTTPException(404, str(exc)) from None
     if created:
-        try:
-            state.runner.submit(mission.id, stored)
-        except RuntimeError as exc:
-            raise HTTPException(503, str(exc)) from None
+        state.wake_worker()  # workers elsewhere: NOTIFY (PostgreSQL) or their poll
         return _out(state, mission)
     response.status_code = 200
     return _out(state, _get(state, mission.id))
@@ -179,13 +179,26 @@ def get_mission(state: StateDep, _: Viewer, mission_id: MissionId) -> Any:
     responses={**NOT_FOUND, 409: {"model": ErrorOut}},
     summary="Cancel a queued or running mission (stops within a second)",
 )
-def cancel_mission(state: StateDep, _: Operator, mission_id: MissionId) -> Any:
-    m = _get(state, mission_id)
-    if m.status not in ("queued", "running"):
-        raise HTTPException(409, f"mission {mission_id} is {m.status} already")
-    if not state.runner.cancel(mission_id, wait_s=2.0):
-        m = _get(state, mission_id)
-        if m.status not in ("queued", "running"):
-            return _out(state, m)
-        raise HTTPException(409, f"mission {mission_id} is not executed by this server")
-    return _out(state, _get(state, mission_id))
+async def cancel_mission(state: StateDep, _: Operator, mission_id: MissionId) -> Any:
+    """A queued mission is cancelled at once; a running one gets its cancel flag, which its
+    worker reads within a heartbeat. Waits up to `CANCEL_WAIT_S` for the final state."""
+    from storage.repo import ConflictError, NotFoundError
+
+    def request() -> Any:
+        try:
+            return state.store.request_cancel(mission_id)[0]
+        except NotFoundError:
+            raise HTTPException(404, f"no mission {mission_id!r}") from None
+        except ConflictError as exc:
+            raise HTTPException(409, str(exc)) from None
+
+    m = await run_in_threadpool(request)
+    deadline = time.monotonic() + CANCEL_WAIT_S
+    while m.status not in FINAL and time.monotonic() < deadline:
+        await asyncio.sleep(0.05)
+        m = await run_in_threadpool(_get, state, mission_id)
+    return await run_in_threadpool(_out, state, m)
+
+
+CANCEL_WAIT_S = 2.0
+FINAL = frozenset({"succeeded", "failed", "cancelled", "interrupted"})

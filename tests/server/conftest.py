@@ -133,19 +133,27 @@ def scripted_body(
 
 @pytest.fixture
 def live(tmp_path: Path) -> Iterator[Callable[..., LiveServer]]:
-    """Factory: `live(db_url=None, mission_body=None, **settings)` -> started LiveServer."""
+    """Factory: `live(db_url=None, mission_body=None, worker=True, **settings)` -> started
+    LiveServer; `worker` runs a `server.worker.Worker` (with `mission_body`, default the
+    simulated robot) in a thread beside the app, claiming from the same database."""
     from server.app import create_app
     from server.settings import Settings
 
     servers: list[LiveServer] = []
 
-    def start(db_url: str | None = None, mission_body: Any = None, **kw: Any) -> LiveServer:  # noqa: F811
+    def start(
+        db_url: str | None = None,  # noqa: F811
+        mission_body: Any = None,
+        worker: bool = True,
+        **kw: Any,
+    ) -> LiveServer:
         settings = Settings(
             database_url=db_url or f"sqlite:///{tmp_path / 'server.db'}",
             data_dir=tmp_path / "data",
             **{"mission_pace": 20.0, "token_cache_seconds": 0.0, **kw},
         )
-        srv = LiveServer(create_app(settings, mission_body=mission_body)).start()
+        app = create_app(settings, mission_body=mission_body, in_process_worker=worker)
+        srv = LiveServer(app).start()
         servers.append(srv)
         return srv
 

@@ -251,7 +251,7 @@ def test_full_mission_over_sse_with_resume(live: Any) -> None:
 
 
 def test_live_subscriber_sees_events_as_they_happen(live: Any) -> None:
-    srv = live(mission_body=scripted_body(steps=2, poses_per_step=20, tick_s=0.5))
+    srv = live(mission_body=scripted_body(steps=2, poses_per_step=40, tick_s=0.5))
     site_id = srv.add_site()
     m = _start(srv, site_id)
     arrivals: list[float] = []
@@ -264,10 +264,11 @@ def test_live_subscriber_sees_events_as_they_happen(live: Any) -> None:
                 break
             if ev["type"] == "pose":
                 arrivals.append(time.monotonic())
-    # pace 20 and 0.5 s of mission time per pose: about 40 poses per second, spread out
-    assert len(arrivals) == 40
+    # pace 20 and 0.5 s of mission time per pose: 40 poses per second for 2 s, stored by the
+    # worker in batches (event_flush_seconds 0.5) and streamed as they are stored
+    assert len(arrivals) == 80
     span = arrivals[-1] - arrivals[0]
-    assert 0.8 < span < 10, span
+    assert 1.2 < span < 10, span
 
 
 def test_cancel_running_mission_stops_within_a_second(live: Any) -> None:

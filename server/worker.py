@@ -1,0 +1,215 @@
+"""Mission worker: claims queued missions from the database and runs them (`seek worker`).
+
+The API process never runs a mission. Any number of workers, on any hosts, share one
+database, which is the queue:
+
+- claim: `MissionRepo.claim_next` takes the oldest queued mission in one transaction
+  (PostgreSQL `FOR UPDATE SKIP LOCKED`; SQLite its write lock) and makes it `running` with
+  a lease of `lease_seconds`, naming this worker (`host:pid:nonce`). A worker claims only
+  while it has a free slot (`max_concurrent_missions`), after a cheap read saw a queued
+  mission; on PostgreSQL a `NOTIFY seek_queue` from the API wakes it at once, otherwise it
+  looks every `worker_poll_seconds`.
+- run: the mission body runs in a thread of `server.runner.MissionRunner`, whose event bus
+  writes the events in batches (`event_flush_seconds`, every global step, the end).
+- heartbeat: every `heartbeat_seconds` the worker reads the cancel flags of its missions
+  (one query; a flagged mission is stopped, its body sees `should_stop()` and the planner
+  its `PlannerContext.should_stop`), and renews their leases (one UPDATE) once a third of
+  the lease has passed. It also ends missions of workers that are gone
+  (`MissionRepo.expire_leases`: lease run out, or a dead process of this host).
+- stop: `stop()` (SIGTERM/SIGINT in `seek worker`) stops claiming, stops the running
+  missions and records them `interrupted` within `shutdown_seconds`. A worker that dies
+  without stopping leaves its missions `running` until its lease runs out; then any other
+  worker or API process marks them `interrupted`.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import socket
+import threading
+import time
+import uuid
+from typing import Any
+
+from server.events import EventBus
+from server.runner import MissionBody, MissionRunner
+from server.service import MissionService, event_dict
+from server.settings import Settings
+
+log = logging.getLogger(__name__)
+
+
+def new_worker_id() -> str:
+    """`host:pid:nonce`: unique, and tells `expire_leases` where the worker ran."""
+    return f"{socket.gethostname()}:{os.getpid()}:{uuid.uuid4().hex[:8]}"
+
+
+class Worker:
+    """Claims and runs missions until stopped; see the module docstring."""
+
+    def __init__(
+        self,
+        store: Any,
+        settings: Settings,
+        body: MissionBody | None = None,
+        *,
+        worker_id: str | None = None,
+        rsn: Any = None,
+        on_plan_seconds: Any = None,
+    ) -> None:
+        self.store = store
+        self.settings = settings
+        self.id = worker_id or new_worker_id()
+        self.service = MissionService(store)
+        self.bus = EventBus(
+            self.service.persist_events,
+            self.service.events_after,
+            self.service.is_final,
+            flush_seconds=settings.event_flush_seconds,
+        )
+        if body is None:
+            from server.dsg_cache import DsgCache
+            from server.mission_body import make_sim_mission_body
+
+            body = make_sim_mission_body(store, settings, rsn=rsn, dsg=DsgCache(store))
+        self.slots = settings.max_concurrent_missions
+        self.runner = MissionRunner(
+            self.service,
+            self.bus,
+            body,
+            max_workers=self.slots,
+            pace=settings.mission_pace,
+            step_sink=self.service.record_step,
+            on_plan_seconds=on_plan_seconds,
+        )
+        self._stop = threading.Event()
+        self._wake = threading.Event()
+        self._threads: list[threading.Thread] = []
+        self.claimed = 0
+
+    # ----- life cycle -----
+
+    def start(self) -> Worker:
+        for name, target in (("claim", self._claim_loop), ("heartbeat", self._heartbeat_loop)):
+            t = threading.Thread(target=target, name=f"seek-worker-{name}", daemon=True)
+            t.start()
+            self._threads.append(t)
+        if self.store.dialect == "postgresql":
+            t = threading.Thread(target=self._listen_queue, name="seek-worker-listen", daemon=True)
+            t.start()
+            self._threads.append(t)
+        log.info("worker %s started (%d slots)", self.id, self.slots)
+        return self
+
+    def stop(self, timeout_s: float | None = None) -> None:
+        """Stop claiming; running missions are stopped and recorded `interrupted`."""
+        self._stop.set()
+        self._wake.set()
+        self.runner.shutdown(
+            timeout_s=self.settings.shutdown_seconds if timeout_s is None else timeout_s
+        )
+        for t in self._threads:
+            t.join(timeout=2.0)
+        log.info("worker %s stopped", self.id)
+
+    def wake(self) -> None:
+        """Look for queued missions now (e.g. one was just created in this process)."""
+        self._wake.set()
+
+    # ----- loops -----
+
+    def _claim_loop(self) -> None:
+        poll = self.settings.worker_poll_seconds
+        while not self._stop.is_set():
+            try:
+                if self.runner.active() < self.slots and self.store.has_queued():
+                    got = self.store.claim_next(self.id, self.settings.lease_seconds)
+                    if got is not None:
+                        mission, _running = got
+                        self.claimed += 1
+                        stored = [event_dict(e) for e in self.store.events_after(mission.id, 0)]
+                        self.runner.submit(mission.id, stored, claimed=True)
+                        continue  # maybe more are queued
+            except Exception:  # the database went away for a moment; try again later
+                log.exception("worker %s: claim failed", self.id)
+            self._wake.wait(poll)
+            self._wake.clear()
+
+    def _heartbeat_loop(self) -> None:
+        beat = self.settings.heartbeat_seconds
+        lease = self.settings.lease_seconds
+        renewed = time.monotonic()
+        expired_check = 0.0
+        while not self._stop.wait(beat):
+            try:
+                ids = self.runner.running_ids()
+                if ids:
+                    for mid, (status, owner, cancel) in self.store.claim_states(ids).items():
+                        if cancel:
+                            self.runner.stop(mid, "cancelled")
+                        elif status != "running" or owner != self.id:
+                            self.runner.stop(mid, "interrupted")  # someone ended our claim
+                    if time.monotonic() - renewed >= lease / 3:
+                        self.store.renew_leases(self.id, ids, lease)
+                        renewed = time.monotonic()
+                else:
+                    renewed = time.monotonic()
+                if time.monotonic() - expired_check >= lease / 2:
+                    expired_check = time.monotonic()
+                    self.store.expire_leases()
+            except Exception:
+                log.exception("worker %s: heartbeat failed", self.id)
+
+    def _listen_queue(self) -> None:
+        """PostgreSQL: wake the claim loop on `NOTIFY seek_queue`."""
+        from server.event_watch import listen
+
+        listen(self.store, "seek_queue", lambda _payload: self._wake.set(), self._stop)
+
+
+def run_worker(settings: Settings, *, ready: Any = None) -> int:
+    """`seek worker`: run one worker until SIGTERM/SIGINT; returns the exit code."""
+    import signal
+
+    from storage.repo import Store
+
+    store = Store.open(settings.resolved_database_url())
+    rsn_holder: dict[str, Any] = {}
+    lock = threading.Lock()
+
+    def rsn() -> Any:
+        with lock:
+            if "rsn" not in rsn_holder:
+                from storage.rsn_store import load_rsn
+
+                rsn_holder["rsn"] = load_rsn()
+            return rsn_holder["rsn"]
+
+    worker = Worker(store, settings, rsn=rsn)
+    done = threading.Event()
+
+    def on_signal(signum: int, _frame: Any) -> None:
+        log.info("worker %s: signal %d, stopping", worker.id, signum)
+        done.set()
+
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    if settings.preload_rsn:
+        try:
+            rsn()
+        except Exception as exc:  # reported again by the first mission that needs it
+            log.warning("RSN not loaded: %s", exc)
+    worker.start()
+    if ready is not None:
+        ready(worker)
+    parent = os.getppid()
+    try:
+        while not done.wait(0.5):
+            if settings.exit_with_parent and os.getppid() != parent:
+                log.warning("worker %s: parent process is gone, stopping", worker.id)
+                break
+    finally:
+        worker.stop()
+        store.close()
+    return 0

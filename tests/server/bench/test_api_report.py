@@ -1,0 +1,27 @@
+"""The bench tables are generated from the bench's JSON results, with load and command."""
+
+from __future__ import annotations
+
+from server.bench.api_report import tables
+
+
+def test_tables_carry_every_figure_with_load_and_command() -> None:
+    lat = {
+        "database": "sqlite", "clients": 50, "load_average_1m": 3.2, "requests_per_s": 120.5,
+        "post_missions": {"median_ms": 12.34, "p99_ms": 48.0},
+        "get_mission": {"median_ms": 3.0, "p99_ms": 19.9},
+        "errors": {}, "command": "seek bench api --clients 50",
+    }  # fmt: skip
+    sus = {
+        "database": "postgresql", "missions": 64, "workers": 2, "load_average_1m": 5.0,
+        "statuses": {"succeeded": 60, "failed": 4}, "most_missions_executing": 64,
+        "real_time_factor_min": 0.8, "real_time_factor_median": 0.97,
+        "api_while_running": {"median_ms": 4.0, "p99_ms": 44.0},
+        "command": "seek bench api --sustained 64",
+    }  # fmt: skip
+    md = tables([sus, lat])
+    assert "| sqlite | 50 | 3.2 | 120.5 | 12.3 / 48.0 | 3.0 / 19.9 | 0 |" in md
+    assert "`seek bench api --clients 50`" in md
+    assert (
+        "| postgresql | 64 | 2 | 5.0 | failed 4, succeeded 60 | 64 | 0.8 / 0.97 | 4.0 / 44.0" in md
+    )
