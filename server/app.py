@@ -17,10 +17,11 @@ one app. Production runs workers as processes.
 
 from __future__ import annotations
 
+import asyncio
 import logging
 import threading
 import time
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 from contextlib import asynccontextmanager
 from dataclasses import dataclass, field
 from typing import Any
@@ -84,9 +85,11 @@ def create_app(
     mission_body: MissionBody | None = None,
     store: Any = None,
     in_process_worker: bool | None = None,
+    on_shutdown: Callable[[], None] | None = None,
 ) -> FastAPI:
     """Build the app. `store`: an already open `Store`. `mission_body` / `in_process_worker`:
-    run a worker thread in this process (tests; `mission_body` None = the simulated robot)."""
+    run a worker thread in this process (tests; `mission_body` None = the simulated robot).
+    `on_shutdown`: called (in a thread) when the app shuts down, before the store closes."""
     from storage.repo import Store
 
     settings = settings or Settings()
@@ -172,6 +175,11 @@ def create_app(
             yield
         finally:
             stop_reaper.set()
+            if on_shutdown is not None:  # e.g. `seek serve` stopping its worker processes
+                try:
+                    await asyncio.to_thread(on_shutdown)
+                except Exception:
+                    log.exception("shutdown hook failed")
             if state.worker is not None:
                 state.worker.stop()
                 store.interrupt_queued()  # nothing else runs this app's queue

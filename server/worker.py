@@ -193,13 +193,13 @@ def run_worker(settings: Settings, *, ready: Any = None) -> int:
         log.info("worker %s: signal %d, stopping", worker.id, signum)
         done.set()
 
-    signal.signal(signal.SIGTERM, on_signal)
-    signal.signal(signal.SIGINT, on_signal)
-    if settings.preload_rsn:
+    if settings.preload_rsn:  # before the handlers: a SIGTERM now just ends the process
         try:
             rsn()
         except Exception as exc:  # reported again by the first mission that needs it
             log.warning("RSN not loaded: %s", exc)
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
     worker.start()
     if ready is not None:
         ready(worker)

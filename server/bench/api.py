@@ -114,7 +114,7 @@ def start_server(
            "--max-missions", str(max_missions), "--workers", str(workers)]  # fmt: skip
     log_file = open(data / "server.log", "wb")  # noqa: SIM115 - the child keeps it
     proc = subprocess.Popen(cmd, env=env, stdout=log_file, stderr=subprocess.STDOUT)
-    deadline = time.monotonic() + 90
+    deadline = time.monotonic() + 300  # a loaded machine takes long to import torch
     while time.monotonic() < deadline:
         if proc.poll() is not None:
             raise RuntimeError("seek serve exited during start-up")
@@ -125,7 +125,23 @@ def start_server(
             pass
         time.sleep(0.2)
     proc.kill()
-    raise RuntimeError("seek serve did not answer /health within 90 s")
+    raise RuntimeError("seek serve did not answer /health within 300 s")
+
+
+async def _until_a_mission_runs(
+    client: httpx.AsyncClient, site_id: int, start: dict[str, Any]
+) -> None:
+    """Start one mission and wait until a worker runs it (workers load the RSN first), so
+    the API is measured while missions execute, not while the workers are still starting."""
+    body = {"site_id": site_id, "target": "fire extinguisher", "seed": 10**6, **start}
+    r = await client.post("/api/missions", json=body)
+    r.raise_for_status()
+    deadline = time.monotonic() + 900
+    while time.monotonic() < deadline:
+        if int((await client.get("/health")).json()["missions_executing"]) >= 1:
+            return
+        await asyncio.sleep(0.5)
+    raise RuntimeError("no worker ran a mission within 900 s")
 
 
 async def load(
@@ -145,7 +161,11 @@ async def load(
         base_url=base, headers=headers, limits=limits, timeout=60
     ) as client:
         # The RSN loads in the background at start; wait for it via the belief route.
-        await client.get(f"/api/sites/{site_id}/belief", params={"target": "fire extinguisher"})
+        await client.get(
+            f"/api/sites/{site_id}/belief", params={"target": "fire extinguisher"}, timeout=900
+        )
+
+        await _until_a_mission_runs(client, site_id, start)
 
         async def worker(k: int) -> None:
             for i in range(rounds):
@@ -210,7 +230,7 @@ def sustained(
     """
     h = {"Authorization": f"Bearer {token}"}
     with httpx.Client(base_url=base, headers=h, timeout=60) as c:
-        c.get(f"/api/sites/{site_id}/belief", params={"target": "fire extinguisher"})
+        c.get(f"/api/sites/{site_id}/belief", params={"target": "fire extinguisher"}, timeout=900)
         ids = []
         for k in range(missions):
             body = {"site_id": site_id, "target": "fire extinguisher",

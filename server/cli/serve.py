@@ -189,11 +189,12 @@ class WorkerProcesses:
     def stop(self) -> None:
         import time
 
-        for p in self.procs:
+        procs, self.procs = self.procs, []
+        for p in procs:
             if p.poll() is None:
                 p.terminate()
         deadline = time.monotonic() + self.settings.shutdown_seconds + 1.0
-        for p in self.procs:
+        for p in procs:
             try:
                 p.wait(timeout=max(0.1, deadline - time.monotonic()))
             except Exception:
@@ -226,7 +227,20 @@ def start_server(
         for rec in loaded:
             _err.print(f"site {rec.id}: {rec.name}")
     settings = settings.model_copy(update={"site_files": []})
-    app = create_app(settings, store=store)
+    workers = WorkerProcesses(settings) if settings.workers > 0 else None
+
+    def stop_workers() -> None:
+        # In the app's shutdown: uvicorn re-raises SIGTERM once it has stopped, so code after
+        # `run_uvicorn` would never run.
+        if workers is None:
+            return
+        workers.stop()
+        # this server's own workers ran its queue; what is still queued will not run
+        n = store.interrupt_queued()
+        if n:
+            _err.print(f"{n} queued missions marked interrupted")
+
+    app = create_app(settings, store=store, on_shutdown=stop_workers)
     api_url = f"http://{_display_host(settings.host)}:{settings.port}"
     handle: dict[str, Any] = {}
 
@@ -248,7 +262,8 @@ def start_server(
             )
             typer.echo(f"console: {handle['console'].url}", err=True)
 
-    workers = WorkerProcesses(settings).start() if settings.workers > 0 else None
+    if workers is not None:
+        workers.start()
     try:
         # With the console in the same process its polling would drown the terminal.
         run_uvicorn(app, settings, on_started=started, access_log=not with_console)
@@ -256,11 +271,7 @@ def start_server(
         if "console" in handle:
             handle["console"].stop()
         if workers is not None:
-            workers.stop()
-            # this server's own workers ran its queue; what is still queued will not run
-            n = store.interrupt_queued()
-            if n:
-                _err.print(f"{n} queued missions marked interrupted")
+            workers.stop()  # normally done already, in the app's shutdown
         store.close()
 
 

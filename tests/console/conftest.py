@@ -162,7 +162,8 @@ class ApiServer:
 
         from server.app import create_app
 
-        self.app = create_app(self.settings, mission_body=self.mission_body)
+        # missions run in a worker thread beside the app (the API process runs none)
+        self.app = create_app(self.settings, mission_body=self.mission_body, in_process_worker=True)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         self.sock.bind(("127.0.0.1", self.port))

@@ -38,7 +38,6 @@ def _env(tmp: Path, db: str) -> dict[str, str]:
         SEEK_DATA_DIR=str(tmp / "data"),
         SEEK_DATABASE_URL=db,
         SEEK_ADMIN_TOKEN=ADMIN,
-        SEEK_LEASE_SECONDS="5",
         SEEK_EVENT_FLUSH_SECONDS="0.2",
         HF_HUB_OFFLINE="1",
     )
