@@ -234,11 +234,17 @@ def start_server(
         # `run_uvicorn` would never run.
         if workers is None:
             return
+        import time
+
+        t0 = time.monotonic()
         workers.stop()
+        t1 = time.monotonic()
         # this server's own workers ran its queue; what is still queued will not run
         n = store.interrupt_queued()
-        if n:
-            _err.print(f"{n} queued missions marked interrupted")
+        _err.print(
+            f"workers stopped in {t1 - t0:.1f} s; {n} queued missions marked interrupted "
+            f"in {time.monotonic() - t1:.2f} s"
+        )
 
     app = create_app(settings, store=store, on_shutdown=stop_workers)
     api_url = f"http://{_display_host(settings.host)}:{settings.port}"
