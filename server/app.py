@@ -184,6 +184,7 @@ def create_app(
                 state.worker.stop()
                 store.interrupt_queued()  # nothing else runs this app's queue
             watcher.close()
+            service.close()
             if owns_store:
                 store.close()
 

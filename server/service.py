@@ -48,6 +48,26 @@ class MissionService:
         # No process-wide write lock: the database orders writers (SQLite's write lock, taken
         # at BEGIN IMMEDIATE; PostgreSQL's row locks), across the API and worker processes.
         self._lock = threading.Lock()
+        self._batcher: Any = None
+
+    def _create(self, data: MissionCreate, first_event: MissionEventCreate) -> Any:
+        """Through the process's `CreateBatcher` (one transaction for concurrent creates)."""
+        from sqlalchemy.exc import IntegrityError
+
+        if self._batcher is None:
+            with self._lock:
+                if self._batcher is None:
+                    from server.create_batch import CreateBatcher
+
+                    self._batcher = CreateBatcher(self.store)
+        try:
+            return self._batcher.submit(data, first_event).result(timeout=120)
+        except IntegrityError:  # lost a race on the key with another process: its answer
+            return self.store.create_mission(data, first_event=first_event)
+
+    def close(self) -> None:
+        if self._batcher is not None:
+            self._batcher.close()
 
     # ----- creating and reading -----
 
@@ -71,7 +91,7 @@ class MissionService:
         queued = MissionEventCreate(
             type="state", t=time.time(), payload={"status": "queued", "request": request}
         )
-        mission, created = self.store.create_mission(
+        mission, created = self._create(
             MissionCreate(
                 site_id=site_id,
                 query=query,
@@ -81,7 +101,7 @@ class MissionService:
                 idempotency_key=idempotency_key,
                 request_sha256=request_sha256,
             ),
-            first_event=queued,
+            queued,
         )
         events: list[Event] = []
         if created:

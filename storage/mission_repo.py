@@ -26,7 +26,7 @@ from sqlalchemy import func
 from sqlalchemy.exc import IntegrityError
 from sqlmodel import Session, col, select
 
-from storage.database import ConflictError, Database, NotFoundError
+from storage.database import ConflictError, Database, NotFoundError, StoreError
 from storage.memory_repo import ObjectSighting, PosteriorEvidence, _apply_evidence, _upsert_object
 from storage.models import (
     FINAL_STATUSES,
@@ -153,6 +153,25 @@ class MissionRepo(Database):
                         f"idempotency key {data.idempotency_key!r} was used for another request"
                     ) from None
                 return MissionPublic.model_validate(existing), False
+
+    def create_missions(
+        self, items: Sequence[tuple[MissionCreate, MissionEventCreate | None]]
+    ) -> list[tuple[MissionPublic, bool] | Exception]:
+        """Many `create_mission` calls in ONE write transaction (group commit): each item in
+        a savepoint of its own, so one refused item (unknown site, key reused for another
+        request) does not undo the others; its place in the answer holds the exception."""
+
+        def tx(s: Session) -> list[tuple[MissionPublic, bool] | Exception]:
+            out: list[tuple[MissionPublic, bool] | Exception] = []
+            for data, first in items:
+                try:
+                    with s.begin_nested():
+                        out.append(_create_one(s, data, first))
+                except (StoreError, IntegrityError, ValueError) as exc:
+                    out.append(exc)
+            return out
+
+        return self._write(tx)
 
     def get_mission(self, mission_id: str) -> MissionPublic | None:
         with self._read() as s:
@@ -589,6 +608,41 @@ class MissionRepo(Database):
         if ids:
             log.warning("marked %d mission(s) interrupted: %s", len(ids), ", ".join(ids))
         return ids
+
+
+def _create_one(
+    s: Session, data: MissionCreate, first_event: MissionEventCreate | None
+) -> tuple[MissionPublic, bool]:
+    """`create_mission`'s transaction body, for the batched `create_missions`."""
+    if data.idempotency_key is not None:
+        existing = s.exec(
+            select(Mission).where(Mission.idempotency_key == data.idempotency_key)
+        ).first()
+        if existing is not None:
+            same = (
+                existing.request_sha256 == data.request_sha256
+                if data.request_sha256 is not None or existing.request_sha256 is not None
+                else (existing.site_id, existing.target, existing.method, existing.start_room)
+                == (data.site_id, data.target, data.method, data.start_room)
+            )
+            if not same:
+                raise ConflictError(
+                    f"idempotency key {data.idempotency_key!r} was used for another request"
+                )
+            return MissionPublic.model_validate(existing), False
+    if s.get(Site, data.site_id) is None:
+        raise NotFoundError(f"site {data.site_id} not found")
+    rev = _revision(s, data.site_id, None)
+    assert rev is not None and rev.id is not None
+    m = Mission(id=uuid.uuid4().hex, revision_id=rev.id, **data.model_dump())
+    s.add(m)
+    s.flush()
+    if first_event is not None:
+        _add_event(s, m, first_event.type, first_event.payload, first_event.t)
+        s.add(m)
+        s.flush()
+    _notify(s, QUEUE_CHANNEL, "")
+    return MissionPublic.model_validate(m), True
 
 
 EVENTS_CHANNEL = "seek_events"

@@ -384,3 +384,29 @@ def test_misses_commute_so_interleaved_robots_agree(p0: float, misses: list, dat
         return p
 
     assert run(list(order)) == pytest.approx(run(evs), abs=1e-12)
+
+
+def test_create_missions_is_one_transaction_with_a_savepoint_per_mission(
+    store: Store, three_room_json: dict[str, Any]
+) -> None:
+    site = store.create_site("batch", three_room_json)
+    ev = MissionEventCreate(type="state", t=1.0, payload={"status": "queued"})
+
+    def req(key: str | None, target: str = "mug", site_id: int = site.id) -> MissionCreate:
+        return MissionCreate(
+            site_id=site_id, query=target, target=target, idempotency_key=key,
+            request_sha256=None if key is None else f"sha-{target}",
+        )  # fmt: skip
+
+    out = store.create_missions(
+        [(req("a"), ev), (req(None, site_id=999), ev), (req("a"), ev), (req("a", "cup"), ev),
+         (req(None), ev)]
+    )  # fmt: skip
+    first, missing, replay, other, plain = out
+    assert not isinstance(first, Exception) and first[1] is True
+    assert isinstance(missing, NotFoundError)
+    assert not isinstance(replay, Exception) and replay == (first[0], False)
+    assert isinstance(other, ConflictError)
+    assert not isinstance(plain, Exception) and plain[1] is True
+    assert len(store.list_missions()) == 2
+    assert [e.seq for e in store.events_after(first[0].id)] == [1]
