@@ -16,8 +16,10 @@ its `Session.lock`.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
+import sys
 import threading
 import time
 import uuid
@@ -65,7 +67,11 @@ class Console:
         self.poll_s = poll_s
         self.transport = transport if transport in ("ws", "sse") else "ws"
         self.lock = threading.RLock()
-        self.viser = viser.ViserServer(host=host, port=port, label="SEEK console", verbose=False)
+        # viser prints its URL box on stdout whatever `verbose` says; stdout is for results.
+        with contextlib.redirect_stdout(sys.stderr):
+            self.viser = viser.ViserServer(
+                host=host, port=port, label="SEEK console", verbose=False
+            )
         self.sessions: dict[int | None, Session] = {}
         self.missions: list[dict[str, Any]] = []
         self.sites: list[dict[str, Any]] = []
@@ -105,7 +111,8 @@ class Console:
         for thread in (self._poller, self._drawer):
             if thread.is_alive():
                 thread.join(timeout=5.0)
-        self.viser.stop()
+        with contextlib.redirect_stdout(sys.stderr):
+            self.viser.stop()
         self.client.close()
 
     def _connect(self, client: Any) -> None:

@@ -387,17 +387,20 @@ class MissionView:
         if r is None:
             return ""
         ok = bool(r.get("success"))
-        cancelled = self.status == "cancelled" or r.get("outcome") == "cancelled"
+        # The mission's status wins over the executor's outcome: a server stopping cancels
+        # the executor, but the mission is `interrupted`, and the reason says why.
         interrupted = self.status == "interrupted"
+        cancelled = self.status == "cancelled" or r.get("outcome") == "cancelled"
+        why = str(r.get("reason") or self.reason or "")
         if ok:
             head, color = f"FOUND: {self.target or 'the target'}", "#2e7d32"
-        elif cancelled:
-            head, color = "CANCELLED", "#546e7a"
         elif interrupted:
             head, color = "INTERRUPTED", "#546e7a"
+            why = str(self.reason or why)
+        elif cancelled:
+            head, color = "CANCELLED", "#546e7a"
         else:
             head, color = f"NOT FOUND: {self.target or 'the target'}", "#c62828"
-        why = str(r.get("reason") or self.reason or "")
         parts = []
         spl = r.get("spl")
         if isinstance(spl, int | float):

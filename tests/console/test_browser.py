@@ -513,5 +513,8 @@ def test_page_shows_stream_lost_and_recovers(api_server, console_app, browser_pa
         " && !document.body.innerText.includes('server unreachable')",
         timeout=180_000,  # the restarted server reloads the RSN first
     )
-    assert "INTERRUPTED" in panel_text(page)  # the banner says how it ended
+    # The banner says how it ended (drawn by the console's draw thread, a moment later).
+    tab_ok = wait_for(lambda: "INTERRUPTED" in tab.gui.result.content, 30)
+    assert tab_ok, (tab.view.status, tab.view.result, tab.gui.result.content[:300])
+    page.wait_for_function("() => document.body.innerText.includes('INTERRUPTED')", timeout=30_000)
     screenshot(page, artifacts / "recovered.png")

@@ -189,3 +189,17 @@ def test_progress_counts_rooms_distance_time_and_mass(mission_events):
     html = view.progress_html()
     assert "rooms visited <b>2 / 3</b>, searched room by room <b>1</b>" in html
     assert "80 %</b> of the start" in html and "/ 1500 m" in html
+
+
+def test_an_interrupted_mission_says_interrupted_not_cancelled():
+    view = MissionView(mission_id="m-3")
+    view.apply_all(
+        [
+            ev(0, "state", {"status": "running"}, "m-3"),
+            ev(1, "state", {"status": "interrupted", "reason": "the server stopped"}, "m-3"),
+            ev(2, "result", {"success": False, "outcome": "cancelled", "reason": "x"}, "m-3"),
+        ]
+    )
+    banner = view.result_html()
+    assert "INTERRUPTED" in banner and "CANCELLED" not in banner
+    assert "The server stopped." in banner

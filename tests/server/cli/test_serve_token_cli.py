@@ -42,6 +42,8 @@ def test_token_create_prints_once_and_stores_only_a_hash(tmp_path: Path) -> None
         store.close()
     listed = runner.invoke(app, ["token", "list", "--db", db])
     assert listed.exit_code == 0 and token not in listed.stdout and "operator" in listed.stdout
+    header = next(ln for ln in listed.stdout.splitlines() if "role" in ln)
+    assert all(col in header for col in ("id", "name", "starts with", "created", "revoked"))
     revoked = runner.invoke(app, ["token", "revoke", "1", "--db", db])
     assert revoked.exit_code == 0
     assert runner.invoke(app, ["token", "revoke", "99", "--db", db]).exit_code == 1
