@@ -94,7 +94,9 @@ def test_replay_scrub_and_play(api_server, console_app):
     assert console.replay_playing
     assert wait_for(lambda: console.view.events_applied == len(events), 120)
     assert console.view.result is not None
-    assert f"event {len(events)} / {len(events)}" in console.gui.replay_info.content
+    # The text follows the fold (drawn right after the events are applied).
+    done = f"event {len(events)} / {len(events)}"
+    assert wait_for(lambda: done in console.gui.replay_info.content, 10)
 
 
 def test_stream_lost_on_server_stop_then_reconnects(api_server, console_app):
