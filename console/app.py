@@ -478,6 +478,7 @@ class Session:
             self.site_id, target, self.gui.selected_start_room(), idempotency_key=str(uuid.uuid4())
         )
         self.message(f"started mission `{mission['id']}` for *{target}*")
+        self.gui.set_resolution(mission.get("target_resolved"))
         self.watch(str(mission["id"]), mission)
 
     def preview_belief(self, target: str) -> None:
@@ -533,6 +534,7 @@ class Session:
             self.select_site(str(mission["site_id"]))
         if self.stream is not None:
             self.stream.stop(join=False)
+        self.gui.set_resolution(mission.get("target_resolved"))
         with self.lock:
             self.gui.replay_folder.visible = False
             self._begin(mission_id, mission)

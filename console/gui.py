@@ -42,6 +42,39 @@ def suggest(known: list[str], typed: str, limit: int = 8) -> list[str]:
     return (prefix + inner)[:limit]
 
 
+def room_options(rooms: list[tuple[str, str]]) -> dict[str, str]:
+    """Start-room choices by label (what the view shows), each mapped to its room id; a
+    label two rooms share gets the id added so every choice is one room."""
+    seen: dict[str, int] = {}
+    for _rid, label in rooms:
+        seen[label] = seen.get(label, 0) + 1
+    out: dict[str, str] = {}
+    for rid, label in rooms:
+        text = label if seen[label] == 1 and label != AUTO_ROOM else f"{label} · {rid}"
+        out[text] = rid
+    return out
+
+
+def resolution_html(resolved: dict[str, Any] | None) -> str:
+    """The target's resolution line: "searching for: defibrillator (from 'AED', 0.93)",
+    flagged when no label of the site's detector is of that class."""
+    if not resolved:
+        return ""
+    cls = _esc(str(resolved.get("class", "?")))
+    query = _esc(str(resolved.get("query", "")))
+    conf = float(resolved.get("confidence") or 0.0)
+    known = bool(resolved.get("known", True))
+    flag = (
+        ""
+        if known
+        else " <b style='color:#c62828' data-known='false'>unknown to this site's detector</b>"
+    )
+    return (
+        f"<div id='seek-resolution' data-class='{cls}'>searching for: <b>{cls}</b> "
+        f"(from '{query}', {conf:.2f}){flag}</div>"
+    )
+
+
 def site_option(s: dict[str, Any]) -> str:
     return f"{s.get('name', '?')} (#{s.get('id')})"
 
@@ -171,6 +204,7 @@ class ConsoleGui:
         self._mission_ids: dict[str, str] = {}
         self.followed: str | None = None
         self._site_ids: dict[str, str] = {}
+        self._room_ids: dict[str, str] = {}
 
     def build(self) -> None:
         gui = self.gui_api
@@ -198,9 +232,11 @@ class ConsoleGui:
                 hint="Objects the RSN knows; pick one to fill the target",
             )
             self.start_room = gui.add_dropdown("Start room", [AUTO_ROOM], initial_value=AUTO_ROOM)
+            self.start_room_id = gui.add_html("")  # the chosen room's id, in small print
             self.start = gui.add_button("Start mission", color="green")
             self.cancel = gui.add_button("Cancel mission", color="red")
             self.message = gui.add_markdown("")
+            self.resolution = gui.add_html("")  # what the target resolved to
 
         with gui.add_folder("Missions"):
             self.mission_list = gui.add_markdown("*no missions yet*")
@@ -229,6 +265,7 @@ class ConsoleGui:
         self.site.on_update(lambda _: self._pick_site())
         self.target.on_update(lambda _: self._target_changed())
         self.suggestions.on_update(lambda _: self._pick_suggestion())
+        self.start_room.on_update(lambda _: self._show_room_id())
         self.start.on_click(lambda _: self.on_start())
         self.cancel.on_click(lambda _: self.on_cancel())
         self.watch.on_click(lambda _: self._with_mission(self.on_watch))
@@ -269,8 +306,24 @@ class ConsoleGui:
         return self._site_ids.get(self.site.value)
 
     def set_rooms(self, rooms: list[tuple[str, str]]) -> None:
-        self.start_room.options = [AUTO_ROOM] + [rid for rid, _ in rooms]
+        """Start rooms by label, sorted; `selected_start_room` gives the id."""
+        self._room_ids = room_options(sorted(rooms, key=lambda r: (r[1].lower(), r[0])))
+        self.start_room.options = [AUTO_ROOM, *self._room_ids]
         self.start_room.value = AUTO_ROOM
+        self._show_room_id()
+
+    def _show_room_id(self) -> None:
+        rid = self.selected_start_room()
+        self.start_room_id.content = (
+            f"<small style='color:#777' id='seek-start-room-id'>room id {_esc(rid)}</small>"
+            if rid
+            else ""
+        )
+
+    def set_resolution(self, resolved: dict[str, Any] | None) -> None:
+        text = resolution_html(resolved)
+        if self.resolution.content != text:
+            self.resolution.content = text
 
     def set_known_objects(self, labels: list[str]) -> None:
         self.known_objects = labels
@@ -297,7 +350,9 @@ class ConsoleGui:
 
     def selected_start_room(self) -> str | None:
         value = self.start_room.value
-        return None if value == AUTO_ROOM else value
+        if value == AUTO_ROOM:
+            return None
+        return self._room_ids.get(value, value)
 
     def _target_changed(self) -> None:
         self._refresh_suggestions()

@@ -18,8 +18,14 @@ seen, the robot goes by the shortest path to the nearest instance found and stop
 the target) also draws the robot to it; it is rejected there (the belief of its room gets a
 missed search) and the search goes on. After each global action the belief is updated by
 `mission.planners.advance_state` (entered without seeing, searched without seeing, seen)
-and the planner replans. The episode fails when the global-action budget or the distance
-budget runs out.
+and the planner replans. The episode ends `exhausted` as soon as every reachable room has
+been searched (or, under a perception that reveals a room on entry, entered) without a
+sighting, and fails when the global-action budget or the distance budget runs out.
+
+The target may be a `mission.vocabulary.TargetResolution`: the prior is built for its
+`prior_class` and a ground-truth object is an instance when its label is one of the
+resolution's `matches` (the site's labels of the target's class), not by string equality
+with what was typed.
 
 Path lengths: the robot's path p is the length walked, plus the final approach (graph
 distance to the object node less `success_radius`, at least 0). Perception is checked at
@@ -55,10 +61,12 @@ from mission.planners import (
     advance_state,
     normalize_label,
 )
+from mission.progress import exhausted, reachable_rooms
 from mission.scene_graph import SceneGraph
 from mission.site import Site
+from mission.vocabulary import TargetResolution, canonical
 
-EndReason = Literal["found", "action budget", "distance budget", "stuck"]
+EndReason = Literal["found", "exhausted", "action budget", "distance budget", "stuck"]
 
 
 @dataclass(frozen=True)
@@ -150,7 +158,11 @@ class EpisodeWorld:
             self._problem_cache[target] = PlanningProblem.from_graph(self.graph, target)
         return self._problem_cache[target]
 
-    def instances(self, target: str) -> list[GroundTruthObject]:
+    def instances(self, target: str | TargetResolution) -> list[GroundTruthObject]:
+        """Ground-truth instances of the target: by its class's labels, else its name."""
+        if isinstance(target, TargetResolution):
+            keys = target.match_keys
+            return [o for o in self.objects if canonical(o.label) in keys]
         want = normalize_label(target)
         return [o for o in self.objects if o.label == want]
 
@@ -162,7 +174,7 @@ class EpisodeWorld:
         return {o.label for o in self.objects}
 
     def nearest_instance(
-        self, target: str, start_node: str
+        self, target: str | TargetResolution, start_node: str
     ) -> tuple[GroundTruthObject, float] | None:
         """The instance nearest `start_node` over the graph, and its graph distance."""
         cands = self.instances(target)
@@ -226,7 +238,9 @@ class EpisodeWorld:
         idx = self._loc_index[str(attrs["parent"])]
         return float(self._loc_distances(a)[idx]) + float(attrs.get("offset", 0.0))
 
-    def oracle_goal(self, target: str, start_room: str) -> tuple[str, str] | None:
+    def oracle_goal(
+        self, target: str | TargetResolution, start_room: str
+    ) -> tuple[str, str] | None:
         """(room, location node) of the nearest instance from the start room's anchor."""
         near = self.nearest_instance(target, self.graph.anchor(start_room))
         if near is None:
@@ -249,22 +263,32 @@ def run_episode(
     params: EpisodeParams = EpisodeParams(),
     seed: int = 0,
     keep_trace: bool = True,
+    resolution: TargetResolution | None = None,
 ) -> EpisodeResult:
-    """Run one episode; raises `EpisodeError` for an unknown start room or absent target."""
+    """Run one episode; raises `EpisodeError` for an unknown start room or absent target.
+
+    `resolution` (default: `target` is its own class) says which labels are the target."""
     g = world.graph
     if start_room not in world.by_room:
         raise EpisodeError(f"unknown start room {start_room!r}")
-    want = normalize_label(target)
+    res = resolution or TargetResolution.literal(target)
+    # perception compares reported labels with `want`: instances of the class are
+    # presented to it under that one name, whatever the site calls them
+    want = normalize_label(res.cls)
+    match_keys = res.match_keys
     start_node = g.anchor(start_room)
-    nearest = world.nearest_instance(want, start_node)
+    nearest = world.nearest_instance(res, start_node)
     if nearest is None:
         raise EpisodeError(f"the site has no instance of target {target!r}")
     r = params.success_radius
     shortest = max(0.0, nearest[1] - r)
 
     rng = np.random.default_rng(seed)
-    problem = world.problem(want)
-    belief = prior_belief(want, problem.rooms, problem.labels, prior_fn)
+    prior_target = normalize_label(res.prior_class)
+    problem = world.problem(prior_target)
+    belief = prior_belief(prior_target, problem.rooms, problem.labels, prior_fn)
+    reveal_on_entry = getattr(perception, "name", "") == "reveal-on-entry"
+    reachable = reachable_rooms(world.graph.room_costs(), start_room)
     state = SearchState(room=start_room, belief=belief, node=start_node)
     max_actions = params.max_actions or 4 * len(problem.rooms) + 20
     max_distance = params.distance_budget_factor * world.coverage_bound
@@ -285,10 +309,15 @@ def run_episode(
         b for a, b in getattr(getattr(perception, "params", None), "confusable", ()) if a == want
     }
 
+    def as_target(o: GroundTruthObject) -> GroundTruthObject:
+        if canonical(o.label) in match_keys and o.label != want:
+            return GroundTruthObject(o.id, want, o.room, o.position, o.size)
+        return o
+
     def look(at: str, heading: np.ndarray | None, searching: bool) -> list[Sighting]:
         objs = [
             o
-            for o in world.by_room.get(g.room_of_node(at), ())
+            for o in map(as_target, world.by_room.get(g.room_of_node(at), ()))
             if o.label in relevant_labels and o.id not in rejected
         ]
         if not objs:
@@ -360,6 +389,10 @@ def run_episode(
             sightings = []
             edge_back = None
             continue
+        done = state.searched | state.visited if reveal_on_entry else state.searched
+        if exhausted(reachable, done | ({state.room} if reveal_on_entry else set())):
+            reason = "exhausted"
+            break
         if moves >= max_actions:
             reason = "action budget"
             break
@@ -488,7 +521,7 @@ PlannerFactory = Callable[[PlannerContext], Planner]
 def planner_context(
     world: EpisodeWorld,
     start_room: str,
-    target: str,
+    target: str | TargetResolution,
     seed: int,
     semantic_distance: Callable[[str, str], float] | None = None,
     perception: str = "geometric",
@@ -501,7 +534,10 @@ def planner_context(
     return PlannerContext(
         seed=seed,
         semantic_distance=semantic_distance,
-        oracle_goal=world.oracle_goal(normalize_label(target), start_room),
+        oracle_goal=world.oracle_goal(
+            target if isinstance(target, TargetResolution) else normalize_label(target),
+            start_room,
+        ),
         arrival="reveal" if perception == "reveal-on-entry" else "search",
     )
 

@@ -9,14 +9,24 @@ The executor runs SEEK's receding-horizon loop (paper, V.C and V.D) on any `Robo
    (rooms entered, room searched, target seen) and a rejected false positive counts as a
    missed look at its room (`update_false_alarm`); then it replans.
 
-It ends in success (a confirmed candidate inspected), failure (distance, time or step
-budget; unreachable; blocked) or cancel (`should_stop()` true, polled at every control
-tick). It produces a `MissionTrace` (poses with time, global actions, controller
-transitions, detections, room belief per step, result with SPL) and talks to its host
-through three callables:
+It ends in success (a confirmed candidate inspected), `not_found` with outcome
+`exhausted` (every reachable room searched without a confirmed sighting), failure
+(distance, time or step budget; unreachable; blocked) or cancel (`should_stop()` true,
+polled at every control tick). The distance budget defaults to `budget_factor` times the
+site's coverage tour from the start (`mission.progress.coverage_tour_length`) and is
+reported in the result.
+
+The target is a `mission.vocabulary.TargetResolution`: the room prior was built for its
+`prior_class`, and a detection is the target when its label is one of `matches` (the
+detector labels of the target's class), never by comparing strings with what was typed.
+
+It produces a `MissionTrace` (poses with time, global actions, controller transitions,
+detections, room belief per step, result with SPL) and talks to its host through three
+callables:
 
 - `on_event(type, payload)`: Contract-4 events (docs/design.md "Events"): `state`, `pose`
   (every control tick: >= 10 Hz of mission time while moving), `policy`, `belief`,
+  `progress` (rooms searched of all, mass left unsearched, distance / budget),
   `detection` (a candidate created or changing status), `controller`, `result`. With
   `emit_lifecycle=False` the `state` and `result` events are left to the host (the server's
   runner writes those itself).
@@ -51,25 +61,28 @@ from mission.mdp import GlobalPolicy
 from mission.metrics import spl
 from mission.passages import Passage
 from mission.planners import (
+    Plan,
     Planner,
     PlanningProblem,
     SearchState,
     advance_state,
-    normalize_label,
     oracle_goal,
 )
+from mission.progress import coverage_tour_length, exhausted, reachable_rooms
 from mission.robot import Detection, Pose2D, Robot
 from mission.scene_graph import SceneGraph
 from mission.target_belief import BeliefChange, BeliefParams, SensorModel, TargetBelief
+from mission.vocabulary import TargetResolution
 
 log = logging.getLogger(__name__)
 
 CANCELLED_TEXT = "cancelled before the search finished"
 
-MissionStatus = Literal["succeeded", "failed", "cancelled"]
+MissionStatus = Literal["succeeded", "not_found", "failed", "cancelled"]
 # Why a mission ended, as a code (machines) beside `MissionResult.reason` (plain words).
 Outcome = Literal[
     "found",
+    "exhausted",
     "false_positive",
     "distance_budget",
     "time_budget",
@@ -85,9 +98,20 @@ EventFn = Callable[[str, dict[str, Any]], None]
 class MissionParams:
     """Budgets and evidence settings of a mission.
 
-    - `max_distance_m` 1500, `max_time_s` 3600 (mission time), `max_steps` 200 global
+    - `max_distance_m` None, `max_time_s` 3600 (mission time), `max_steps` 200 global
       actions: the budget; running out fails the mission (outcome "distance_budget",
-      "time_budget" or "step_budget", with the reason in plain words).
+      "time_budget" or "step_budget", with the reason in plain words). With
+      `max_distance_m` None the distance budget is `budget_factor` times the coverage tour
+      of the site from the start room (greedy, over the DSG's room costs), so it grows
+      with the site; the factor was set from searches for absent objects on generated
+      `dev` buildings (`python -m server.bench.budget_study`, docs/sim.md).
+    - `cover_below_p` 0.01: when every room's P(target in room) has fallen below this,
+      the belief has collapsed (the target believed nowhere) and the planner's choices
+      among rooms at its probability floor are arbitrary: SEEK kept re-searching the room
+      it stood in (a janitor closet 95 times on a generated dev building) and never
+      reached the one unsearched room. The executor then searches the unsearched rooms
+      nearest-first, so the mission ends `exhausted` (a design value, not tuned; None
+      leaves every choice to the planner).
     - `p_detect_rejection` 0.5: a rejected false positive counts as a missed look at its
       room with this detection probability. The active search looked around the candidate,
       not the whole room, so this is weaker than a full search; None uses
@@ -100,7 +124,9 @@ class MissionParams:
       distance of the final pose (a confirmed false positive is a failure).
     """
 
-    max_distance_m: float = 1500.0
+    max_distance_m: float | None = None
+    budget_factor: float = 2.5
+    cover_below_p: float | None = 0.01
     max_time_s: float = 3600.0
     max_steps: int = 200
     p_detect_search: float = 0.9
@@ -174,9 +200,13 @@ class MissionResult:
     found: dict[str, Any] | None = None
     outcome: Outcome | None = None
     max_distance_m: float | None = None
+    progress: dict[str, Any] | None = None
+    target_resolved: dict[str, Any] | None = None
 
     def payload(self) -> dict[str, Any]:
         return {
+            "progress": self.progress,
+            "target_resolved": self.target_resolved,
             "success": self.success,
             "outcome": self.outcome,
             "max_distance_m": self.max_distance_m,
@@ -210,6 +240,8 @@ class MissionTrace:
     beliefs: list[dict[str, float]] = field(default_factory=list)
     steps: list[StepRecord] = field(default_factory=list)
     result: MissionResult | None = None
+    query: str | None = None
+    """What the operator typed (`target` is the class the prior was built for)."""
 
     def distance_over_time(self) -> list[tuple[float, float]]:
         """(mission time, distance travelled so far) at every recorded pose."""
@@ -278,8 +310,10 @@ class MissionExecutor:
         on_step: Callable[[StepRecord], None] | None = None,
         should_stop: Callable[[], bool] | None = None,
         emit_lifecycle: bool = True,
+        target: TargetResolution | None = None,
     ) -> None:
         self.graph = graph
+        self.target = target or TargetResolution.literal(belief.target)
         self.planner = planner
         self.robot = robot
         self.params = params or MissionParams()
@@ -297,6 +331,7 @@ class MissionExecutor:
             belief.target,
             params=belief_params or BeliefParams(),
             sensor_max=(sensor or SensorModel()).p_detect_max,
+            labels=self.target.match_keys,
         )
         self._rooms_visited: list[str] = []
         self._pose_room: str | None = None
@@ -340,7 +375,7 @@ class MissionExecutor:
 
     def _on_detections(self, pose: Pose2D, dets: list[Detection]) -> None:
         for d in dets:
-            if normalize_label(d.label) == normalize_label(self.trace.target):
+            if self.target.is_match(d.label):
                 self.trace.detections.append(
                     {
                         "t": d.t,
@@ -376,6 +411,15 @@ class MissionExecutor:
         self._rooms_visited = [start_room]
         self._pose_room = start_room
         shortest = self._shortest(start_node)  # evaluation only: not in the wall time
+        costs = self.graph.room_costs()
+        rooms = reachable_rooms(costs, start_room)
+        p = self.params
+        self.budget_m = (
+            p.max_distance_m
+            if p.max_distance_m is not None
+            else p.budget_factor * coverage_tour_length(costs, start_room)
+        )
+        budget = self.budget_m
         wall0 = time.perf_counter()
         if self.emit_lifecycle:
             self._emit("state", {"status": "running"})
@@ -394,11 +438,18 @@ class MissionExecutor:
             if self._should_stop():
                 status, outcome_code, reason = "cancelled", "cancelled", CANCELLED_TEXT
                 break
-            if distance >= p.max_distance_m or robot.pose().t >= p.max_time_s:
-                outcome_code = "distance_budget" if distance >= p.max_distance_m else "time_budget"
+            if exhausted(rooms, state.searched):
+                status, outcome_code = "not_found", "exhausted"
+                reason = (
+                    f"no {self.target.cls} found: searched all {len(rooms)} rooms "
+                    f"and walked {distance:.0f} m of the {budget:.0f} m budget"
+                )
+                break
+            if distance >= budget or robot.pose().t >= p.max_time_s:
+                outcome_code = "distance_budget" if distance >= budget else "time_budget"
                 status, reason = "failed", self._budget_reason(outcome_code, distance)
                 break
-            plan = self.planner.plan(self.problem, state)
+            plan = self._cover(state, rooms) or self.planner.plan(self.problem, state)
             action = plan.action
             self.trace.actions.append(
                 {**action.to_dict(), "t": robot.pose().t, "plan_ms": plan.plan_ms}
@@ -428,9 +479,9 @@ class MissionExecutor:
                 outcome_code = "found" if success else "false_positive"
                 where = self._room_text(self.controller.room_at(robot.pose()))
                 if success:
-                    reason = f"found the {self.trace.target} in {where} and inspected it"
+                    reason = f"found the {self.target.cls} in {where} and inspected it"
                 else:
-                    reason = f"inspected a look-alike in {where}, not a {self.trace.target}: "
+                    reason = f"inspected a look-alike in {where}, not a {self.target.cls}: "
                     reason += why_not
                 break
             if outcome.status == "stopped":
@@ -467,7 +518,9 @@ class MissionExecutor:
             wall_time_s=wall,
             found=found,
             outcome=outcome_code,
-            max_distance_m=p.max_distance_m,
+            max_distance_m=budget,
+            progress=self._progress_payload(state, distance),
+            target_resolved=self.target.to_dict(),
         )
         self.trace.result = result
         if self.emit_lifecycle:
@@ -546,33 +599,48 @@ class MissionExecutor:
             pose={"x": pose.x, "y": pose.y, "z": pose.z, "yaw": pose.yaw, "t": pose.t},
         )
 
+    def _cover(self, state: SearchState, rooms: Sequence[str]) -> Plan | None:
+        """A Search of the nearest unsearched room once the belief has collapsed, else None
+        (see `MissionParams.cover_below_p`)."""
+        limit = self.params.cover_below_p
+        todo = [r for r in rooms if r not in state.searched]
+        if limit is None or not todo or max(state.belief.p) >= limit:
+            return None
+        costs = self.graph.room_costs()
+        here = costs.rooms.index(state.room)
+        nxt = min(todo, key=lambda r: (float(costs.travel[here, costs.rooms.index(r)]), r))
+        log.info("belief collapsed below %.3g: covering %s next", limit, nxt)
+        return Plan(Search(nxt), None, 0.0)
+
     def _emit_belief(self, b: RoomBelief) -> None:
         self.trace.beliefs.append(b.as_dict())
         self._emit("belief", {"target": b.target, "rooms": b.as_dict()})
 
     def _emit_progress(self, state: SearchState, distance: float) -> None:
-        """The `progress` event after every step: rooms searched and entered of all,
-        distance and time against their budgets, and `mass_left`: the room belief (sum of
-        P(target in room)) still in rooms not yet searched, as a share of the belief the
-        mission started with (entering a room and not seeing the target lowers it too)."""
+        """The `progress` event after every step (`_progress_payload`)."""
+        self._emit("progress", self._progress_payload(state, distance))
+
+    def _progress_payload(self, state: SearchState, distance: float) -> dict[str, Any]:
+        """Rooms searched and entered of all, distance and time against their budgets (the
+        distance budget as this mission computed it, `budget_m`), and `mass_left`: the room
+        belief (sum of P(target in room)) still in rooms not yet searched, as a share of the
+        belief the mission started with (entering a room and not seeing the target lowers
+        it too)."""
         b = state.belief
         rooms = list(b.rooms)
         total = sum(self.initial_belief.prob(r) for r in rooms if r in self.initial_belief.rooms)
         left = sum(b.prob(r) for r in rooms if r not in state.searched)
         p = self.params
-        self._emit(
-            "progress",
-            {
-                "rooms_total": len(rooms),
-                "rooms_searched": sorted(state.searched),
-                "rooms_entered": sorted(state.visited | {state.room}),
-                "distance_m": distance,
-                "max_distance_m": p.max_distance_m,
-                "mission_time_s": self.robot.pose().t,
-                "max_time_s": p.max_time_s,
-                "mass_left": min(1.0, left / total) if total > 0 else 0.0,
-            },
-        )
+        return {
+            "rooms_total": len(rooms),
+            "rooms_searched": sorted(state.searched),
+            "rooms_entered": sorted(state.visited | {state.room}),
+            "distance_m": distance,
+            "max_distance_m": self.budget_m,
+            "mission_time_s": self.robot.pose().t,
+            "max_time_s": p.max_time_s,
+            "mass_left": min(1.0, left / total) if total > 0 else 0.0,
+        }
 
     def _room_text(self, room: str | None) -> str:
         """A room as an operator reads it: its label, with the id when they differ."""
@@ -583,9 +651,9 @@ class MissionExecutor:
 
     def _budget_reason(self, code: Outcome, distance: float) -> str:
         p = self.params
-        what = f"no {self.trace.target} found"
+        what = f"no {self.target.cls} found"
         if code == "distance_budget":
-            budget = f"{p.max_distance_m:.0f} m"
+            budget = f"{self.budget_m:.0f} m"
             return f"{what}: walked {distance:.0f} m, the whole distance budget of {budget}"
         if code == "time_budget":
             return f"{what}: the time budget of {p.max_time_s / 60:.0f} minutes ran out"
@@ -595,9 +663,11 @@ class MissionExecutor:
         """Graph distance from the start to the nearest true instance, less the radius."""
         if self.ground_truth is None:
             return None
-        best = oracle_goal(
-            self.graph, list(self.ground_truth.objects), self.trace.target, start_node
-        )
+        # instances of the target's class, whatever the site calls them
+        want = self.target.cls
+        gt = self.ground_truth.objects
+        objs = [(i, want, pos) for i, lbl, pos in gt if self.target.is_match(lbl)]
+        best = oracle_goal(self.graph, objs, want, start_node)
         if best is None:
             return None
         return max(0.0, best[2] - self.params.success_radius_m)
@@ -606,10 +676,9 @@ class MissionExecutor:
         """With ground truth, a real instance must lie within the success radius."""
         if self.ground_truth is None:
             return True, ""
-        want = normalize_label(self.trace.target)
         best = math.inf
         for _oid, label, pos in self.ground_truth.objects:
-            if normalize_label(label) == want:
+            if self.target.is_match(label):
                 best = min(best, math.hypot(pos[0] - pose.x, pos[1] - pose.y))
         if best <= self.params.success_radius_m:
             return True, ""

@@ -13,6 +13,13 @@ Validation is split in two, so that callers get every problem at once:
 - `check_site(site)` checks meaning (unknown ids, geometry, reachability) and returns a
   list of `SiteIssue`, errors and warnings, each naming the id at fault.
   `parse_site_text` runs both and raises `SiteError` when any error is present.
+
+Every problem is reported in one pass: when the shape check fails, the references that
+can still be read (connections and objects naming rooms) are checked too, and a
+non-finite number (NaN, Infinity) names where it is (room id and line/column). Warnings:
+an object outside its room, a door `position` more than `DOOR_TOLERANCE_M` (1 m) from
+either room's footprint (the robot would walk to a door that is not there), and two rooms
+on a floor overlapping by more than `OVERLAP_FRACTION` (10 %) of the smaller one.
 """
 
 from __future__ import annotations
@@ -275,8 +282,64 @@ def _json_depth(text: str) -> int:
     return best
 
 
-def _reject_constant(name: str) -> float:
-    raise ValueError(f"non-finite number {name} is not allowed in a site file")
+DOOR_TOLERANCE_M = 1.0
+OVERLAP_FRACTION = 0.10
+
+
+class _NonFinite:
+    """A NaN/Infinity token as decoded, so its place in the document can be named."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+
+
+def _constant_positions(text: str) -> list[tuple[int, int]]:
+    """(line, column) of each NaN / Infinity / -Infinity token outside strings, in order."""
+    out: list[tuple[int, int]] = []
+    in_str = esc = False
+    line, col = 1, 1
+    i = 0
+    while i < len(text):
+        ch = text[i]
+        if in_str:
+            if esc:
+                esc = False
+            elif ch == "\\":
+                esc = True
+            elif ch == '"':
+                in_str = False
+        elif ch == '"':
+            in_str = True
+        else:
+            for tok in ("-Infinity", "Infinity", "NaN"):
+                if text.startswith(tok, i):
+                    out.append((line, col))
+                    i += len(tok)
+                    col += len(tok)
+                    break
+            else:
+                tok = ""
+            if tok:
+                continue
+        if ch == "\n":
+            line, col = line + 1, 1
+        else:
+            col += 1
+        i += 1
+    return out
+
+
+def _non_finite_paths(node: Any, path: list[Any]) -> list[tuple[list[Any], str]]:
+    if isinstance(node, _NonFinite):
+        return [(path, node.name)]
+    found: list[tuple[list[Any], str]] = []
+    if isinstance(node, dict):
+        for k, v in node.items():
+            found += _non_finite_paths(v, [*path, k])
+    elif isinstance(node, list):
+        for k, v in enumerate(node):
+            found += _non_finite_paths(v, [*path, k])
+    return found
 
 
 def parse_site_text(text: str) -> Site:
@@ -292,9 +355,18 @@ def parse_site_text(text: str) -> Site:
             [SiteIssue("error", "file", f"JSON nested {depth} deep (limit {MAX_JSON_DEPTH})")]
         )
     try:
-        data = json.loads(text, parse_constant=_reject_constant)
+        data = json.loads(text, parse_constant=_NonFinite)
     except ValueError as exc:
         raise SiteError([SiteIssue("error", "file", f"not valid JSON: {exc}")]) from exc
+    bad = _non_finite_paths(data, [])
+    if bad:
+        where = _constant_positions(text)
+        issues = []
+        for k, (path, name) in enumerate(bad):
+            at = f" (line {where[k][0]}, column {where[k][1]})" if k < len(where) else ""
+            loc = _describe_loc(data, path) if isinstance(data, dict) else "file"
+            issues.append(SiteIssue("error", loc + at, f"non-finite number {name} is not allowed"))
+        raise SiteError(issues)
     return site_from_dict(data)
 
 
@@ -312,11 +384,37 @@ def site_from_dict(data: Any) -> Site:
             loc = list(err["loc"])
             where = _describe_loc(data, loc)
             issues.append(SiteIssue("error", where, err["msg"]))
+        # what the shape errors do not hide: references to rooms that do not exist
+        issues += [i for i in _raw_reference_issues(data) if i not in issues]
         raise SiteError(issues) from exc
     problems = check_site(site)
     if any(p.level == "error" for p in problems):
         raise SiteError(problems)
     return site
+
+
+def _raw_reference_issues(data: dict[str, Any]) -> list[SiteIssue]:
+    """Unknown rooms named by connections and objects, read from the raw document (so a
+    shape error elsewhere, e.g. a missing label, does not hide them)."""
+    rooms = data.get("rooms")
+    ids = {
+        r["id"] for r in rooms if isinstance(r, dict) and isinstance(r.get("id"), str)
+    } if isinstance(rooms, list) else set()  # fmt: skip
+    out: list[SiteIssue] = []
+    conns = data.get("connections")
+    for k, c in enumerate(conns if isinstance(conns, list) else []):
+        pair = c.get("rooms") if isinstance(c, dict) else None
+        if not isinstance(pair, list) or len(pair) != 2:
+            continue
+        where = f"connections[{k}] ({pair[0]!r}, {pair[1]!r})"
+        for rid in pair:
+            if isinstance(rid, str) and rid not in ids:
+                out.append(SiteIssue("error", where, f"unknown room {rid!r}"))
+    objs = data.get("objects")
+    for o in objs if isinstance(objs, list) else []:
+        if isinstance(o, dict) and isinstance(o.get("room"), str) and o["room"] not in ids:
+            out.append(SiteIssue("error", f"object {o.get('id')!r}", f"unknown room {o['room']!r}"))
+    return out
 
 
 def _describe_loc(data: dict[str, Any], loc: list[Any]) -> str:
@@ -398,6 +496,24 @@ def check_site(site: Site) -> list[SiteIssue]:
             if not grown[o.room].contains(Point(o.position[0], o.position[1])):
                 warn(f"object {o.id!r}", f"position {o.position[:2]} lies outside room {o.room!r}")
 
+    # A door far from a room it joins: the robot would be sent to a door that is not there.
+    for k, c in enumerate(site.connections):
+        if c.position is None:
+            continue
+        pt = Point(c.position[0], c.position[1])
+        for rid in dict.fromkeys(c.rooms):
+            fp = footprints.get(rid)
+            if fp is None:
+                continue
+            d = float(fp.distance(pt))
+            if d > DOOR_TOLERANCE_M:
+                warn(
+                    f"connections[{k}] ({c.rooms[0]!r}, {c.rooms[1]!r})",
+                    f"door position {list(c.position)} is {d:.1f} m from room {rid!r} "
+                    f"(more than {DOOR_TOLERANCE_M:g} m)",
+                )
+    _overlap_warnings(site, footprints, warn)
+
     # Reachability: every room must be reachable from the first through connections.
     if not any(i.level == "error" for i in issues) and len(site.rooms) > 1:
         adj: dict[str, set[str]] = {r.id: set() for r in site.rooms}
@@ -422,6 +538,37 @@ def check_site(site: Site) -> list[SiteIssue]:
             )
     issues.sort(key=lambda i: i.level != "error")
     return issues
+
+
+def _overlap_warnings(site: Site, footprints: dict[str, Polygon], warn: Any) -> None:
+    """Two rooms on a floor overlapping by more than `OVERLAP_FRACTION` of the smaller."""
+    from shapely.strtree import STRtree
+
+    by_floor: dict[str, list[str]] = {}
+    for r in site.rooms:
+        if r.id in footprints:
+            try:
+                floor = site.floor_of(r).id  # a room on no floor is on the first
+            except (KeyError, ValueError):
+                floor = r.floor or ""
+            by_floor.setdefault(floor, []).append(r.id)
+    for ids in by_floor.values():
+        ids = list(dict.fromkeys(ids))
+        polys = [footprints[i] for i in ids]
+        tree = STRtree(polys)
+        for i, p in enumerate(polys):
+            for j in sorted(int(x) for x in tree.query(p)):
+                if j <= i:
+                    continue
+                q = polys[j]
+                smaller = min(p.area, q.area)
+                inter = float(p.intersection(q).area) if smaller > 0 else 0.0
+                if smaller > 0 and inter > OVERLAP_FRACTION * smaller:
+                    warn(
+                        f"room {ids[i]!r}",
+                        f"overlaps room {ids[j]!r} by {inter:.1f} m2 "
+                        f"({100 * inter / smaller:.0f} % of the smaller room)",
+                    )
 
 
 def site_json_schema() -> dict[str, Any]:

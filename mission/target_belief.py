@@ -36,6 +36,7 @@ from typing import Literal
 
 from mission.planners import normalize_label
 from mission.robot import Detection, Pose2D, wrap_angle
+from mission.vocabulary import canonical
 
 CandidateStatus = Literal["candidate", "confirmed", "rejected"]
 Vec3 = tuple[float, float, float]
@@ -186,6 +187,9 @@ class TargetBelief:
     next_id: int = 1
     sensor_max: float = 0.95
     """The sensor's best detection probability (`SensorModel.p_detect_max`)."""
+    labels: frozenset[str] = frozenset()
+    """Canonical keys (`mission.vocabulary.canonical`) of the detector labels that count as
+    the target (`TargetResolution.match_keys`); empty: the target's own name only."""
 
     def get(self, cid: str) -> Candidate:
         for c in self.candidates:
@@ -197,6 +201,9 @@ class TargetBelief:
         return [c for c in self.candidates if c.status == status]
 
     def matches(self, label: str) -> bool:
+        """Whether a detection's label is the target's class (by class, not by string)."""
+        if self.labels:
+            return canonical(label) in self.labels
         return normalize_label(label) == normalize_label(self.target)
 
     def _decide(self, c: Candidate) -> Candidate:

@@ -152,6 +152,9 @@ def create_app(
 
             def warm() -> None:
                 try:
+                    from storage.vocabulary_store import load_resolver
+
+                    load_resolver()  # first: POST /api/missions resolves its target with it
                     state.rsn()
                 except Exception as exc:  # reported again, as a 503, when it is used
                     log.warning("RSN not loaded: %s", exc)

@@ -128,7 +128,17 @@ def make_sim_mission_body(  # noqa: ANN201
         if rev is None:
             raise RuntimeError(f"site {m['site_id']} revision {rev_no} is gone")
         site = site_from_dict(rev.site_json)
-        target = str(m["target"])
+        from mission.vocabulary import TargetResolution
+
+        stored = req.get("target_resolved")
+        resolution = (
+            TargetResolution.from_dict(stored)
+            if isinstance(stored, dict)
+            else TargetResolution.literal(str(m["target"]))
+        )
+        # the site's memory is kept per class ("AED" and "defibrillator" share it); the prior
+        # is asked about the class under the RSN's own name for it
+        target = resolution.cls
         network = load_rsn()
         from server.priors import prior_from_request
 
@@ -139,7 +149,11 @@ def make_sim_mission_body(  # noqa: ANN201
             if hasattr(network, "prior_factory")
             else network.prior_fn
         )
-        prior_fn = prior_from_request(req.get("prior"), rsn_prior, "geometric").fn
+        request_prior = prior_from_request(req.get("prior"), rsn_prior, "geometric").fn
+
+        def prior_fn(_obj: str, room_label: str) -> tuple[float, float]:
+            return request_prior(resolution.prior_class, room_label)  # type: ignore[no-any-return]
+
         start = req.get("start") or {}
         start_room = m.get("start_room")
         s = SimSettings()
@@ -200,6 +214,7 @@ def make_sim_mission_body(  # noqa: ANN201
             should_stop=ctx.should_stop,
             emit_lifecycle=False,
             initial_belief=start_belief,
+            resolution=resolution,
         )
         result = trace.result
         if result is None:

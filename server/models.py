@@ -54,7 +54,12 @@ class Pose2DIn(_Request):
 
 
 class StartRoom(_Request):
-    room: str = Field(min_length=1, max_length=200, description="Room id of the site.")
+    room: str = Field(
+        min_length=1,
+        max_length=200,
+        description="Room of the site: its id, or its name (case-insensitive, resolved like "
+        "targets; an unknown or ambiguous name is a 422 with 'did you mean').",
+    )
 
 
 class StartPose(_Request):
@@ -101,6 +106,13 @@ class MissionCreate(_Request):
         "lacks fall back to the RSN.",
     )
     seed: int = Field(default=0, ge=0, le=2**31 - 1, description="Seed of the simulation.")
+    target_class: str | None = Field(
+        default=None,
+        min_length=1,
+        max_length=MAX_LABEL_CHARS,
+        description="The class meant when `target` is ambiguous (one of the candidates of "
+        "the 422 answer), e.g. 'first aid kit' for 'kit'.",
+    )
 
     @field_validator("prior")
     @classmethod
@@ -140,6 +152,12 @@ class MissionOut(BaseModel):
     current_action: dict[str, Any] | None = Field(
         default=None, description="The controller's current action while running."
     )
+    target_resolved: dict[str, Any] | None = Field(
+        default=None,
+        description="What `target` resolved to: {class, matches (the detector labels that "
+        "count as the target), confidence, known (false: no label of this site's detector "
+        "is of the class; the mission still runs), prior_class, method, candidates}.",
+    )
     result: dict[str, Any] | None = None
 
 
@@ -164,6 +182,9 @@ class BeliefOut(BaseModel):
     p_visible: dict[str, float] = Field(description="P(seen on entry | in room) by room id.")
     labels: dict[str, str] = Field(description="Room label by room id.")
     source: str = Field(description="Where the probabilities come from (prior, posterior).")
+    target_resolved: dict[str, Any] | None = Field(
+        default=None, description="What `target` resolved to (as in a mission)."
+    )
 
 
 class RsnPredictIn(_Request):

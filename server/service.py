@@ -185,6 +185,7 @@ class MissionService:
             "started_at": _ts(m.started_at),
             "finished_at": _ts(m.finished_at),
             "current_action": current_action if m.status == "running" else None,
+            "target_resolved": req.get("target_resolved"),
             "result": m.result,
         }
 

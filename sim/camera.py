@@ -15,6 +15,7 @@ detection probability, so a wall hides an object completely and clutter partiall
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -101,6 +102,20 @@ class CameraParams:
         return self.sigma0_m + self.sigma_per_m * r
 
 
+def detector_vocabulary(object_labels: Iterable[str], params: CameraParams) -> list[str]:
+    """The class list this simulated detector reports: the labels of the world's objects
+    (as a real detector's class list), the classes they can be confused with, and the
+    clutter labels. The mission resolves its target against this list."""
+    labels = dict.fromkeys(lbl for lbl in object_labels if lbl.strip())
+    present = {lbl.strip().lower() for lbl in labels}
+    for true, reported, _p in params.confusions:
+        if true.strip().lower() in present:
+            labels.setdefault(reported)
+    for lbl in params.clutter_labels if params.clutter_fp_rate > 0 else ():
+        labels.setdefault(lbl)
+    return list(labels)
+
+
 class SemanticCamera:
     """Detections of the objects of a `SimWorld` from a robot pose, with a seeded RNG."""
 
@@ -116,6 +131,10 @@ class SemanticCamera:
         self._confusions: dict[str, list[tuple[str, float]]] = {}
         for true, reported, p in self.params.confusions:
             self._confusions.setdefault(true.strip().lower(), []).append((reported, p))
+
+    def vocabulary(self) -> list[str]:
+        """The class list this detector reports (`detector_vocabulary`)."""
+        return detector_vocabulary((o.label for o in self._objects), self.params)
 
     def _eye(self, pose: Pose2D) -> np.ndarray:
         return np.array([pose.x, pose.y, pose.z + self.world.params.camera_height])

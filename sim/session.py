@@ -5,6 +5,10 @@ runner call: it builds the scene graph and the world, puts the robot at the star
 anchor, wires planner, prior, controller and executor together, runs the mission and
 closes the world. Ground truth (the site's objects) is passed to the executor only to
 judge success and compute SPL; the planner and the controller never see it.
+
+The target is resolved (`mission.vocabulary`) against the simulated detector's class list
+(`sim.camera.detector_vocabulary`: the site's object labels): the prior is built for the
+resolved class's RSN name and a detection counts when its label is of that class.
 """
 
 from __future__ import annotations
@@ -29,7 +33,8 @@ from mission.robot import Pose2D
 from mission.scene_graph import DsgParams, SceneGraph
 from mission.site import Site
 from mission.target_belief import SensorModel
-from sim.camera import CameraParams
+from mission.vocabulary import TargetResolution, TargetResolver
+from sim.camera import CameraParams, detector_vocabulary
 from sim.robot import MotionParams, SimRobot
 from sim.world import SimWorld, WorldParams
 
@@ -87,6 +92,9 @@ def run_sim_mission(
     emit_lifecycle: bool = True,
     on_world: Callable[[SimWorld, SimRobot], None] | None = None,
     initial_belief: RoomBelief | None = None,
+    resolution: TargetResolution | None = None,
+    resolver: TargetResolver | None = None,
+    target_class: str | None = None,
 ) -> MissionTrace:
     """Run one mission in a fresh pybullet world of `site` and return its trace.
 
@@ -96,6 +104,11 @@ def run_sim_mission(
     `on_world` is called with the world and robot before the mission starts (e.g. to grab
     camera images for the console). `initial_belief` replaces the prior built from
     `prior_fn` (the server passes the site's memory, `storage.memory.next_prior`).
+
+    The target: `resolution` when given (the server resolves at request time), else
+    `resolver` resolves `target` (with `target_class` naming the class of an ambiguous
+    text; `mission.vocabulary.AmbiguousTarget` otherwise) over the detector's class list;
+    with neither, the target is its own class (string match, as before resolvers).
     """
     s = settings or SimSettings()
     graph = graph or SceneGraph.from_site(site, s.dsg)
@@ -103,13 +116,21 @@ def run_sim_mission(
     room = start_room or rooms[0]
     if room not in rooms:
         raise ValueError(f"unknown start room {room!r}; rooms: {', '.join(rooms)}")
+    if resolution is None:
+        if resolver is not None:
+            vocab = detector_vocabulary((o.label for o in site.objects), s.camera)
+            resolution = resolver.with_detector(vocab).require(target, target_class)
+        else:
+            resolution = TargetResolution.literal(target)
+    prior_target = resolution.prior_class
     stop = planner_context.should_stop if planner_context is not None else None
-    problem = PlanningProblem.from_graph(graph, target, stop or should_stop)
-    belief = initial_belief or prior_belief(target, problem.rooms, problem.labels, prior_fn)
+    problem = PlanningProblem.from_graph(graph, prior_target, stop or should_stop)
+    belief = initial_belief or prior_belief(prior_target, problem.rooms, problem.labels, prior_fn)
     gt = GroundTruth(tuple((o.id, o.label, tuple(o.position)) for o in site.objects))
     ctx = planner_context or PlannerContext(seed=seed)
     if method == "oracle" and ctx.oracle_goal is None:
-        best = oracle_goal(graph, list(gt.objects), target, graph.anchor(room))
+        objs = [(i, resolution.cls, p) for i, lbl, p in gt.objects if resolution.is_match(lbl)]
+        best = oracle_goal(graph, objs, resolution.cls, graph.anchor(room))
         if best is not None:
             ctx = PlannerContext(
                 seed=ctx.seed,
@@ -137,8 +158,11 @@ def run_sim_mission(
             on_step=on_step,
             should_stop=should_stop,
             emit_lifecycle=emit_lifecycle,
+            target=resolution,
         )
-        return executor.run()
+        trace = executor.run()
+        trace.query = target
+        return trace
     finally:
         world.close()
 
@@ -148,7 +172,7 @@ def trace_summary(trace: MissionTrace) -> dict[str, Any]:
     r = trace.result
     assert r is not None
     return {
-        "target": trace.target,
+        "target": trace.query or trace.target,
         "method": trace.planner,
         "start_room": trace.start_room,
         **r.payload(),

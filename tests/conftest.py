@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import pytest
 
 from mission.site import Site, site_from_dict
@@ -20,3 +22,13 @@ def _isolated_data_dir(
 @pytest.fixture
 def three_room_site() -> Site:
     return site_from_dict(three_room_dict())
+
+
+@pytest.fixture(scope="session")
+def target_resolver() -> Any:
+    """The target resolver (MiniLM), loaded once per test process before any server starts:
+    a mission's POST resolves its target, and a first load inside a request would outlast
+    the clients' timeouts (the product preloads it with `preload_rsn`)."""
+    from storage.vocabulary_store import load_resolver
+
+    return load_resolver()

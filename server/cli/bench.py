@@ -340,6 +340,47 @@ def run(
     _err.print(f"{len(pairs)} episodes x {len(config.methods)} methods in {elapsed:.1f} s")
 
 
+@app.command("resolve")
+def resolve(
+    fit: bool = typer.Option(
+        True, "--fit/--no-fit", help="Re-choose threshold and margin on the validation list."
+    ),
+    json_out: bool = typer.Option(False, "--json", help="Print JSON."),
+) -> None:
+    """Target resolver: accuracy on the validation and test lists, time per resolution.
+
+    The validation list (development vocabulary) chooses the threshold and margin; the
+    test list (demo office) is only reported. Times: one resolution with the encoder
+    running (cold) and with its embedding cached (warm), median and p95.
+    """
+    from server.bench.resolve import run as run_resolve
+
+    with _err.status("loading the text encoder and resolving ..."):
+        r = run_resolve(fit)
+    if json_out:
+        typer.echo(json.dumps(r, indent=2))
+        return
+    v, t, ms = r["validation"], r["test"], r["resolve_ms"]
+    typer.echo(
+        f"validation: {v['accuracy']:.3f} of {v['n']} texts; test: {t['accuracy']:.3f} of {t['n']}"
+    )
+    if "fit" in r:
+        same = "= the defaults" if r["defaults_match_fit"] else "!= the defaults"
+        fit = r["fit"]
+        typer.echo(f"fit on validation: threshold {fit['threshold']}, margin {fit['margin']}")
+        typer.echo(f"  ({same})")
+    typer.echo(
+        f"one resolution: {ms['cold_median']} ms median (p95 {ms['cold_p95']}) with the encoder, "
+        f"{ms['warm_median']} ms (p95 {ms['warm_p95']}) cached; site vocabulary "
+        f"{r['site_vocabulary_ms']} ms; loading {r['load_s']} s"
+    )
+    for name in ("validation", "test"):
+        for w in r[name]["wrong"]:
+            typer.echo(
+                f"  {name} miss: {w['text']!r} -> {w['got']!r} ({w['method']}), want {w['expect']}"
+            )
+
+
 @app.command("generate")
 def generate(
     out: Path = typer.Option(..., "--out", help="Folder to write the site files into."),

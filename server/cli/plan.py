@@ -65,10 +65,51 @@ def _legacy_table(table: Path) -> Any:
     return prior
 
 
+def resolve_cli_target(site: Any, text: str, target_class: str | None) -> Any:
+    """The target resolved for the site; exits 2 when ambiguous or the class is unknown.
+
+    Without the text encoder (the `rsn` extra) the target is its own class."""
+    from mission.vocabulary import AmbiguousTarget, TargetResolution, UnknownClass
+
+    try:
+        from server.targets import resolve_target
+
+        return resolve_target(site, text, target_class)
+    except AmbiguousTarget as exc:
+        _err.print(f"error: {exc}; say which with --target-class")
+        raise typer.Exit(2) from None
+    except UnknownClass as exc:
+        _err.print(f"error: --target-class: {exc}")
+        raise typer.Exit(2) from None
+    except ImportError as exc:
+        _err.print(f"warning: no target resolver here ({exc}); matching {text!r} literally")
+        return TargetResolution.literal(text)
+
+
+def resolve_cli_room(site: Any, text: str | None) -> str | None:
+    """A start room by id or name (by words: no encoder is loaded to refuse a bad one);
+    exits 2 with "did you mean" when it is no room."""
+    if text is None:
+        return None
+    from mission.vocabulary import UnknownRoom
+    from server.targets import resolve_room
+
+    try:
+        return resolve_room(site, text, "start room", encoder=False)
+    except UnknownRoom as exc:
+        _err.print(f"error: {exc}")
+        raise typer.Exit(2) from None
+
+
 def plan(
     site: str = typer.Option(..., "--site", help="Site file, or 'demo' for the demo office."),
     target: str = typer.Option(..., "--target", help="Object to find, e.g. 'fire extinguisher'."),
-    start_room: str | None = typer.Option(None, "--start-room", help="Room id (default: first)."),
+    start_room: str | None = typer.Option(
+        None, "--start-room", help="Room by id or name (default: the first room)."
+    ),
+    target_class: str | None = typer.Option(
+        None, "--target-class", help="The class meant when --target is ambiguous."
+    ),
     method: str = typer.Option(
         "seek", "--method", help="Planner: seek, seek_paper, room_coverage, random, ..."
     ),
@@ -112,9 +153,13 @@ def plan(
     if method not in PLANNERS:
         _err.print(f"error: unknown method {method!r}; known: {', '.join(sorted(PLANNERS))}")
         raise typer.Exit(2)
+    start_room = resolve_cli_room(s, start_room)
+    resolved = resolve_cli_target(s, target, target_class)
+    if not json_out:
+        _err.print(f"searching for: {resolved.describe()}")
     t0 = time.perf_counter()
     graph = SceneGraph.from_site(s)
-    problem = PlanningProblem.from_graph(graph, target)
+    problem = PlanningProblem.from_graph(graph, resolved.prior_class)
     dsg_ms = (time.perf_counter() - t0) * 1000
     room = start_room or problem.rooms[0]
     if room not in problem.rooms:
@@ -125,7 +170,7 @@ def plan(
     except typer.BadParameter as exc:
         _err.print(f"error: --prior: {exc}")
         raise typer.Exit(2) from None
-    belief = prior_belief(target, problem.rooms, problem.labels, prior_fn)
+    belief = prior_belief(resolved.prior_class, problem.rooms, problem.labels, prior_fn)
     sem = None
     if method == "semantic_utility":
         from server.cli.ui import load_rsn
@@ -133,9 +178,8 @@ def plan(
         sem = load_rsn().semantic_distance
     goal = None
     if method == "oracle":
-        found = oracle_goal(
-            graph, [(o.id, o.label, o.position) for o in s.objects], target, graph.anchor(room)
-        )
+        objs = [(o.id, resolved.cls, o.position) for o in s.objects if resolved.is_match(o.label)]
+        found = oracle_goal(graph, objs, resolved.cls, graph.anchor(room))
         goal = (found[0], found[1]) if found else None
     chat = None
     if method == "llm":
@@ -162,6 +206,7 @@ def plan(
     out: dict[str, Any] = {
         "site": s.name,
         "target": target,
+        "target_resolved": resolved.to_dict(),
         "method": method,
         "prior": prior,
         "start_room": room,

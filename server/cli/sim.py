@@ -22,7 +22,14 @@ def run(
     site: str = typer.Option(..., "--site", help="Site file, or 'demo' for the demo office."),
     target: str = typer.Option(..., "--target", help="Object to find, e.g. 'fire extinguisher'."),
     start_room: str | None = typer.Option(
-        None, "--start-room", help="Room id to start in (default: the site's first room)."
+        None,
+        "--start-room",
+        help="Room to start in, by id or name (default: the site's first room).",
+    ),
+    target_class: str | None = typer.Option(
+        None,
+        "--target-class",
+        help="The class meant when --target is ambiguous (one of the candidates listed).",
     ),
     method: str = typer.Option(
         "seek", "--method", help="Global planner: seek, room_coverage, random, oracle, ..."
@@ -41,8 +48,11 @@ def run(
         min=0.0,
         help="Mission time per wall-clock second: 0 = as fast as possible, 1 = real time.",
     ),
-    max_distance: float = typer.Option(
-        1500.0, "--max-distance", min=1.0, help="Distance budget in metres."
+    max_distance: float | None = typer.Option(
+        None,
+        "--max-distance",
+        min=1.0,
+        help="Distance budget in metres (default: 1.5 x the site's coverage tour).",
     ),
     trace: Path | None = typer.Option(
         None, "--trace", help="Also write the full trace (every pose, event, step) as JSON."
@@ -53,8 +63,10 @@ def run(
 
     The robot starts at the start room's anchor, the planner chooses global actions, the
     local controller navigates, searches actively and inspects, and the semantic camera
-    decides what is seen. Exit code 0 when the target was found and inspected, 1 when the
-    mission failed, 2 on bad arguments.
+    decides what is seen. The target is resolved to a class first (printed: "searching
+    for: defibrillator (from 'AED', 1.00)"). Exit code 0 when the target was found and
+    inspected, 1 when the mission failed or ended not_found (every room searched), 2 on
+    bad arguments (an ambiguous target lists its candidates).
     """
     import dataclasses
 
@@ -81,15 +93,17 @@ def run(
     if gui and sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
         _err.print("error: --gui needs a display (DISPLAY is not set); run headless without it")
         raise typer.Exit(2)
-    rooms = [r.id for r in s.rooms]
-    if start_room is not None and start_room not in rooms:
-        _err.print(f"error: unknown start room {start_room!r}; rooms: {', '.join(rooms)}")
-        raise typer.Exit(2)
     try:
         prior_fn = build_prior(prior, prior_table)
     except Exception as exc:  # RSN checkpoint missing, unreadable table, ...
         _err.print(f"error: prior {prior!r}: {exc}")
         raise typer.Exit(1) from None
+    from server.cli.plan import resolve_cli_room, resolve_cli_target
+
+    start_room = resolve_cli_room(s, start_room)
+    resolved = resolve_cli_target(s, target, target_class)
+    if not json_out:
+        _err.print(f"searching for: {resolved.describe()}")
     settings = SimSettings(
         motion=MotionParams(pace=pace if pace > 0 else None),
         mission=dataclasses.replace(MissionParams(), max_distance_m=max_distance),
@@ -106,6 +120,7 @@ def run(
                 gui=gui,
                 settings=settings,
                 on_event=on_event,
+                resolution=resolved,
             )
     except PlannerUnavailable as exc:
         _err.print(f"error: {exc}")
@@ -128,8 +143,12 @@ def run(
         shortest = (
             f"{r.shortest_path_length:.1f} m" if r.shortest_path_length is not None else "n/a"
         )
+        prog = r.progress or {}
         out.print(
             f"{r.reason[:1].upper()}{r.reason[1:]}.\n"
+            f"Rooms searched {len(prog.get('rooms_searched', []))} of "
+            f"{prog.get('rooms_total', '?')} (belief left in unsearched rooms "
+            f"{prog.get('mass_left', 0):.2f}); distance budget {r.max_distance_m or 0:.0f} m.\n"
             f"Walked {r.path_length:.1f} m (shortest possible {shortest}), SPL {spl_text}, "
             f"{steps}, {r.mission_time_s:.0f} s of mission time "
             f"in {r.wall_time_s:.2f} s ({rtf:.0f}x real time).\n"
@@ -178,7 +197,7 @@ def bench_sim(
     start_rooms: str | None = typer.Option(
         None,
         "--start-rooms",
-        help="Comma-separated start room ids (default: 7 rooms spread over the demo office).",
+        help="Comma-separated start rooms, ids or names (default: 7 rooms of the demo office).",
     ),
     runs: int = typer.Option(3, "--runs", min=1, help="Seeded runs per start room and method."),
     methods: str = typer.Option(
@@ -229,11 +248,9 @@ def bench_sim(
     if rooms is None:
         ids = {r.id for r in s.rooms}
         rooms = [r for r in DEFAULT_START_ROOMS if r in ids] or [r.id for r in s.rooms][:7]
-    known = {r.id for r in s.rooms}
-    bad = [r for r in rooms if r not in known]
-    if bad:
-        _err.print(f"error: unknown start room(s) {', '.join(bad)}")
-        raise typer.Exit(2)
+    from server.cli.plan import resolve_cli_room
+
+    rooms = [str(resolve_cli_room(s, r)) for r in rooms]  # ids or names; exit 2 when unknown
     ms = [m.strip() for m in methods.split(",") if m.strip()]
     bad = [m for m in ms if m not in METHODS]
     if bad or not ms:

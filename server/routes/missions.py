@@ -71,18 +71,9 @@ def create_mission(
     revision, site = found
     start_room: str | None = None
     start: dict[str, Any] | None = None
+    resolved = _resolve_target(site, body.target, body.target_class)
     if body.start is not None and hasattr(body.start, "room"):
-        if body.start.room not in site.room_ids():
-            raise HTTPException(
-                422,
-                [
-                    {
-                        "field": "start.room",
-                        "msg": f"site {body.site_id} has no room {body.start.room!r}",
-                    }
-                ],
-            )
-        start_room = body.start.room
+        start_room = _resolve_room(site, body.start.room, body.site_id)
         start = {"room": start_room}
     elif body.start is not None:
         pose = body.start.pose  # type: ignore[union-attr]
@@ -102,6 +93,7 @@ def create_mission(
         "robot": body.robot,
         "seed": body.seed,
         "revision": revision,
+        "target_resolved": resolved.to_dict(),
         "prior": body.prior
         if isinstance(body.prior, str)
         else [r.model_dump() for r in body.prior],
@@ -146,6 +138,38 @@ def _request_sha256(body: MissionCreate) -> str:
     replayed with any other field, e.g. another seed or start pose, is a 422."""
     doc = json.dumps(body.model_dump(mode="json"), sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(doc.encode("utf-8")).hexdigest()
+
+
+def _resolve_target(site: Any, target: str, target_class: str | None) -> Any:
+    """The target resolved for the site's detector; 422 when ambiguous, 503 without encoder."""
+    from mission.vocabulary import AmbiguousTarget, UnknownClass
+    from server.targets import resolve_target
+    from storage.rsn_store import RsnUnavailable
+
+    try:
+        return resolve_target(site, target, target_class)
+    except AmbiguousTarget as exc:
+        cands = [c.to_dict() for c in exc.candidates]
+        msg = f"{exc}; say which with target_class"
+        raise HTTPException(422, [{"field": "target", "msg": msg, "candidates": cands}]) from None
+    except UnknownClass as exc:
+        raise HTTPException(422, [{"field": "target_class", "msg": str(exc)}]) from None
+    except RsnUnavailable as exc:
+        raise HTTPException(503, f"the target resolver is not available: {exc}") from None
+
+
+def _resolve_room(site: Any, room: str, site_id: int) -> str:
+    """A start room by id or name; 422 with "did you mean" when it is neither."""
+    from mission.vocabulary import UnknownRoom
+    from server.targets import resolve_room
+
+    try:
+        return resolve_room(site, room, f"start room (site {site_id})")
+    except UnknownRoom as exc:
+        cands = [{"id": rid, "label": lbl} for rid, lbl, _ in exc.resolution.candidates]
+        raise HTTPException(
+            422, [{"field": "start.room", "msg": str(exc), "candidates": cands}]
+        ) from None
 
 
 def _inside_building(site: Any, x: float, y: float) -> bool:

@@ -139,16 +139,23 @@ async def get_belief(
         raise HTTPException(422, [{"field": "target", "msg": str(exc)}]) from None
 
     def work() -> Any:
+        from types import SimpleNamespace
+
         from mission.site import site_from_dict
+        from server.routes.missions import _resolve_target
         from server.sites import initial_belief
 
         _, rev = _load(state, site_id)
         site = site_from_dict(rev.site_json)
         rsn = _rsn_or_503(state)
-        belief, source = initial_belief(state.store, rsn, site_id, site, target)
+        resolved = _resolve_target(site, target, None)
+        # the memory is kept per class, the RSN asked under its own name for the class
+        asked = SimpleNamespace(prior_fn=lambda _o, room: rsn.prior_fn(resolved.prior_class, room))
+        belief, source = initial_belief(state.store, asked, site_id, site, resolved.cls)
         return {
             "site_id": site_id,
             "target": target,
+            "target_resolved": resolved.to_dict(),
             "rooms": belief.as_dict(),
             "p_visible": dict(zip(belief.rooms, belief.p_visible, strict=True)),
             "labels": {r.id: r.label for r in site.rooms},

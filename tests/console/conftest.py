@@ -202,7 +202,7 @@ class ApiServer:
 
 
 @pytest.fixture
-def api_server(tmp_path: Path) -> Iterator[Callable[..., ApiServer]]:
+def api_server(tmp_path: Path, target_resolver: Any) -> Iterator[Callable[..., ApiServer]]:
     """Factory: the real mission server with the demo office loaded, on a free port."""
     from server.settings import Settings
 

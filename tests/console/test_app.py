@@ -40,7 +40,8 @@ def test_start_then_cancel_from_the_console(api_server, console_app):
     assert wait_for(lambda: "fire extinguisher" in console.gui.suggestions.options, 5)
     console.gui.suggestions.value = "fire extinguisher"  # picking one fills the target
     assert wait_for(lambda: console.gui.target.value == "fire extinguisher", 5)
-    console.gui.start_room.value = "r-kitchen"
+    console.gui.start_room.value = "Kitchen"  # rooms are listed by label
+    assert console.gui.selected_start_room() == "r-kitchen"
     console.start_mission()
     mid = console.view.mission_id
     assert mid is not None

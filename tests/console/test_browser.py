@@ -310,9 +310,9 @@ def test_mission_from_the_browser_finds_the_target_end_to_end(
     target.fill("fire extinguisher", timeout=90_000)
     target.press("Enter")
     # Start far from every fire extinguisher, so the mission lasts long enough to watch.
-    choose(page, "Start room", "r-office-116")
+    choose(page, "Start room", "Office 1.16")  # rooms are listed by label
     assert wait_for(lambda: tab.gui.target.value == "fire extinguisher", 10)
-    assert wait_for(lambda: tab.gui.start_room.value == "r-office-116", 10)
+    assert wait_for(lambda: tab.gui.selected_start_room() == "r-office-116", 10)
     page.get_by_role("button", name="Start mission").click()
     frames0 = page.evaluate("() => window.__viserTestpoints.rendererInfo.render.frame")
     wall0 = time.monotonic()
@@ -518,3 +518,49 @@ def test_page_shows_stream_lost_and_recovers(api_server, console_app, browser_pa
     assert tab_ok, (tab.view.status, tab.view.result, tab.gui.result.content[:300])
     page.wait_for_function("() => document.body.innerText.includes('INTERRUPTED')", timeout=30_000)
     screenshot(page, artifacts / "recovered.png")
+
+
+def test_mission_from_the_browser_by_room_name_and_synonym(
+    api_server, console_app, browser_page, artifacts
+):
+    """Issue 14: the start room picked by its name, the target typed as a synonym ("AED" for
+    the site's "defibrillator"): the mission starts there, searches for the class, says so
+    on the page, and finds it."""
+    server = api_server(mission_pace=8.0)
+    console = console_app(server.url, server.tokens["operator"])
+    page = browser_page
+    open_console(page, console.url)
+    wait_scene(page, f"names.filter(n => n.startsWith('/rooms/')).length === {DEMO_ROOMS}")
+    tab = tab_session(console)
+    target = input_by_label(page, "Target")
+    target.fill("AED", timeout=90_000)
+    target.press("Enter")
+    choose(page, "Start room", "Reception")
+    assert wait_for(lambda: tab.gui.selected_start_room() == "r-reception", 10)
+    page.wait_for_function(
+        "() => document.body.innerText.includes('room id r-reception')", timeout=15_000
+    )
+    page.get_by_role("button", name="Start mission").click()
+
+    with server.client() as c:
+        assert wait_for(lambda: len(c.get("/api/missions").json()) == 1, 30)
+        mission = c.get("/api/missions").json()[0]
+    assert mission["start"] == {"room": "r-reception"}
+    resolved = mission["target_resolved"]
+    assert resolved["class"] == "defibrillator" and "defibrillator" in resolved["matches"]
+    assert resolved["known"] is True
+    page.wait_for_function(
+        "() => document.body.innerText.includes('searching for: defibrillator (from ')",
+        timeout=30_000,
+    )
+    screenshot(page, artifacts / "synonym-start.png")
+    mid = mission["id"]
+    with server.client() as c:
+        assert wait_for(lambda: c.get(f"/api/missions/{mid}").json()["status"] in TERMINAL, 400)
+        final = c.get(f"/api/missions/{mid}").json()
+    assert final["status"] == "succeeded", final
+    assert final["result"]["target_resolved"]["query"] == "aed"
+    page.wait_for_function(
+        "() => document.body.innerText.includes('result: found')", timeout=30_000
+    )
+    screenshot(page, artifacts / "synonym-end.png")

@@ -6,7 +6,7 @@ import re
 
 import pytest
 
-from console.gui import ConsoleGui, camera_html, mission_option
+from console.gui import ConsoleGui, camera_html, mission_option, resolution_html, room_options
 
 
 def test_camera_html_shows_both_images_and_boxes_in_percent():
@@ -62,3 +62,19 @@ def test_picker_follows_the_mission_started_through_status_changes(gui):
 def test_replay_folder_is_hidden_until_a_replay_is_loaded(gui):
     assert gui.replay_folder.visible is False
     assert re.search("Every room", gui.show_moves.label)
+
+
+def test_start_rooms_are_listed_by_label_and_map_to_ids() -> None:
+    opts = room_options([("r-1", "Kitchen"), ("r-2", "Office"), ("r-3", "Office")])
+    assert opts == {"Kitchen": "r-1", "Office · r-2": "r-2", "Office · r-3": "r-3"}
+
+
+def test_resolution_line_and_unknown_flag() -> None:
+    known = {"query": "AED", "class": "defibrillator", "confidence": 0.93, "known": True}
+    html = resolution_html(known)
+    assert "searching for: <b>defibrillator</b> (from 'AED', 0.93)" in html
+    assert "unknown" not in html
+    unknown = {"query": "giraffe", "class": "giraffe", "confidence": 0.34, "known": False}
+    assert "unknown to this site's detector" in resolution_html(unknown)
+    assert resolution_html(None) == ""
+    assert "&lt;b&gt;" in resolution_html({**known, "query": "<b>"})

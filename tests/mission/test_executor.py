@@ -19,8 +19,10 @@ from mission.executor import (
 )
 from mission.passages import passages
 from mission.planners import PlannerContext, PlanningProblem, make_planner
+from mission.progress import coverage_tour_length
 from mission.robot import Pose2D
 from mission.scene_graph import SceneGraph
+from mission.vocabulary import TargetResolution
 from tests.mission.fake_robot import FakeObject, FakeRobot
 
 TARGET = "fire extinguisher"
@@ -117,7 +119,7 @@ def test_receding_horizon_replans_after_each_action(three_room_site) -> None:
     progress = [pl for t, pl in events if t == "progress"]
     assert len(progress) == 1 + len(steps)
     assert progress[0]["mass_left"] == 1.0 and progress[0]["rooms_searched"] == []
-    assert all(pl["rooms_total"] == 3 and pl["max_distance_m"] == 1500.0 for pl in progress)
+    assert all(pl["rooms_total"] == 3 and pl["max_distance_m"] == ex.budget_m for pl in progress)
     counts = [len(pl["rooms_searched"]) for pl in progress]
     assert counts == sorted(counts) and counts[-1] >= 1
     for pl, step in zip(progress[1:], steps, strict=True):
@@ -184,3 +186,86 @@ def test_executor_does_not_import_pybullet() -> None:
     code = "import sys, mission.executor, mission.controller; print('pybullet' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+# ---- issue 14: detection by class, exhaustion, the default budget ------------------------
+
+AED_RESOLVED = TargetResolution(
+    query="AED",  # what the operator typed
+    cls="defibrillator",
+    prior_class="AED defibrillator",  # the RSN's name for the class
+    matches=("wall defibrillator",),  # the site's (the detector's) label
+    confidence=1.0,
+    method="alias",
+    known=True,
+)
+
+
+def _setup_resolved(site, objects, resolution, **kw):
+    graph = SceneGraph.from_site(site)
+    problem = PlanningProblem.from_graph(graph, resolution.prior_class)
+    belief = prior_belief(resolution.prior_class, problem.rooms, problem.labels, prior_fn)
+    p = graph.position(graph.anchor("r-office"))
+    robot = FakeRobot(
+        Pose2D(float(p[0]), float(p[1]), math.pi),
+        objects,
+        room_of=lambda x, y: graph.room_of((x, y, 0.0)),
+    )
+    events: list[tuple[str, dict[str, Any]]] = []
+    gt = GroundTruth(tuple((o.id, o.label, o.position) for o in objects if o.reported_as is None))
+    ex = MissionExecutor(
+        graph,
+        passages(site),
+        make_planner("seek", PlannerContext()),
+        robot,
+        belief,
+        ground_truth=gt,
+        on_event=lambda t, pl: events.append((t, pl)),
+        target=resolution,
+        **kw,
+    )
+    return ex, events
+
+
+def test_detection_counts_by_class_when_typed_rsn_and_site_labels_differ(three_room_site):
+    aed = FakeObject("aed-1", "Wall Defibrillator", (5.6, 0.3, 0.4))
+    ex, events = _setup_resolved(three_room_site, [aed], AED_RESOLVED)
+    r = ex.run().result
+    assert r is not None and r.success and r.status == "succeeded", r.reason
+    assert "found the defibrillator" in r.reason
+    assert r.target_resolved is not None and r.target_resolved["query"] == "AED"
+    assert r.shortest_path_length is not None and r.path_length >= r.shortest_path_length
+    assert any(t == "detection" for t, _ in events)
+
+
+def test_the_typed_string_alone_never_matches_the_sites_label(three_room_site):
+    aed = FakeObject("aed-1", "Wall Defibrillator", (5.6, 0.3, 0.4))
+    ex, _events = _setup_resolved(three_room_site, [aed], TargetResolution.literal("AED"))
+    r = ex.run().result
+    assert r is not None and not r.success
+    assert (r.status, r.outcome) == ("not_found", "exhausted")
+
+
+def test_exhausted_ends_at_once_and_the_budget_scales_with_the_site(three_room_site):
+    ex, events = _setup_resolved(three_room_site, [], AED_RESOLVED)
+    r = ex.run().result
+    assert r is not None and (r.status, r.outcome) == ("not_found", "exhausted")
+    progress = [pl for t, pl in events if t == "progress"]
+    assert progress[-1]["rooms_searched"] == ["r-hall", "r-kitchen", "r-office"]
+    assert progress[-1]["mass_left"] == 0.0
+    costs = SceneGraph.from_site(three_room_site).room_costs()
+    tour = coverage_tour_length(costs, "r-office")
+    assert r.max_distance_m == pytest.approx(MissionParams().budget_factor * tour)
+    assert progress[-1]["max_distance_m"] == r.max_distance_m
+    assert r.path_length <= r.max_distance_m
+    # the mission stopped at the last search: no step after every room was searched
+    searches = [a for a in ex.trace.actions if a["kind"] == "search"]
+    assert ex.trace.actions[-1]["kind"] == "search" and len(searches) >= 3
+
+
+def test_a_fixed_budget_still_fails_at_the_budget(three_room_site):
+    ex, _ = _setup_resolved(
+        three_room_site, [], AED_RESOLVED, params=MissionParams(max_distance_m=3.0)
+    )
+    r = ex.run().result
+    assert r is not None and r.outcome == "distance_budget" and r.max_distance_m == 3.0

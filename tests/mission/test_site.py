@@ -163,3 +163,47 @@ def test_building_type_is_optional_free_text_normalised() -> None:
     assert "building_type" in site_json_schema()["properties"]
     for bad in ("  ", 3):
         assert any("building_type" in e for e in _errors({**base, "building_type": bad}))
+
+
+# ---- issue 14: every problem at once, and the silent ones caught -------------------------
+
+
+def test_a_shape_error_does_not_hide_a_connection_to_a_missing_room() -> None:
+    d = three_room_dict()
+    del d["rooms"][1]["label"]
+    d["connections"][1]["rooms"] = ["r-hall", "r-attic"]
+    d["objects"][0]["room"] = "r-cellar"
+    errs = _errors(d)
+    assert any("label" in e and "r-hall" in e for e in errs)
+    assert any("unknown room 'r-attic'" in e for e in errs)
+    assert any("unknown room 'r-cellar'" in e for e in errs)
+
+
+def test_non_finite_number_names_its_room_line_and_column() -> None:
+    text = json.dumps(three_room_dict(), indent=1)
+    text = text.replace('"center": [\n    8.0', '"center": [\n    NaN', 1)
+    assert "NaN" in text
+    with pytest.raises(SiteError) as exc:
+        parse_site_text(text)
+    (issue,) = exc.value.issues
+    line = next(k for k, t in enumerate(text.splitlines(), 1) if "NaN" in t)
+    assert "rooms[1] (id 'r-hall').center[0]" in issue.where
+    assert f"line {line}, column 5" in issue.where and "NaN" in issue.message
+
+
+def test_a_door_far_from_its_rooms_is_a_warning() -> None:
+    d = three_room_dict()
+    d["connections"][0]["position"] = [26.0, 2.0]  # 20 m east of the kitchen-hall wall
+    warnings = [str(i) for i in check_site(site_from_dict(d)) if i.level == "warning"]
+    assert any("door position [26.0, 2.0]" in w and "'r-kitchen'" in w for w in warnings)
+    assert not [i for i in check_site(site_from_dict(three_room_dict())) if i.level == "warning"]
+
+
+def test_overlapping_rooms_on_one_floor_are_a_warning() -> None:
+    d = three_room_dict()
+    d["rooms"].append(
+        {"id": "r-dup", "label": "store", "polygon": [[1, 0], [5, 0], [5, 4], [1, 4]]}
+    )
+    d["connections"].append({"rooms": ["r-dup", "r-kitchen"]})
+    warnings = [str(i) for i in check_site(site_from_dict(d)) if i.level == "warning"]
+    assert any("overlaps" in w and "'r-dup'" in w and "'r-kitchen'" in w for w in warnings)

@@ -132,7 +132,7 @@ def scripted_body(
 
 
 @pytest.fixture
-def live(tmp_path: Path) -> Iterator[Callable[..., LiveServer]]:
+def live(tmp_path: Path, target_resolver: Any) -> Iterator[Callable[..., LiveServer]]:
     """Factory: `live(db_url=None, mission_body=None, worker=True, **settings)` -> started
     LiveServer; `worker` runs a `server.worker.Worker` (with `mission_body`, default the
     simulated robot) in a thread beside the app, claiming from the same database."""

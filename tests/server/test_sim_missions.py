@@ -251,6 +251,7 @@ def test_seek_serve_killed_mid_mission_restarts_with_it_interrupted(tmp_path: Pa
                 "target": "fire extinguisher",
                 "start": {"room": "r-office"},
             },
+            timeout=120,  # the first POST of a process may wait for the target vocabulary
         )
         mid = r.json()["id"]
         deadline = time.monotonic() + 120
@@ -282,6 +283,7 @@ def test_seek_serve_killed_mid_mission_restarts_with_it_interrupted(tmp_path: Pa
             f"{base}/api/missions",
             headers=h,
             json={"site_id": m["site_id"], "target": "coffee mug", "start": {"room": "r-hall"}},
+            timeout=120,  # a new process: the first POST may wait for the target vocabulary
         )
         assert r.status_code == 201
     finally:
