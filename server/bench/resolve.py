@@ -68,11 +68,13 @@ def run(fit: bool = True) -> dict[str, Any]:
     # cold: the encoder runs for every text (no embedding cache); the forms' embeddings
     # are those already computed (a server computes them once per process)
     uncached = TargetResolver(demo_r.classes, load_rsn().encoder.encode, defaults, demo_r._vecs)
-    cold, warm = [], []
+    cold, warm, cold_enc, cold_words = [], [], [], []
     for c in test:
         t = time.perf_counter()
-        uncached.resolve(c.text)
+        got = uncached.resolve(c.text)
         cold.append((time.perf_counter() - t) * 1000)
+        # exact names and aliases never run the encoder; every other text does
+        (cold_words if got.method in ("exact", "alias") else cold_enc).append(cold[-1])
         demo_r.resolve(c.text)  # embeds the text (cached from now on)
         t = time.perf_counter()
         demo_r._resolve(c.text, None)  # every score again, the embedding from the cache
@@ -83,6 +85,11 @@ def run(fit: bool = True) -> dict[str, Any]:
         "warm_median": round(statistics.median(warm), 2),
         "warm_p95": round(_pct(warm, 0.95), 2),
         "n": len(cold),
+        "encoder_median": round(statistics.median(cold_enc), 2) if cold_enc else None,
+        "encoder_p95": round(_pct(cold_enc, 0.95), 2) if cold_enc else None,
+        "encoder_n": len(cold_enc),
+        "words_median": round(statistics.median(cold_words), 3) if cold_words else None,
+        "words_n": len(cold_words),
     }
     t = time.perf_counter()
     base.with_detector([o.label for o in demo.objects])

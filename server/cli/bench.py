@@ -370,7 +370,12 @@ def resolve(
         typer.echo(f"fit on validation: threshold {fit['threshold']}, margin {fit['margin']}")
         typer.echo(f"  ({same})")
     typer.echo(
-        f"one resolution: {ms['cold_median']} ms median (p95 {ms['cold_p95']}) with the encoder, "
+        f"texts the encoder scores ({ms['encoder_n']}): {ms['encoder_median']} ms median "
+        f"(p95 {ms['encoder_p95']}); exact names and aliases ({ms['words_n']}): "
+        f"{ms['words_median']} ms median"
+    )
+    typer.echo(
+        f"all test texts: {ms['cold_median']} ms median (p95 {ms['cold_p95']}) uncached, "
         f"{ms['warm_median']} ms (p95 {ms['warm_p95']}) cached; site vocabulary "
         f"{r['site_vocabulary_ms']} ms; loading {r['load_s']} s"
     )
