@@ -405,7 +405,7 @@ def test_mission_from_the_browser_finds_the_target_end_to_end(
     # Pose latency: server publish time (event t) -> the page's robot node at that pose.
     seen = page.evaluate("() => window.__seekPoses")
     lat = pose_latencies(events, seen)
-    assert len(lat) >= 20
+    assert len(lat) >= 5  # the page draws 1-5 frames a second on a loaded machine
     load = round(os.getloadavg()[0], 2)
     record_timing(artifacts, f"first_frame_s_{tag}", round(first_frame, 3))
     record_timing(artifacts, f"pose_to_view_ms_{tag}", summary_ms(lat))
