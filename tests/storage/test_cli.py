@@ -18,7 +18,17 @@ from storage.repo import ObjectSighting, StepRecord, Store
 runner = CliRunner()
 
 
+def _head_revision() -> str:
+    """The newest migration's id (file names start with it)."""
+    import storage
+
+    versions = Path(storage.__file__).parent / "migrations" / "versions"
+    return max(p.name.split("_")[0] for p in versions.glob("[0-9]*_*.py"))
+
+
 def test_db_upgrade_creates_the_default_sqlite_file(tmp_path: Path) -> None:
+    head = _head_revision()
+    assert head >= "0002"  # the worker lease columns
     env = {**os.environ, "SEEK_DATA_DIR": str(tmp_path / "data")}
     env.pop("SEEK_DATABASE_URL", None)
     out = subprocess.run(
@@ -30,7 +40,7 @@ def test_db_upgrade_creates_the_default_sqlite_file(tmp_path: Path) -> None:
     )
     assert out.returncode == 0, out.stderr
     assert (tmp_path / "data" / "seek.db").is_file()
-    assert "at revision 0001" in out.stdout
+    assert f"at revision {head}" in out.stdout
     again = subprocess.run(
         [sys.executable, "-m", "server.cli.main", "db", "current"],
         env=env,
@@ -38,7 +48,7 @@ def test_db_upgrade_creates_the_default_sqlite_file(tmp_path: Path) -> None:
         text=True,
         timeout=120,
     )
-    assert again.returncode == 0 and "current: 0001" in again.stdout
+    assert again.returncode == 0 and f"current: {head}" in again.stdout
 
 
 def test_db_upgrade_on_url_and_bad_url(db_url: str) -> None:

@@ -110,8 +110,10 @@ def test_plan_with_a_prior_file_counts_fallbacks(tmp_path: Path) -> None:
     assert rep["pairs_from_table"] == 2 and rep["pairs_fallback"] == 1
     assert rep["fallback_examples"] == [["fire extinguisher", "office"]]
     bad = tmp_path / "bad.jsonl"
-    bad.write_text('{"object": "x", "room": "kitchen", "p": 0.5}\n{"object": "x", "p": 2}\n')
-    res = runner.invoke(app, ["plan", "--site", str(site), "--target", "x", "--prior", str(bad)])
+    bad.write_text('{"object": "mug", "room": "kitchen", "p": 0.5}\n{"object": "mug", "p": 2}\n')
+    res = runner.invoke(
+        app, ["plan", "--site", str(site), "--target", "coffee mug", "--prior", str(bad)]
+    )
     assert res.exit_code == 2
     assert "line 2" in res.output and "room" in res.output
 
