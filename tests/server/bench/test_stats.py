@@ -56,3 +56,14 @@ def test_paired_uses_only_shared_episodes_and_keys_by_seed() -> None:
     tie = paired(by_episode(_rows("a", [0.3, 0.4]) + _rows("b", [0.3, 0.4])), "a", "b")
     assert tie is not None and tie.verdict == "level" and tie.ties == 2
     assert paired(t, "a", "nobody") is None
+
+
+def test_a_positive_mean_with_an_interval_spanning_zero_is_level() -> None:
+    """The verdict follows the interval, not the sign of the mean."""
+    rng = np.random.default_rng(7)
+    noise = rng.normal(0.0, 0.3, 40)
+    a = (0.5 + noise).tolist()
+    b = (0.5 + noise - rng.normal(0.02, 0.3, 40)).tolist()
+    pr = paired(by_episode(_rows("a", a) + _rows("b", b)), "a", "b")
+    assert pr is not None and pr.diff.lo < 0 < pr.diff.hi
+    assert pr.verdict == "level"
