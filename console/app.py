@@ -38,7 +38,7 @@ from console.scene import (
     layout_from_site,
     site_doc,
 )
-from console.state import EventError, MissionView
+from console.state import TERMINAL_STATUSES, EventError, MissionView
 
 log = logging.getLogger(__name__)
 
@@ -617,7 +617,7 @@ class Session:
     def load_replay(self, mission_id: str) -> None:
         """Read a finished mission's stored events; show its end state, ready to play."""
         mission = self.api.mission(mission_id)
-        if mission.get("status") not in ("succeeded", "failed", "cancelled", "interrupted"):
+        if mission.get("status") not in TERMINAL_STATUSES:
             self.message(f"mission `{mission_id}` is still {mission.get('status')}; watch it live")
             return
         if self.stream is not None:

@@ -19,7 +19,7 @@ Aspect = Literal[
 ]
 StreamStatus = Literal["idle", "connecting", "live", "lost", "closed"]
 
-TERMINAL_STATUSES = frozenset({"succeeded", "failed", "cancelled", "interrupted"})
+TERMINAL_STATUSES = frozenset({"succeeded", "not_found", "failed", "cancelled", "interrupted"})
 MAX_TRAIL_POINTS = 4000
 TRAIL_MIN_STEP_M = 0.05
 
@@ -439,7 +439,8 @@ class MissionView:
         """The mission status panel: status, what the robot does, where, best room."""
         if self.mission_id is None:
             return "**Mission:** none"
-        lines = [f"**Mission** `{self.mission_id}`: **{self.status}**"]
+        status = self.status.replace("_", " ")  # not_found -> "not found"
+        lines = [f"**Mission** `{self.mission_id}`: **{status}**"]
         if self.target:
             lines.append(f"searching for: *{self.target}*")
         doing = self.doing_words()

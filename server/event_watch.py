@@ -26,7 +26,7 @@ from typing import Any
 
 log = logging.getLogger(__name__)
 
-FINAL = frozenset({"succeeded", "failed", "cancelled", "interrupted"})
+FINAL = frozenset({"succeeded", "not_found", "failed", "cancelled", "interrupted"})
 
 
 def listen(

@@ -31,7 +31,9 @@ EventType = Literal[
 EVENT_TYPES: frozenset[str] = frozenset(get_args(EventType))
 FIRST_SEQ = 1
 """Events of a mission are numbered 1, 2, 3, ... (storage's `last_seq` 0 means none yet)."""
-TERMINAL_STATUSES: frozenset[str] = frozenset({"succeeded", "failed", "cancelled", "interrupted"})
+TERMINAL_STATUSES: frozenset[str] = frozenset(
+    {"succeeded", "not_found", "failed", "cancelled", "interrupted"}
+)
 
 Event = dict[str, Any]
 PersistFn = Callable[[str, list[Event]], None]

@@ -17,7 +17,15 @@ from prometheus_client.registry import Collector
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 CONTENT_TYPE = "text/plain; version=0.0.4; charset=utf-8"
-MISSION_STATUSES = ("queued", "running", "succeeded", "failed", "cancelled", "interrupted")
+MISSION_STATUSES = (
+    "queued",
+    "running",
+    "succeeded",
+    "not_found",
+    "failed",
+    "cancelled",
+    "interrupted",
+)
 
 
 class _MissionStatusCollector(Collector):

@@ -17,7 +17,9 @@ MAX_TARGET_WORDS = 6
 MAX_ROOMS_PER_QUERY = 200
 MAX_LABEL_CHARS = 120
 
-MissionStatus = Literal["queued", "running", "succeeded", "failed", "cancelled", "interrupted"]
+MissionStatus = Literal[
+    "queued", "running", "succeeded", "not_found", "failed", "cancelled", "interrupted"
+]
 
 
 def check_target(value: str) -> str:

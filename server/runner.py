@@ -3,7 +3,7 @@
 Each mission runs in a worker thread of its own (the pool has `max_concurrent_missions`
 workers; more missions wait `queued`). The runner owns the mission's life cycle:
 
-    queued -> running -> succeeded | failed | cancelled | interrupted
+    queued -> running -> succeeded | not_found | failed | cancelled | interrupted
 
 and every transition is both stored and published as a `state` event; every mission ends with
 a `result` event, the last of its stream. The mission's work itself is a `MissionBody`
@@ -14,6 +14,9 @@ paced, cancellable `sleep`.
 - Cancel: a queued mission is finished `cancelled` at once by the caller; a running one gets
   its stop flag set, which the executor polls at every control tick, and `sleep` wakes up at
   once; the worker then records `cancelled`.
+- Not found: a body whose result says `status: not_found` (the executor searched every
+  reachable room without a sighting: outcome `exhausted`) ends the mission `not_found`;
+  any other result without success (a budget ran out, a room unreachable) is `failed`.
 - Failure: any exception out of the body marks the mission `failed` with the exception as
   the reason; the worker thread survives and so does the server.
 - Shutdown: running missions are stopped and recorded `interrupted`; missions a crashed
@@ -35,7 +38,7 @@ from server.events import EventBus
 
 log = logging.getLogger(__name__)
 
-Outcome = Literal["succeeded", "failed", "cancelled", "interrupted"]
+Outcome = Literal["succeeded", "not_found", "failed", "cancelled", "interrupted"]
 
 
 class MissionCancelled(Exception):
@@ -301,6 +304,8 @@ class MissionRunner:
             return
         if result.get("success"):
             self._finish(slot, "succeeded", None, result)
+        elif result.get("status") == "not_found":  # every room searched (outcome exhausted)
+            self._finish(slot, "not_found", str(result.get("reason") or "target not found"), result)
         else:
             self._finish(slot, "failed", str(result.get("reason") or "target not found"), result)
 

@@ -54,7 +54,7 @@ log = logging.getLogger(__name__)
 
 _ALLOWED: dict[str, frozenset[str]] = {
     "queued": frozenset({"running", "cancelled", "failed", "interrupted"}),
-    "running": frozenset({"succeeded", "failed", "cancelled", "interrupted"}),
+    "running": frozenset({"succeeded", "not_found", "failed", "cancelled", "interrupted"}),
 }
 
 

@@ -21,16 +21,21 @@ import sqlalchemy as sa
 from sqlalchemy.types import TypeDecorator
 from sqlmodel import Field, SQLModel
 
-MissionStatus = Literal["queued", "running", "succeeded", "failed", "cancelled", "interrupted"]
+MissionStatus = Literal[
+    "queued", "running", "succeeded", "not_found", "failed", "cancelled", "interrupted"
+]
 MISSION_STATUSES: tuple[str, ...] = (
     "queued",
     "running",
     "succeeded",
+    "not_found",
     "failed",
     "cancelled",
     "interrupted",
 )
-FINAL_STATUSES: frozenset[str] = frozenset({"succeeded", "failed", "cancelled", "interrupted"})
+FINAL_STATUSES: frozenset[str] = frozenset(
+    {"succeeded", "not_found", "failed", "cancelled", "interrupted"}
+)
 Role = Literal["viewer", "operator", "admin"]
 ROLES: tuple[str, ...] = ("viewer", "operator", "admin")
 DetectionStatus = Literal["candidate", "confirmed", "rejected"]

@@ -52,7 +52,7 @@ def run(
         None,
         "--max-distance",
         min=1.0,
-        help="Distance budget in metres (default: 1.5 x the site's coverage tour).",
+        help="Distance budget in metres (default: 2.5 x the site's coverage tour).",
     ),
     trace: Path | None = typer.Option(
         None, "--trace", help="Also write the full trace (every pose, event, step) as JSON."

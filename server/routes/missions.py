@@ -225,4 +225,4 @@ async def cancel_mission(state: StateDep, _: Operator, mission_id: MissionId) ->
 
 
 CANCEL_WAIT_S = 2.0
-FINAL = frozenset({"succeeded", "failed", "cancelled", "interrupted"})
+FINAL = frozenset({"succeeded", "not_found", "failed", "cancelled", "interrupted"})

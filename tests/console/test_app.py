@@ -14,7 +14,7 @@ from console.state import MissionView
 
 pytestmark = pytest.mark.slow
 
-TERMINAL = {"succeeded", "failed", "cancelled", "interrupted"}
+TERMINAL = {"succeeded", "not_found", "failed", "cancelled", "interrupted"}
 
 
 def _session(handle):

@@ -23,7 +23,7 @@ from console.client import wait_for
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
 DEMO_ROOMS = 21
-TERMINAL = {"succeeded", "failed", "cancelled", "interrupted"}
+TERMINAL = {"succeeded", "not_found", "failed", "cancelled", "interrupted"}
 VIEWPORTS = [(1400, 900), (1024, 700)]
 VIEWPORT_IDS = ["1400x900", "1024x700"]
 

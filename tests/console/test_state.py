@@ -203,3 +203,26 @@ def test_an_interrupted_mission_says_interrupted_not_cancelled():
     banner = view.result_html()
     assert "INTERRUPTED" in banner and "CANCELLED" not in banner
     assert "The server stopped." in banner
+
+
+def test_a_not_found_mission_is_finished_and_says_not_found():
+    """Issue 14: `not_found` (every room searched) is a terminal status like the others."""
+    view = MissionView(mission_id="m-4")
+    reason = "no giraffe found: searched all 3 rooms and walked 30 m of the 90 m budget"
+    view.apply_all(
+        [
+            ev(1, "state", {"status": "running"}, "m-4"),
+            ev(2, "state", {"status": "not_found", "reason": reason}, "m-4"),
+            ev(
+                3,
+                "result",
+                {"success": False, "status": "not_found", "outcome": "exhausted", "reason": reason},
+                "m-4",
+            ),
+        ]
+    )
+    assert view.finished
+    assert "**not found**" in view.status_markdown()
+    banner = view.result_html()
+    assert "NOT FOUND" in banner
+    assert "No giraffe found: searched all 3 rooms" in banner

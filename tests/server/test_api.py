@@ -532,3 +532,65 @@ def test_rsn_predict_and_objects(live: Any) -> None:
         assert by_type["office"] > by_type["home"]
         bad = {"object": "mug", "rooms": ["kitchen"], "building_type": ""}
         assert c.post("/api/rsn/predict", json=bad).status_code == 422
+
+
+def _ending_body(result: dict[str, Any]) -> Any:
+    def body(_ctx: Any) -> dict[str, Any]:
+        return {"path_length": 3.0, **result}
+
+    return body
+
+
+@pytest.mark.parametrize(
+    ("result", "status"),
+    [
+        ({"success": False, "status": "not_found", "outcome": "exhausted"}, "not_found"),
+        ({"success": False, "status": "failed", "outcome": "distance_budget"}, "failed"),
+        ({"success": True, "status": "succeeded", "outcome": "found"}, "succeeded"),
+    ],
+)
+def test_mission_status_follows_the_result(live: Any, result: dict, status: str) -> None:
+    """Every room searched without a sighting is `not_found`; a budget that ran out is
+    still `failed`; the state event says the same, with the result's reason."""
+    srv = live(mission_body=_ending_body({**result, "reason": "why it ended"}))
+    site_id = srv.add_site()
+    m = _start(srv, site_id)
+    final = srv.wait_status(m["id"], {"succeeded", "not_found", "failed"})
+    assert final["status"] == status
+    events, _ = _ws_events(srv, m["id"])
+    _check_stream(events, m["id"])
+    assert events[-2]["payload"]["status"] == status
+    with srv.client("viewer") as c:
+        assert [x["id"] for x in c.get("/api/missions", params={"status": status}).json()] == [
+            m["id"]
+        ]
+        assert c.get("/api/missions", params={"status": "bogus"}).status_code == 422
+
+
+def test_terminal_statuses_agree_everywhere() -> None:
+    """One list of mission statuses: storage, the API schema, metrics, event streams, the
+    console (a status added in one place and not another would leave a stream open)."""
+    from typing import get_args
+
+    import console.state
+    import server.event_watch
+    import server.events
+    import server.metrics
+    import server.models
+    import server.routes.missions
+    import storage.models
+
+    all_ = set(storage.models.MISSION_STATUSES)
+    assert set(get_args(storage.models.MissionStatus)) == all_
+    assert set(get_args(server.models.MissionStatus)) == all_
+    assert set(server.metrics.MISSION_STATUSES) == all_
+    final = storage.models.FINAL_STATUSES
+    assert final == all_ - {"queued", "running"}
+    assert "not_found" in final
+    for other in (
+        server.events.TERMINAL_STATUSES,
+        server.event_watch.FINAL,
+        server.routes.missions.FINAL,
+        console.state.TERMINAL_STATUSES,
+    ):
+        assert other == final

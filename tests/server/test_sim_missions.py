@@ -319,3 +319,34 @@ def test_next_mission_starts_from_the_site_memory(live: Any) -> None:
     belief0 = next(e for e in events if e["type"] == "belief")["payload"]["rooms"]
     for room, p in after.json()["rooms"].items():
         assert belief0[room] == pytest.approx(p, abs=1e-9), room
+
+
+def test_giraffe_mission_ends_not_found_exhausted(live: Any, db_url: str) -> None:
+    """Issue 14: a target the site does not have ends as soon as every room was searched,
+    with the mission status `not_found` (not `failed`), the reason in its `state` event,
+    `outcome: exhausted`, and it is listed, filtered and counted by that status."""
+    srv = live(db_url=db_url, mission_pace=0.0)
+    site_id = srv.add_site()
+    m = _post(srv, site_id, target="giraffe")
+    assert m["target_resolved"]["known"] is False
+    events = _ws(srv, m["id"])
+    state, result = events[-2], events[-1]
+    assert state["type"] == "state" and state["payload"]["status"] == "not_found"
+    assert "searched all 3 rooms" in state["payload"]["reason"]
+    assert result["type"] == "result"
+    r = result["payload"]
+    assert (r["status"], r["outcome"], r["success"]) == ("not_found", "exhausted", False)
+    assert r["path_length"] < r["max_distance_m"]
+    assert set(r["progress"]["rooms_searched"]) == {"r-kitchen", "r-hall", "r-office"}
+    found = _post(srv, site_id)  # a mission that succeeds, for the filter below
+    assert srv.wait_status(found["id"], {"succeeded"}, timeout=120)["status"] == "succeeded"
+    with srv.client("viewer") as c:
+        got = c.get(f"/api/missions/{m['id']}").json()
+        assert got["status"] == "not_found" and got["reason"] == state["payload"]["reason"]
+        assert got["result"]["outcome"] == "exhausted"
+        listed = c.get("/api/missions", params={"status": "not_found"}).json()
+        assert [x["id"] for x in listed] == [m["id"]]
+        assert c.get("/api/missions", params={"status": "failed"}).json() == []
+        metrics = c.get("/metrics").text
+    assert 'seek_missions{status="not_found"} 1.0' in metrics
+    assert 'seek_missions{status="failed"} 0.0' in metrics

@@ -243,3 +243,17 @@ def test_mission_across_floors_through_stairs() -> None:
     assert r is not None and r.success, r.reason
     assert r.rooms_visited == ["r-hall", "r-kitchen"]
     assert tr.poses[-1][3] == pytest.approx(3.0)  # the robot ends on the upper floor
+
+
+def test_cli_sim_run_not_found_exits_1_and_says_every_room_was_searched(tmp_path: Path) -> None:
+    from tests.support import three_room_dict
+
+    site = tmp_path / "three.json"
+    site.write_text(json.dumps(three_room_dict()))
+    cmd = [sys.executable, "-m", "server.cli.main", "sim", "run", "--site", str(site)]
+    cmd += ["--target", "giraffe", "--start-room", "office", "--prior", "uniform"]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 1, out.stderr
+    first = out.stdout.splitlines()[0]
+    assert first.startswith("No giraffe found: searched all 3 rooms"), first
+    assert "Rooms searched 3 of 3" in out.stdout
