@@ -297,7 +297,7 @@ def test_every_planner_method_runs_through_the_server(live: Any) -> None:
     methods = ["seek", "room_coverage", "random", "semantic_utility"]
     ids = {m: _post(srv, site_id, method=m)["id"] for m in methods}
     for method, mid in ids.items():
-        final = srv.wait_status(mid, {"succeeded", "failed", "cancelled"}, timeout=180)
+        final = srv.wait_status(mid, {"succeeded", "not_found", "failed", "cancelled"}, timeout=180)
         assert final["status"] == "succeeded", (method, final["reason"])
         assert final["method"] == method
 
