@@ -56,8 +56,11 @@ reveal_model="stationary")`.
 Cost. With stay factor 1 (the default) the sweeps have a closed form, J_i = min_j (travel_ij
 + Search(j)), because the travel table holds shortest paths (`_sweeps`); value iteration
 and its policy-iteration polish only run for the stationary reveals, where they act. The
-rollout ranks every room's search index once and scans each start room's ranking
-(`rollout_after_search`); it gives exactly the picks of the plain O(n^3) scan.
+rollout (`_rollout`) runs the n base-policy walks in lockstep on ranked rows, drops the rooms
+every walk has done from the rows and merges walks that reach the same state; it makes
+exactly the picks of the plain O(n^3) scan (a hypothesis test compares them bit for bit) and
+grows about as n^2 on generated offices. A solve honours a cancel check (`should_stop`,
+polled every 16 rollout steps) and an optional deadline (`deadline_ms`).
 """
 
 from __future__ import annotations
@@ -117,6 +120,7 @@ class GlobalPolicy:
     residual: float
     solve_ms: float = 0.0
     q_values: dict[str, dict[str, float]] = field(default_factory=dict)
+    cut_by_deadline: bool = False
 
     def route(self, start: str, max_len: int | None = None) -> list[str]:
         """Rooms the policy visits from `start` if nothing is found, up to its first search.
@@ -150,13 +154,20 @@ def value_iteration(
     params: MdpParams = MdpParams(),
     visited: frozenset[str] | set[str] = frozenset(),
     should_stop: Callable[[], bool] | None = None,
+    deadline_ms: float | None = None,
 ) -> GlobalPolicy:
     """Solve the room MDP for the current belief; returns the greedy policy and J.
 
     `visited` are the rooms already entered this mission (no reveal on re-entry).
-    `should_stop` is checked every `STOP_CHECK_SWEEPS` sweeps; True raises `PlanningStopped`.
+    `should_stop` is checked every `ROLLOUT_STOP_CHECK` rollout steps and every
+    `STOP_CHECK_SWEEPS` sweeps; True raises `PlanningStopped`. `deadline_ms` (None: none)
+    bounds the solve: past it the rollout charges what its walks have left in closed form
+    and value iteration stops after its current sweep (at least one), so the policy is
+    greedy on the J reached; `GlobalPolicy.cut_by_deadline` says so.
     """
     t0 = time.perf_counter()
+    deadline = None if deadline_ms is None else t0 + deadline_ms / 1000.0
+    cut = False
     if tuple(belief.rooms) != tuple(costs.rooms):
         order = [belief.index(r) for r in costs.rooms]
         p = np.array([belief.p[i] for i in order])
@@ -174,12 +185,16 @@ def value_iteration(
     search_cost = np.maximum(costs.search, 1e-6)
     if params.continuation == "rollout":
         # One search, then the base policy's expected cost elsewhere (see module docstring).
-        j_search = search_cost + gamma * (1.0 - q_s) * rollout_after_search(
+        rollout, cut = _rollout(
             np.asarray(costs.travel, dtype=float),
             search_cost,
             q_s,
             q_min=params.p_floor * params.p_detect * (1.0 + 1e-9),
+            should_stop=should_stop,
+            deadline=deadline,
+            plain_below=PLAIN_BELOW,
         )
+        j_search = search_cost + gamma * (1.0 - q_s) * rollout
     else:
         # Search branch, closed form of the self-loop (see module docstring).
         j_search = search_cost / (1.0 - gamma * (1.0 - q_s))
@@ -189,7 +204,8 @@ def value_iteration(
     stay_reveal = gamma * (1.0 - q_m)
     # "first-entry": iterate the MDP without entry reveals, then credit one (see docstring).
     stay = stay_reveal if params.reveal_model == "stationary" else np.full(n, gamma)
-    J, it = _sweeps(j_search, travel, stay, params, should_stop)
+    J, it, cut_sweeps = _sweeps(j_search, travel, stay, params, should_stop, deadline)
+    cut = cut or cut_sweeps
     move_q = travel + (stay * J)[None, :]
     residual = float(np.max(np.abs(np.minimum(j_search, move_q.min(axis=1)) - J)))
     if params.reveal_model == "first-entry" and params.move_reveals:
@@ -214,6 +230,7 @@ def value_iteration(
         residual=residual,
         solve_ms=(time.perf_counter() - t0) * 1000.0,
         q_values=q_values,
+        cut_by_deadline=cut,
     )
 
 
@@ -223,7 +240,8 @@ def _sweeps(
     stay: np.ndarray,
     params: MdpParams,
     should_stop: Callable[[], bool] | None = None,
-) -> tuple[np.ndarray, int]:
+    deadline: float | None = None,
+) -> tuple[np.ndarray, int, bool]:
     """Value iteration J <- min(j_search, min_j travel_ij + stay_j J_j) from J = j_search.
 
     Stay factor 1 everywhere (the default: first-entry reveals, no discount): the fixed
@@ -236,6 +254,8 @@ def _sweeps(
     return again. There (the paper's MDP) a slow solve (> polish_after sweeps: cheap moves
     in loops with tiny goal probability, where a small residual does not mean J is near
     the fixed point) is polished by exact policy evaluation and improvement.
+    Past `deadline` (a `time.perf_counter()` value) the sweeps stop (after the first one)
+    and nothing is polished; the third value says whether that happened.
     """
     n = j_search.shape[0]
     J = j_search.copy()
@@ -243,6 +263,8 @@ def _sweeps(
     for it in range(1, params.max_iterations + 1):  # noqa: B007
         if should_stop is not None and it % STOP_CHECK_SWEEPS == 0 and should_stop():
             raise PlanningStopped("stopped during value iteration")
+        if deadline is not None and it > 1 and time.perf_counter() > deadline:
+            return J, it - 1, True
         move_q = travel + (stay * J)[None, :]
         J_new = np.minimum(j_search, move_q.min(axis=1))
         residual = float(np.max(np.abs(J_new - J)))
@@ -250,10 +272,12 @@ def _sweeps(
         if residual <= params.tolerance * max(1.0, float(np.max(J))):
             break
     if it < params.polish_after or np.all(stay == 1.0):
-        return J, it
+        return J, it, False
     for _ in range(params.max_policy_iterations):
         if should_stop is not None and should_stop():
             raise PlanningStopped("stopped during policy iteration")
+        if deadline is not None and time.perf_counter() > deadline:
+            return J, it, True
         move_q = travel + (stay * J)[None, :]
         best = move_q.argmin(axis=1)
         use_search = j_search <= move_q[np.arange(n), best]
@@ -266,7 +290,7 @@ def _sweeps(
         use2 = j_search <= move_q[np.arange(n), best2]
         if np.array_equal(use2, use_search) and np.array_equal(best2[~use2], best[~use_search]):
             break
-    return J, it
+    return J, it, False
 
 
 def _evaluate(
@@ -298,13 +322,47 @@ def _evaluate(
     return np.asarray(J)
 
 
+ROLLOUT_STOP_CHECK = 16
+"""Rollout steps between two `should_stop` checks (a step is a few O(n) numpy operations:
+at 1,000 rooms well under a millisecond, so a cancel is seen within a few ms)."""
+
+
+SHARE_EVERY = 4
+"""Rollout steps between two looks for rooms every walk has done and for walks to merge."""
+
+PLAIN_BELOW = 150
+"""Below this many rooms the rollout is the plain scan (`_plain_walks`); chosen by timing
+both on generated offices of 21 to 200 rooms (`seek bench perf` sites), speed only."""
+
+
 def rollout_after_search(
     travel: np.ndarray,
     search: np.ndarray,
     q_s: np.ndarray,
     q_min: float = 0.0,
-    top_k: int = 24,
+    top_k: int = 8,
+    should_stop: Callable[[], bool] | None = None,
+    deadline: float | None = None,
+    plain_below: int = PLAIN_BELOW,
 ) -> np.ndarray:
+    """For each room i: expected cost to find the target after a failed search of i.
+
+    See `_rollout` (this returns its values only).
+    """
+    return _rollout(travel, search, q_s, q_min, top_k, should_stop, deadline, plain_below)[0]
+
+
+def _rollout(
+    travel: np.ndarray,
+    search: np.ndarray,
+    q_s: np.ndarray,
+    q_min: float = 0.0,
+    top_k: int = 8,
+    should_stop: Callable[[], bool] | None = None,
+    deadline: float | None = None,
+    plain_below: int = PLAIN_BELOW,
+    stats: dict[str, int] | None = None,
+) -> tuple[np.ndarray, bool]:
     """For each room i: expected cost to find the target after a failed search of i.
 
     The base policy searches every other room once, in the order of the classic search
@@ -314,52 +372,252 @@ def rollout_after_search(
     probability is at most `q_min` (the floor: nothing is expected there) are left out.
     Mass still unfound after every room is charged one more full coverage of the building.
 
-    Vectorised over all start rooms. The index of going from room c to room j does not
-    depend on the start room, so every row of it is ranked once (ties by room order, as
-    argmax breaks them); each step then takes, for every start, the first of its current
-    room's `top_k` best rooms not done yet, and only a start whose `top_k` are all done
-    scans the whole row. Exactly the same picks as the plain scan (a test keeps the
-    plain version), in O(n^2 log n + n^2 top_k) instead of O(n^3).
+    All n walks (one per start room) run in lockstep, and three things keep a step cheap
+    while making exactly the picks of the plain scan (`tests/mission/mdp_reference.py`
+    keeps it; a hypothesis test compares them bit for bit):
+
+    - ranked rows: the index of going from room c to room j does not depend on the start,
+      so every row is ranked once (ties by room order, as argmax breaks them) and a walk's
+      pick is the first room of its current row it has not done yet (`top_k` looked at
+      first, then blocks of doubling width);
+    - rooms every walk has done are dropped from the ranked rows (when they are a quarter
+      of the row): late in the walks they are most of each row, and the first room not
+      yet done would otherwise sit behind them;
+    - walks that reach the same state (same room, same set of rooms done) have the same
+      future, so one of them (the leader) is computed and the others copy its picks (found
+      by a Zobrist hash of the state, confirmed by comparing the rows).
+
+    Each walk's cost is still summed step by step in the same order as the plain scan, so
+    the values are the same floats. Measured on generated offices (`seek bench perf`), a
+    step touches a few rooms per walk, so the rollout grows about as n^2; a table can be
+    built where the first free room is deep in every row (then it is up to n^3, as before).
+
+    `should_stop` is polled every `ROLLOUT_STOP_CHECK` steps; True raises
+    `PlanningStopped`. `deadline` (a `time.perf_counter()` value): when it passes, each
+    walk's rooms not yet done are charged in closed form instead, as if searched in the
+    order of q_j / (s_j + d_j) with d_j the travel from j's nearest room (an optimistic
+    stand-in for the travel of the walk); values then differ from the exact rollout, and
+    the second value returned is True. `stats` (tests) counts rooms dropped from the rows
+    and walks merged.
     """
+
+    def check() -> None:
+        if should_stop is not None and should_stop():
+            raise PlanningStopped("stopped during the search rollout")
+
+    check()
     n = search.shape[0]
-    T = np.where(np.isfinite(travel), travel, np.nan)
-    big = float(np.nanmax(T)) if n and np.isfinite(np.nanmax(T)) else 0.0
-    T = np.nan_to_num(T, nan=10.0 * big + 1.0)
+    finite = np.isfinite(travel)
+    if finite.all():
+        big = float(travel.max()) if n else 0.0
+        T = travel
+    else:  # a pair without a path costs more than any path
+        big = float(travel[finite].max()) if finite.any() else 0.0
+        T = np.where(finite, travel, 10.0 * big + 1.0)
+    coverage = float(search.sum()) + big
     eligible = q_s > q_min
+    ids = np.flatnonzero(eligible)
+    n_elig = int(ids.size)
+    if n_elig == 0:
+        return np.full(n, coverage), False
     step_all = T + search[None, :]  # cost of going from room c to room j and searching it
-    index = q_s[None, :] / np.maximum(step_all, 1e-9)
-    index[:, ~eligible] = -np.inf
-    k = max(1, min(top_k, n))
-    ranked = np.argsort(-index, axis=1, kind="stable")
+    if n < plain_below:
+        return _plain_walks(step_all, q_s, eligible, coverage, check, deadline, T, search)
+    index = q_s[ids][None, :] / np.maximum(step_all[:, ids], 1e-9)
+    ranked = ids[_rank_rows(index, check)]  # eligible rooms only
+    del index
+    width = n_elig
+    in_rank = eligible.copy()
+    k = max(1, top_k)
     done = np.eye(n, dtype=bool) | ~eligible[None, :]
-    remaining = int(eligible.sum()) - eligible.astype(np.int64)  # per start room
-    cur = np.arange(n)
+    done_flat = done.reshape(-1)
+    rows = np.arange(n)
+    z_room, z_cur = _zobrist(n, 1), _zobrist(n, 2)
+    state_hash: np.ndarray = np.where(eligible, z_room, 0)
+    leader = rows.copy()  # the walk whose picks each walk copies (itself for a leader)
+    leaders = rows.copy()
+    held = np.where(eligible, 1, n)  # per room: how many leaders have done it
+    cur = rows.copy()
     alive = np.ones(n)  # probability mass not found yet, per start room
     cost = np.zeros(n)
+    # a walk from an eligible room has n_elig - 1 rooms to do, from another one n_elig
+    for step in range(min(n_elig, n - 1)):
+        if should_stop is not None and step % ROLLOUT_STOP_CHECK == 0 and should_stop():
+            raise PlanningStopped("stopped during the search rollout")
+        if deadline is not None and time.perf_counter() > deadline:
+            active = rows if step < n_elig - 1 else rows[~eligible]
+            _charge_rest(cost, alive, active, done[leader[active]], T, search, q_s, ids)
+            return np.asarray(cost + alive * coverage), True
+        last = step == n_elig - 1  # only walks from rooms outside the list are left
+        share = step % SHARE_EVERY == 0
+        if share:
+            common = in_rank & (held >= leaders.size)
+            n_common = int(np.count_nonzero(common))
+            if n_common and 4 * n_common >= width:
+                if stats is not None:
+                    stats["dropped"] = stats.get("dropped", 0) + n_common
+                width -= n_common
+                ranked = ranked[~common[ranked]].reshape(n, width)
+                in_rank &= ~common
+        A = leaders[~eligible[leaders]] if last else leaders
+        cA = cur[A]
+        base = A * n
+        kk = min(k, width)
+        cand = ranked[cA, :kk]
+        d = done_flat[base[:, None] + cand]
+        first = d.argmin(axis=1)
+        at = np.arange(A.size)
+        j = cand[at, first]
+        todo = np.flatnonzero(d[at, first])
+        lo = kk
+        while todo.size:
+            w = min(width - lo, lo)
+            if w <= 0:  # cannot happen: a walk's rooms to do are all in its row
+                raise RuntimeError("rollout: a walk has no room left in its ranked row")
+            cand = ranked[cA[todo], lo : lo + w]
+            d = done_flat[base[todo][:, None] + cand]
+            first = d.argmin(axis=1)
+            at = np.arange(todo.size)
+            j[todo] = cand[at, first]
+            todo = todo[d[at, first]]
+            lo += w
+        done_flat[base + j] = True
+        held += np.bincount(j, minlength=n)
+        if A.size == n:
+            jj = j
+            state_hash ^= z_room[j]
+        else:
+            state_hash[A] ^= z_room[j]
+            pick = np.zeros(n, dtype=np.int64)
+            pick[A] = j
+            jj = pick[leader]
+        if last:
+            act = ~eligible
+            cost += np.where(act, alive * step_all[cur, jj], 0.0)
+            alive = np.where(act, alive * (1.0 - q_s[jj]), alive)
+            cur = np.where(act, jj, cur)
+            break
+        cost += alive * step_all[cur, jj]
+        alive = alive * (1.0 - q_s[jj])
+        cur = jj
+        if share:  # leaders now in the same state merge (their futures are the same)
+            key = state_hash[A] ^ z_cur[j]
+            order = np.argsort(key)
+            ks = key[order]
+            dup = np.flatnonzero(ks[1:] == ks[:-1])
+            if dup.size:
+                gone = []
+                for x in dup:
+                    a, b = int(leader[A[order[x]]]), int(A[order[x + 1]])
+                    if a != b and cur[a] == cur[b] and np.array_equal(done[a], done[b]):
+                        leader[leader == b] = a
+                        held -= done[b]
+                        gone.append(b)
+                if gone:
+                    leaders = leaders[~np.isin(leaders, gone)]
+                    if stats is not None:
+                        stats["merged"] = stats.get("merged", 0) + len(gone)
+    return np.asarray(cost + alive * coverage), False
+
+
+def _plain_walks(
+    step_all: np.ndarray,
+    q_s: np.ndarray,
+    eligible: np.ndarray,
+    coverage: float,
+    check: Callable[[], None],
+    deadline: float | None,
+    T: np.ndarray,
+    search: np.ndarray,
+) -> tuple[np.ndarray, bool]:
+    """The rollout as the plain scan (an argmax over every room at every step): for small
+    buildings, where its O(n^3) is a few thousand operations and the shared-state
+    machinery of `_rollout` costs more than it saves. Same walks, same floats."""
+    n = step_all.shape[0]
+    index = np.where(eligible[None, :], q_s[None, :] / np.maximum(step_all, 1e-9), -np.inf)
+    done = np.eye(n, dtype=bool) | ~eligible[None, :]
+    cur = np.arange(n)
+    alive = np.ones(n)
+    cost = np.zeros(n)
     rows = np.arange(n)
-    for _ in range(n - 1):
-        active = remaining > 0
+    for step in range(n - 1):
+        if step % ROLLOUT_STOP_CHECK == 0:
+            check()
+        active = ~done.all(axis=1)
         if not active.any():
             break
-        cand = ranked[cur, :k]
-        free = ~done[rows[:, None], cand]
-        j = cand[rows, free.argmax(axis=1)]
-        scan = active & ~free.any(axis=1)
-        lo = k
-        while scan.any() and lo < n:
-            # the next block of each such start's ranking
-            r = rows[scan]
-            width = min(n - lo, lo)  # blocks double: k, k, 2k, 4k, ...
-            cand = ranked[cur[r], lo : lo + width]
-            free = ~done[r[:, None], cand]
-            got = free.any(axis=1)
-            j[r[got]] = cand[np.flatnonzero(got), free[got].argmax(axis=1)]
-            scan[r[got]] = False
-            lo += width
+        if deadline is not None and time.perf_counter() > deadline:
+            walks = rows[active]
+            ids = np.flatnonzero(eligible)
+            _charge_rest(cost, alive, walks, done[walks], T, search, q_s, ids)
+            return np.asarray(cost + alive * coverage), True
+        j = np.where(done, -np.inf, index[cur]).argmax(axis=1)
         cost += np.where(active, alive * step_all[cur, j], 0.0)
         alive = np.where(active, alive * (1.0 - q_s[j]), alive)
         done[rows[active], j[active]] = True
-        remaining -= active
         cur = np.where(active, j, cur)
-    coverage = float(search.sum()) + big
-    return np.asarray(cost + alive * coverage)
+    return np.asarray(cost + alive * coverage), False
+
+
+SORT_ROWS = 256
+"""Rows ranked between two cancel checks while the rollout sets up."""
+
+
+def _rank_rows(index: np.ndarray, check: Callable[[], None]) -> np.ndarray:
+    """Each row's columns by index, descending, ties by column (what a stable sort gives;
+    argmax breaks ties the same way), `SORT_ROWS` rows at a time with `check()` between.
+
+    The default sort is several times faster than the stable one; only rows where it met
+    equal values are sorted again stably.
+    """
+    out = np.empty(index.shape, dtype=np.int64)
+    for a in range(0, index.shape[0], SORT_ROWS):
+        check()
+        block = -index[a : a + SORT_ROWS]
+        order = np.argsort(block, axis=1)
+        ranked = np.take_along_axis(block, order, axis=1)
+        tied = (ranked[:, 1:] == ranked[:, :-1]).any(axis=1)
+        if tied.any():
+            order[tied] = np.argsort(block[tied], axis=1, kind="stable")
+        out[a : a + SORT_ROWS] = order
+    return out
+
+
+def _zobrist(n: int, salt: int) -> np.ndarray:
+    """n fixed pseudo-random 64-bit codes (splitmix64 of the room number and `salt`)."""
+    with np.errstate(over="ignore"):
+        x = (np.arange(n, dtype=np.uint64) + np.uint64(salt << 32)) * np.uint64(0x9E3779B97F4A7C15)
+        x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+        x = x ^ (x >> np.uint64(31))
+    return x.view(np.int64)
+
+
+def _charge_rest(
+    cost: np.ndarray,
+    alive: np.ndarray,
+    walks: np.ndarray,
+    done: np.ndarray,
+    T: np.ndarray,
+    search: np.ndarray,
+    q_s: np.ndarray,
+    ids: np.ndarray,
+) -> None:
+    """Deadline: add the closed-form rest of `walks` (rows of `done`) to `cost`, `alive`.
+
+    Each room j not done costs s_j + d_j (d_j: travel from its nearest other room), in the
+    order of q_j / (s_j + d_j) (the best order for fixed costs, Smith's rule); in place.
+    """
+    Tn = T[:, ids].copy()
+    Tn[ids, np.arange(ids.size)] = np.inf
+    nearest = Tn.min(axis=0)
+    nearest[~np.isfinite(nearest)] = 0.0
+    c = search[ids] + nearest
+    order = np.argsort(-q_s[ids] / np.maximum(c, 1e-9), kind="stable")
+    cols, c, q = ids[order], c[order], q_s[ids][order]
+    todo = ~done[:, cols]
+    miss = np.where(todo, 1.0 - q[None, :], 1.0)
+    surv = np.cumprod(miss, axis=1)
+    before = np.hstack([np.ones((walks.size, 1)), surv[:, :-1]])
+    cost[walks] += alive[walks] * np.where(todo, before * c[None, :], 0.0).sum(axis=1)
+    alive[walks] *= surv[:, -1]

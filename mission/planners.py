@@ -41,6 +41,7 @@ certain. The episode simulator and the mission executor both call it.
 
 from __future__ import annotations
 
+import logging
 import random as _random
 import time
 from collections.abc import Callable, Sequence
@@ -50,7 +51,9 @@ from typing import Literal, Protocol
 from mission.actions import GlobalAction, Move, Search
 from mission.belief import RoomBelief, update_entered, update_searched, update_seen
 from mission.mdp import GlobalPolicy, MdpParams, value_iteration
-from mission.scene_graph import RoomCosts, SceneGraph
+from mission.scene_graph import PlanningStopped, RoomCosts, SceneGraph
+
+log = logging.getLogger(__name__)
 
 SemanticDistance = Callable[[str, str], float]
 Arrival = Literal["reveal", "search"]
@@ -118,11 +121,13 @@ class PlannerContext:
         reveal-on-entry perception entering shows the whole room) or "search" (run the room's
         coverage tour, as SEEK's Search does; the default, since a real camera looks ahead).
     should_stop: polled by planners with a long solve; True means the mission was
-        cancelled. `seek_bs` returns its best action so far at once; SEEK's value
-        iteration (`seek`, `seek_paper`) and the room-cost solve raise
-        `mission.scene_graph.PlanningStopped`.
-    plan_deadline_ms: the anytime planners' (`seek_bs`) time budget per replan; None = the
-        planner's default.
+        cancelled. `seek_bs` returns its best action so far at once; `seek` and
+        `seek_paper` stop their solve at the next check and answer with a cheap Search
+        (`cancel_action`); the room-cost solve raises `mission.scene_graph.PlanningStopped`.
+    plan_deadline_ms: a planner's time budget per replan; None = the planner's default
+        (`seek_bs`: 150 ms; `seek`, `seek_paper`: none, the exact solve). Past it `seek_bs`
+        keeps its best plan, `seek` charges what its rollout has left in closed form and
+        `seek_paper` stops value iteration (`GlobalPolicy.cut_by_deadline`).
     """
 
     seed: int = 0
@@ -156,22 +161,53 @@ class SeekPlanner:
     `use_visited`: tell the solve which rooms were entered this mission (their entry look
     is spent). The paper's stationary MDP has no such memory (`seek_paper` sets False); the
     belief update after each entry is all it knows of the past.
+    `plan_deadline_ms`: the solve's time budget (None: none, the exact solve; see
+    `mission.mdp.value_iteration`). `should_stop`: the cancel check, polled inside the
+    solve; when it stops the solve, `plan` answers at once with `cancel_action` (the mission
+    is ending; the executor sees the same flag and stops the robot), as `seek_bs` answers
+    with its best plan so far.
     """
 
     params: MdpParams = field(default_factory=MdpParams)
     name: str = "seek"
     use_visited: bool = True
     should_stop: Callable[[], bool] | None = None
+    plan_deadline_ms: float | None = None
 
     def plan(self, problem: PlanningProblem, state: SearchState) -> Plan:
         def solve() -> tuple[GlobalAction, GlobalPolicy | None]:
             visited = state.visited if self.use_visited else frozenset()
-            policy = value_iteration(
-                problem.costs, state.belief, self.params, visited, self.should_stop
-            )
+            try:
+                policy = value_iteration(
+                    problem.costs,
+                    state.belief,
+                    self.params,
+                    visited,
+                    self.should_stop,
+                    self.plan_deadline_ms,
+                )
+            except PlanningStopped:
+                log.info("%s: solve stopped by the cancel check", self.name)
+                return cancel_action(problem, state, self.params.p_detect), None
             return policy.actions[state.room], policy
 
         return _timed(solve)
+
+
+def cancel_action(problem: PlanningProblem, state: SearchState, p_detect: float) -> GlobalAction:
+    """A cheap answer for a solve that was stopped: search the room of the best search
+    index (p * p_detect over travel plus search cost) among those not yet searched, here
+    included; O(n). It only has to be a valid action, the mission is being cancelled."""
+    i = problem.rooms.index(state.room)
+    best, best_index = state.room, -1.0
+    for j, room in enumerate(problem.rooms):
+        if room in state.searched:
+            continue
+        c = float(problem.costs.travel[i, j]) + float(problem.costs.search[j])
+        idx = state.belief.prob(room) * p_detect / max(c, 1e-9)
+        if idx > best_index:
+            best, best_index = room, idx
+    return Search(best)
 
 
 def _go(room: str, arrival: Arrival) -> GlobalAction:
@@ -362,7 +398,7 @@ def oracle_goal(
 
 
 def _make_seek(ctx: PlannerContext) -> Planner:
-    return SeekPlanner(ctx.mdp, should_stop=ctx.should_stop)
+    return SeekPlanner(ctx.mdp, should_stop=ctx.should_stop, plan_deadline_ms=ctx.plan_deadline_ms)
 
 
 def _make_seek_paper(ctx: PlannerContext) -> Planner:
@@ -371,6 +407,7 @@ def _make_seek_paper(ctx: PlannerContext) -> Planner:
         name="seek_paper",
         use_visited=False,
         should_stop=ctx.should_stop,
+        plan_deadline_ms=ctx.plan_deadline_ms,
     )
 
 
