@@ -15,8 +15,11 @@ reported as median and p95 in milliseconds:
   the state its previous action led to (every look a miss), so a planner that reuses its
   previous plan (`seek_bs`) is timed as it runs in a mission; a sample is one `plan` call;
 - `cold_seek_bs`: `seek_bs`'s first plan of a mission (a fresh planner, nothing to reuse);
-- `cancel_seek_bs`: how long a `seek_bs` solve takes to return after its `should_stop`
-  flag is set from another thread 2 ms into the solve (the planner's deadline lifted);
+- `cancel_seek_bs`, `cancel_seek`, `cancel_seek_paper`: how long that planner's solve
+  takes to return after its `should_stop` flag (`PlannerContext.should_stop`, which a
+  mission's cancel sets) is set from another thread 2 ms into the solve (`seek_bs`'s
+  deadline lifted; `seek` and `seek_paper` have none by default); wall clock, so a loaded
+  machine inflates it;
 - `mission`: one whole room-level SEEK episode (`mission.episode.run_episode`,
   reveal-on-entry) from the first room to the nearest fire extinguisher.
 
@@ -67,12 +70,19 @@ STEPS = (
     "replan_seek_bs",
     "cold_seek_bs",
     "cancel_seek_bs",
+    "cancel_seek",
+    "cancel_seek_paper",
     "mission",
 )
 PLANNER_STEPS = {
     "replan_seek": "seek",
     "replan_seek_paper": "seek_paper",
     "replan_seek_bs": "seek_bs",
+}
+CANCEL_STEPS = {
+    "cancel_seek_bs": "seek_bs",
+    "cancel_seek": "seek",
+    "cancel_seek_paper": "seek_paper",
 }
 
 
@@ -176,8 +186,9 @@ def measure_size(
         res["cold_seek_bs"] = _time(
             lambda: make_planner("seek_bs", PlannerContext()).plan(problem, start), p
         ).summary()
-    if "cancel_seek_bs" in p.steps and "seek_bs" in PLANNERS:
-        res["cancel_seek_bs"] = _time_cancel(problem, belief, p).summary()
+    for step, method in CANCEL_STEPS.items():
+        if step in p.steps and method in PLANNERS:
+            res[step] = _time_cancel(problem, belief, method, p).summary()
     if "mission" in p.steps:
         from mission.episode import EpisodeWorld, run_episode
         from mission.perception import make_perception
@@ -222,16 +233,19 @@ def _time_along_mission(
     return out
 
 
-def _time_cancel(problem: PlanningProblem, belief: RoomBelief, p: PerfParams) -> StepTiming:
-    """Time from setting `should_stop` (2 ms into a seek_bs solve) to the solve returning."""
+def _time_cancel(
+    problem: PlanningProblem, belief: RoomBelief, method: str, p: PerfParams
+) -> StepTiming:
+    """Time from setting `should_stop` (2 ms into a solve of `method`) to the solve returning."""
     import threading
 
     out = StepTiming()
     state = SearchState(room=problem.rooms[0], belief=belief)
+    deadline = 60_000.0 if method == "seek_bs" else None
     for _ in range(max(p.min_repeats, min(p.repeats, 5))):
         flag = threading.Event()
-        ctx = PlannerContext(should_stop=flag.is_set, plan_deadline_ms=60_000.0)
-        planner = make_planner("seek_bs", ctx)
+        ctx = PlannerContext(should_stop=flag.is_set, plan_deadline_ms=deadline)
+        planner = make_planner(method, ctx)
         set_at: list[float] = []
 
         def trip(flag: threading.Event = flag, set_at: list[float] = set_at) -> None:
@@ -281,6 +295,7 @@ def run_perf(
         "repeats": p.repeats,
         "seed": p.seed,
         "load": [load0, _load_average()],
+        "commit": _commit(),
     }
 
 
@@ -311,6 +326,54 @@ def markdown_table(report: dict[str, Any]) -> str:
     if "load" in report:
         note += f"; load average before / after: {report['load'][0]:.2f} / {report['load'][1]:.2f}"
     return "\n".join([head, sep, *rows]) + f"\n\n{note}\n"
+
+
+DOC_BEGIN = "<!-- perf:begin -->"
+DOC_END = "<!-- perf:end -->"
+
+
+def _commit() -> str:
+    """The short git commit of this checkout, '+dirty' when tracked files differ ('' if none)."""
+    import subprocess
+
+    here = Path(__file__).resolve().parents[2]
+    try:
+        commit = subprocess.run(
+            ["git", "-C", str(here), "rev-parse", "--short", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", str(here), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return ""
+    return commit + ("+dirty" if commit and dirty else "")
+
+
+def splice_doc(path: Path, report: dict[str, Any], command: str) -> None:
+    """Put the report's table between `DOC_BEGIN` and `DOC_END` in `path` (a markdown
+    page), with the command that made it, the commit and the load average; the rest of the
+    page is kept. The markers must be there (a clear error otherwise)."""
+    text = path.read_text()
+    if text.count(DOC_BEGIN) != 1 or text.count(DOC_END) != 1:
+        raise ValueError(f"{path}: needs one {DOC_BEGIN} and one {DOC_END} line")
+    head, rest = text.split(DOC_BEGIN)
+    _, tail = rest.split(DOC_END)
+    commit = report.get("commit") or _commit()
+    block = (
+        f"{DOC_BEGIN}\n<!-- generated by `{command}`; do not edit by hand -->\n\n"
+        f"{markdown_table(report)}\n"
+        f"Measured at commit {commit or 'unknown'}, {report.get('repeats')} repeats per step "
+        "(fewer for slow steps on big sites, at least 3), on this project's 2-core machine "
+        "shared with other jobs.\n"
+        f"{DOC_END}"
+    )
+    path.write_text(head + block + tail)
 
 
 def write_report(report: dict[str, Any], out_dir: Path) -> list[Path]:
@@ -344,4 +407,4 @@ def write_report(report: dict[str, Any], out_dir: Path) -> list[Path]:
     return paths
 
 
-__all__ = ["PerfParams", "run_perf", "write_report", "markdown_table"]
+__all__ = ["PerfParams", "run_perf", "write_report", "markdown_table", "splice_doc"]

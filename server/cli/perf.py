@@ -18,13 +18,19 @@ def perf(
         "--steps",
         help="Comma-separated steps to time (default all): dsg_build, cost_table, "
         "value_iteration, rsn_predict, replan, replan_seek, replan_seek_paper, replan_seek_bs, "
-        "cold_seek_bs, cancel_seek_bs, mission.",
+        "cold_seek_bs, cancel_seek_bs, cancel_seek, cancel_seek_paper, mission.",
     ),
     repeats: int = typer.Option(20, "--repeats", min=1, help="Runs per step and size."),
     out: Path | None = typer.Option(None, "--out", help="Folder for perf.json, perf.md, perf.png."),
     rsn: bool = typer.Option(True, "--rsn/--no-rsn", help="Also time RSN predictions."),
     seed: int = typer.Option(0, "--seed", help="Generator seed."),
     json_out: bool = typer.Option(False, "--json", help="Print the JSON report on stdout."),
+    doc: Path | None = typer.Option(
+        None,
+        "--doc",
+        help="A markdown page whose <!-- perf:begin --> ... <!-- perf:end --> block gets "
+        "the table (with this command, the commit and the load average).",
+    ),
 ) -> None:
     """Time DSG build, cost table, value iteration, RSN prediction, replans and one mission.
 
@@ -32,7 +38,16 @@ def perf(
     runs (fewer for slow steps on big sites, at least 3). The fitted exponent says how the
     step grows with the number of rooms.
     """
-    from server.bench.perf import STEPS, PerfParams, markdown_table, run_perf, write_report
+    from server.bench.perf import (
+        DOC_BEGIN,
+        DOC_END,
+        STEPS,
+        PerfParams,
+        markdown_table,
+        run_perf,
+        splice_doc,
+        write_report,
+    )
 
     err = Console(stderr=True, soft_wrap=True)
     try:
@@ -48,6 +63,14 @@ def perf(
     if unknown:
         err.print(f"error: unknown --steps {', '.join(unknown)}; known: {', '.join(STEPS)}")
         raise typer.Exit(2)
+    if doc is not None:
+        if not doc.is_file():
+            err.print(f"error: --doc {doc}: no such file")
+            raise typer.Exit(2)
+        text = doc.read_text()
+        if text.count(DOC_BEGIN) != 1 or text.count(DOC_END) != 1:
+            err.print(f"error: --doc {doc} needs one {DOC_BEGIN} and one {DOC_END} line")
+            raise typer.Exit(2)
     model = None
     if rsn and "rsn_predict" in step_list:
         try:
@@ -65,6 +88,12 @@ def perf(
     if out is not None:
         for p in write_report(report, out):
             err.print(f"wrote {p}")
+    if doc is not None:
+        import shlex
+        import sys
+
+        splice_doc(doc, report, shlex.join(["seek", *sys.argv[1:]]))
+        err.print(f"wrote the table into {doc}")
     if json_out:
         typer.echo(json.dumps(report, indent=2))
     else:
