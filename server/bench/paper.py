@@ -269,7 +269,13 @@ def _run_seeded(
     against: tuple[str, ...] | None = None,
 ) -> dict[str, dict[str, Any]]:
     """Run every set x perception x seed; rows tagged with their seed, then compared."""
-    from server.bench.runner import BenchConfig, make_prior_fn, run_bench, write_outputs
+    from server.bench.runner import (
+        BenchConfig,
+        make_prior_fn,
+        make_prior_for_building,
+        run_bench,
+        write_outputs,
+    )
 
     tables: dict[str, dict[str, Any]] = {}
     rows: dict[tuple[str, str], list[dict[str, Any]]] = {}
@@ -287,7 +293,16 @@ def _run_seeded(
                     seed=seed,
                 )
                 prior_fn = make_prior_fn(prior, perception, rsn)  # type: ignore[arg-type]
-                res = run_bench(sites, eps, config, prior_fn, rsn.semantic_distance)
+                res = run_bench(
+                    sites,
+                    eps,
+                    config,
+                    prior_fn,
+                    rsn.semantic_distance,
+                    # each site's building type (generated houses home, offices office,
+                    # ProcTHOR home); a site without one: the unknown-building mix
+                    prior_for_building=make_prior_for_building(prior, rsn),  # type: ignore[arg-type]
+                )
                 write_outputs(res, out / perception / set_name / f"seed{seed}", [e for _, e in eps])
                 key = (perception, set_name)
                 rows.setdefault(key, []).extend({**r, "seed": seed} for r in res.rows)
@@ -373,14 +388,21 @@ def run_belief_search(p: PaperParams, out: Path, rsn: Any, progress: Progress) -
     }
 
 
+def _site_prior(rsn: Any, site: Any) -> Any:
+    """The RSN prior for the site's building type (the demo office: office)."""
+    factory = getattr(rsn, "prior_factory", None)
+    return factory(site.building_type) if callable(factory) else rsn.prior_fn
+
+
 def run_placement(p: PaperParams, out: Path, rsn: Any, progress: Progress) -> dict[str, Any]:
     from server.bench.placement_study import PlacementParams, run_placement_study, write_outputs
     from storage.files import load_site_named
 
     progress("Appendix B: placements")
+    site = load_site_named("demo")
     report = run_placement_study(
-        load_site_named("demo"),
-        rsn.prior_fn,
+        site,
+        _site_prior(rsn, site),
         PlacementParams(seeds=p.placement_seeds, starts=p.placement_starts),
     )
     write_outputs(report, out / "placement")
@@ -428,7 +450,7 @@ def run_memory(p: PaperParams, out: Path, rsn: Any, progress: Progress) -> dict[
             run_memory_study(
                 site,
                 store,
-                rsn.prior_fn,
+                _site_prior(rsn, site),
                 MemoryStudyParams(runs=p.memory_runs, memory=memory, seed=p.seed),
             )
         )
@@ -441,9 +463,10 @@ def run_sim(p: PaperParams, out: Path, rsn: Any, progress: Progress) -> dict[str
     from storage.files import load_site_named
 
     progress("Gazebo-style study on the pybullet sim")
+    site = load_site_named("demo")
     runs = run_study(
-        load_site_named("demo"),
-        rsn.prior_fn,
+        site,
+        _site_prior(rsn, site),
         start_rooms=tuple(DEFAULT_START_ROOMS)[: p.sim_starts],
         seeds=tuple(range(p.sim_seeds)),
     )

@@ -15,7 +15,12 @@ do not load and episodes whose site, start room or target do not exist are repor
 their id) and skipped, never fatal.
 
 Priors are evaluated in the parent process into a table `(target, room label) -> (p, q)`
-and semantic distances likewise, so workers never load torch or the encoder.
+per site and semantic distances likewise, so workers never load torch or the encoder.
+With `prior_for_building` (the RSN's `prior_factory`: what `seek bench run --prior rsn`
+and `seek bench paper` pass) each site's table comes from the prior for that site's
+`building_type` (the importers and generators set it: ProcTHOR home, generated houses
+home and offices office); a site without one gets `prior_for_building(None)`, the
+RSN's unknown-building mix (`mission.building_type.UNKNOWN_MIX`).
 """
 
 from __future__ import annotations
@@ -240,6 +245,9 @@ def check_episodes(
 # ---- priors ----------------------------------------------------------------------------
 
 PriorTable = dict[tuple[str, str], tuple[float, float]]
+PriorFn = Callable[[str, str], tuple[float, float]]
+# building type (free text; None = unknown) -> the prior for a building of that type
+PriorForBuilding = Callable[[str | None], PriorFn]
 
 
 def build_prior_table(
@@ -266,6 +274,26 @@ def make_prior_fn(
             raise ValueError("the rsn prior needs a loaded RSN")
         return rsn.prior_fn  # type: ignore[no-any-return]
     raise ValueError(f"unknown prior {name!r}; known: rsn, table, uniform")
+
+
+def make_prior_for_building(name: PriorName, rsn: Any = None) -> PriorForBuilding | None:
+    """For the `rsn` prior, the RSN's prior per building type (`prior_factory`); None for
+    the table and uniform priors, which do not depend on the building type."""
+    if name != "rsn":
+        return None
+    if rsn is None:
+        raise ValueError("the rsn prior needs a loaded RSN")
+    factory = getattr(rsn, "prior_factory", None)
+    return factory if callable(factory) else None
+
+
+def site_building_types(sites: Iterable[Site]) -> dict[str, int]:
+    """How many sites of each building type (normalised; "unknown" when absent)."""
+    out: dict[str, int] = {}
+    for site in sites:
+        kind = str(site.building_kind())
+        out[kind] = out.get(kind, 0) + 1
+    return dict(sorted(out.items()))
 
 
 # ---- workers ---------------------------------------------------------------------------
@@ -382,8 +410,12 @@ def run_bench(
     semantic_distance: Callable[[str, str], float] | None = None,
     progress: Callable[[int, int], None] | None = None,
     problems: Sequence[Problem] = (),
+    prior_for_building: PriorForBuilding | None = None,
 ) -> BenchResult:
-    """Run all episodes x methods; `progress(done, total)` after each chunk."""
+    """Run all episodes x methods; `progress(done, total)` after each chunk.
+
+    `prior_fn` serves every site unless `prior_for_building` is given: then each site's
+    prior is `prior_for_building(site.building_type)` (None for a site without one)."""
     all_problems = list(problems)
     methods = tuple(config.methods)
     for m in methods:
@@ -395,10 +427,23 @@ def run_bench(
         )
         methods = tuple(m for m in methods if m != "semantic_utility")
     pairs: set[tuple[str, str]] = set()
+    site_pairs: dict[str, set[tuple[str, str]]] = {}
     for key, e in episodes:
         for r in sites[key][1].rooms:
-            pairs.add((normalize_label(e.target), r.label))
-    prior = build_prior_table(prior_fn, pairs)
+            pair = (normalize_label(e.target), r.label)
+            pairs.add(pair)
+            site_pairs.setdefault(key, set()).add(pair)
+    if prior_for_building is None:
+        table = build_prior_table(prior_fn, pairs)
+        site_prior = {key: {k: table[k] for k in ps} for key, ps in site_pairs.items()}
+    else:
+        fns: dict[str | None, PriorFn] = {}
+        site_prior = {}
+        for key, ps in site_pairs.items():
+            bt = sites[key][1].building_type
+            if bt not in fns:
+                fns[bt] = prior_for_building(bt)
+            site_prior[key] = build_prior_table(fns[bt], ps)
     sem = (
         {(t, lab): float(semantic_distance(t, lab)) for t, lab in pairs}
         if semantic_distance is not None and "semantic_utility" in methods
@@ -414,9 +459,7 @@ def run_bench(
     chunks: list[Chunk] = []
     for key, eps in by_site.items():
         site_json = sites[key][1].to_json(indent=None)
-        sub_prior = {
-            k: v for k, v in prior.items() if k[1] in {r.label for r in sites[key][1].rooms}
-        }
+        sub_prior = site_prior[key]
         for i in range(0, len(eps), size):
             chunks.append(
                 Chunk(
@@ -469,6 +512,11 @@ def run_bench(
             else:
                 rows.append(item)
     summary = summarize(rows, methods, config, all_problems, n_sites=len(by_site))
+    summary["prior_building_types"] = (
+        site_building_types(sites[k][1] for k in by_site)
+        if prior_for_building is not None
+        else "one prior for every site"
+    )
     return BenchResult(rows, all_problems, summary)
 
 
@@ -600,6 +648,7 @@ __all__ = [
     "check_episodes",
     "load_sites",
     "make_prior_fn",
+    "make_prior_for_building",
     "read_episodes",
     "run_bench",
     "sample_episodes",

@@ -258,6 +258,7 @@ def run(
         _err.print("error: no episode to run")
         raise typer.Exit(1)
 
+    from server.bench.runner import make_prior_for_building
     from server.priors import resolve_prior
 
     rsn_cache: dict[str, Any] = {}
@@ -316,6 +317,10 @@ def run(
                 sem,
                 progress=lambda done, total: bar.update(task, completed=done),
                 problems=problems,
+                # --prior rsn: each site's prior for its building type (unknown: the mix)
+                prior_for_building=(
+                    make_prior_for_building("rsn", resolved.rsn) if resolved.name == "rsn" else None
+                ),
             )
         except RayUnavailable as exc:
             _err.print(f"error: {exc}")

@@ -9,6 +9,7 @@ import pytest
 from typer.testing import CliRunner
 
 from mission.generate import GeneratorParams, generate_site
+from mission.planners import normalize_label
 from server.bench.classes import object_category
 from server.bench.runner import (
     BenchConfig,
@@ -347,3 +348,100 @@ def test_cli_run_with_a_prior_file(site_dir: Path, tmp_path: Path) -> None:
     )
     assert res.exit_code == 2 and "line 1" in res.output
     assert not (tmp_path / "d").exists()  # refused before any work
+
+
+def _two_demo_copies(tmp_path: Path) -> Path:
+    """The demo office twice: once as an office, once without a building type."""
+    d = tmp_path / "bt-sites"
+    d.mkdir()
+    doc = json.loads((SITES_DIR / "demo-office.json").read_text())
+    assert doc["building_type"] == "office"
+    (d / "typed.json").write_text(json.dumps({**doc, "name": "typed"}))
+    untyped = {k: v for k, v in doc.items() if k != "building_type"}
+    (d / "untyped.json").write_text(json.dumps({**untyped, "name": "untyped"}))
+    return d
+
+
+def test_each_site_gets_the_prior_of_its_building_type(tmp_path: Path) -> None:
+    """With `prior_for_building`, a site's table comes from its own building type (None
+    when it has none); the planners see it: a prior that knows the target's rooms gives
+    the office copy a better SPL than the same episodes on the untyped copy."""
+    sites, problems = load_sites(site_files(_two_demo_copies(tmp_path)))
+    assert not problems
+    site = sites["typed"][1]
+    truth: dict[str, set[str]] = {}
+    label_of = {r.id: r.label for r in site.rooms}
+    for o in site.objects:
+        truth.setdefault(normalize_label(o.label), set()).add(label_of[o.room])
+    eps = sample_episodes("typed", site, 8, seed=3)
+    pairs = [(k, Episode(f"{k}-{e.id}", k, e.start_room, e.target)) for e in eps for k in sites]
+    asked: dict[str | None, set[str]] = {}
+
+    def prior_for_building(bt: str | None):  # type: ignore[no-untyped-def]
+        asked[bt] = set()
+
+        def prior(obj: str, room: str) -> tuple[float, float]:
+            asked[bt].add(room)
+            knows = room in truth.get(obj, set())
+            # the office prior knows where the targets are; the unknown one is backwards
+            good = knows if bt == "office" else not knows
+            return (0.95 if good else 0.02), 1.0
+
+        return prior
+
+    cfg = BenchConfig(methods=("seek",), perception="reveal-on-entry", prior="rsn", seed=3)
+
+    def one_prior_for_all(obj: str, room: str) -> tuple[float, float]:
+        raise AssertionError("prior_fn must not be used when prior_for_building is given")
+
+    res = run_bench(sites, pairs, cfg, one_prior_for_all, prior_for_building=prior_for_building)
+    assert set(asked) == {"office", None}
+    assert asked["office"] == asked[None] == {r.label for r in site.rooms}
+    assert res.summary["prior_building_types"] == {"office": 1, "unknown": 1}
+    spl = {k: [r["spl"] for r in res.rows if r["site"] == k] for k in sites}
+    assert len(spl["typed"]) == len(spl["untyped"]) == len(eps)
+    assert sum(spl["typed"]) / len(eps) > sum(spl["untyped"]) / len(eps) + 0.1
+
+
+def test_without_prior_for_building_one_prior_serves_every_site(tmp_path: Path) -> None:
+    sites, _ = load_sites(site_files(_two_demo_copies(tmp_path)))
+    eps = [(k, e) for k, (_, s) in sites.items() for e in sample_episodes(k, s, 2, seed=1)]
+    cfg = BenchConfig(methods=("oracle",), perception="geometric", prior="table", seed=1)
+    res = run_bench(sites, eps, cfg, make_prior_fn("table", "geometric"))
+    assert res.summary["prior_building_types"] == "one prior for every site"
+
+
+def test_make_prior_for_building() -> None:
+    from types import SimpleNamespace
+
+    from server.bench.runner import make_prior_for_building
+
+    assert make_prior_for_building("table") is None
+    assert make_prior_for_building("uniform") is None
+    with pytest.raises(ValueError, match="needs a loaded RSN"):
+        make_prior_for_building("rsn")
+
+    def factory(bt: str | None):  # type: ignore[no-untyped-def]
+        return lambda o, r: (0.5, 0.5)
+
+    assert make_prior_for_building("rsn", SimpleNamespace(prior_factory=factory)) is factory
+
+
+def test_cli_rsn_prior_per_building_type(tmp_path: Path) -> None:
+    """`seek bench run --prior rsn`: every site's table from the shipped RSN for its
+    building type; the untyped copy gets the unknown-building mix (`prior_fn`)."""
+    from storage.rsn_store import load_rsn
+
+    d = _two_demo_copies(tmp_path)
+    out = tmp_path / "bench-rsn"
+    args = ["bench", "run", "--sites", str(d), "--methods", "oracle", "--prior", "rsn"]
+    args += ["--samples-per-site", "2", "--seed", "4", "--workers", "1", "--out", str(out)]
+    res = runner.invoke(app, args)
+    assert res.exit_code == 0, res.output
+    summ = json.loads((out / "summary.json").read_text())
+    assert summ["prior"] == "rsn"
+    assert summ["prior_building_types"] == {"office": 1, "unknown": 1}
+    # what the two tables hold differs where the office and the unknown mix differ
+    rsn = load_rsn()
+    office, mix = rsn.prior_factory("office"), rsn.prior_fn
+    assert office("fire extinguisher", "Kitchen") != mix("fire extinguisher", "Kitchen")
