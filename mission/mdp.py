@@ -143,9 +143,10 @@ class GlobalPolicy:
         return route
 
 
-STOP_CHECK_SWEEPS = 8
-"""Value-iteration sweeps between two `should_stop` checks (a sweep is one n x n numpy step;
-at the 500-room site cap that is a few ms, so a cancel is seen within tens of ms)."""
+STOP_CHECK_SWEEPS = 1
+"""Value-iteration sweeps between two `should_stop` checks. A sweep is a few n x n numpy
+steps (about 10 ms at 1,000 rooms on a loaded machine) and a check is one call of a cheap
+flag, so every sweep checks (it was every 8: up to 80 ms of sweeps between checks)."""
 
 
 def value_iteration(

@@ -1,5 +1,5 @@
 """A mission cancelled while its planner solves on a big site stops the planner within 100 ms
-(issue 15): the cancel flag reaches `seek` and `seek_bs` the way the server wires it.
+(issue 15): the cancel flag reaches `seek`, `seek_paper` and `seek_bs` as the server wires it.
 
 The server's chain (checked by reading it): the worker's heartbeat reads the database's
 cancel flag and calls `MissionRunner.stop` (server/worker.py), which sets the mission's stop
@@ -95,7 +95,7 @@ def big() -> tuple[Site, SceneGraph]:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("method", ["seek", "seek_bs"])
+@pytest.mark.parametrize("method", ["seek", "seek_paper", "seek_bs"])
 def test_a_cancelled_mission_stops_its_planner_within_100_ms(
     big: tuple[Site, SceneGraph], method: str
 ) -> None:
@@ -124,9 +124,9 @@ def test_a_cancelled_mission_stops_its_planner_within_100_ms(
         if kind == "policy" and not answered:  # emitted as soon as `plan` returns
             answered.append({"cpu": time.thread_time(), "wall": time.perf_counter()})
 
-    # the server's `plan_deadline_ms` is the planner's default (None): seek's exact solve,
-    # seek_bs with its 150 ms, lifted here so that the cancel, not the deadline, ends it
-    deadline = None if method == "seek" else 60_000.0
+    # the server leaves `plan_deadline_ms` at the planner default: the exact solve of seek and
+    # seek_paper; seek_bs's 150 ms is lifted here so that the cancel, not the deadline, ends it
+    deadline = 60_000.0 if method == "seek_bs" else None
     ctx = PlannerContext(should_stop=planner_stop, plan_deadline_ms=deadline)
     rooms = graph.room_ids()
     belief = prior_belief(TARGET, rooms, graph.room_labels(), prior_fn)
