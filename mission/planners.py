@@ -48,6 +48,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Literal, Protocol
 
+import numpy as np
+
 from mission.actions import GlobalAction, Move, Search
 from mission.belief import RoomBelief, update_entered, update_searched, update_seen
 from mission.mdp import GlobalPolicy, MdpParams, value_iteration
@@ -197,17 +199,16 @@ class SeekPlanner:
 def cancel_action(problem: PlanningProblem, state: SearchState, p_detect: float) -> GlobalAction:
     """A cheap answer for a solve that was stopped: search the room of the best search
     index (p * p_detect over travel plus search cost) among those not yet searched, here
-    included; O(n). It only has to be a valid action, the mission is being cancelled."""
+    included (here when all are); O(n). It only has to be a valid action: the mission is
+    being cancelled."""
+    b = state.belief
+    p = np.asarray(b.p if b.rooms == problem.rooms else [b.prob(r) for r in problem.rooms])
     i = problem.rooms.index(state.room)
-    best, best_index = state.room, -1.0
-    for j, room in enumerate(problem.rooms):
-        if room in state.searched:
-            continue
-        c = float(problem.costs.travel[i, j]) + float(problem.costs.search[j])
-        idx = state.belief.prob(room) * p_detect / max(c, 1e-9)
-        if idx > best_index:
-            best, best_index = room, idx
-    return Search(best)
+    cost = np.asarray(problem.costs.travel[i], dtype=float) + np.asarray(problem.costs.search)
+    index = p * p_detect / np.maximum(cost, 1e-9)
+    index[[r in state.searched for r in problem.rooms]] = -np.inf
+    j = int(np.argmax(index))
+    return Search(problem.rooms[j] if np.isfinite(index[j]) else state.room)
 
 
 def _go(room: str, arrival: Arrival) -> GlobalAction:

@@ -9,6 +9,7 @@ before this rollout replaced it)."""
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -16,6 +17,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from mission import mdp
+from mission.actions import Search
 from mission.belief import RoomBelief
 from mission.generate import GeneratorParams, generate_site
 from mission.mdp import MdpParams, rollout_after_search, value_iteration
@@ -190,7 +192,16 @@ def test_a_cancelled_seek_returns_at_once_with_an_action() -> None:
     planner = make_planner("seek", PlannerContext(should_stop=lambda: True))
     plan = planner.plan(prob, state)
     assert plan.policy is None
-    assert plan.action.room in prob.rooms
+    c = prob.costs
+    best = max(
+        range(len(prob.rooms)),
+        key=lambda j: state.belief.p[j] * 0.9 / (c.travel[0, j] + c.search[j]),
+    )
+    assert plan.action == Search(prob.rooms[best])
+    searched = replace(state, searched=frozenset(prob.rooms) - {prob.rooms[3]})
+    assert planner.plan(prob, searched).action == Search(prob.rooms[3])
+    everything = replace(state, searched=frozenset(prob.rooms))
+    assert planner.plan(prob, everything).action == Search(state.room)
 
 
 def test_the_cancel_check_is_polled_often_enough_on_a_big_site() -> None:
