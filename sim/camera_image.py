@@ -15,7 +15,6 @@ from __future__ import annotations
 import base64
 import hashlib
 import io
-import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -24,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from mission.robot import Detection, Pose2D
-from sim.world import SimWorld
+from sim.world import SimWorld, camera_eye_target
 
 BACKGROUND_RGB = (40, 44, 52)
 WALL_RGB = (170, 170, 170)
@@ -78,8 +77,7 @@ def render(world: SimWorld, pose: Pose2D, params: ImageParams) -> tuple[np.ndarr
 
     c = world.client
     w, h = params.width, params.height
-    eye = (pose.x, pose.y, pose.z + world.params.camera_height)
-    target = (pose.x + math.cos(pose.yaw), pose.y + math.sin(pose.yaw), eye[2])
+    eye, target = camera_eye_target(pose, world.params.camera_height)
     view = c.computeViewMatrix(eye, target, (0, 0, 1))
     proj = c.computeProjectionMatrixFOV(params.fov_deg, w / h, 0.05, 30.0)
     img = c.getCameraImage(w, h, view, proj, renderer=pb.ER_TINY_RENDERER)

@@ -265,6 +265,28 @@ _quiet_depth = 0
 _quiet_saved: int | None = None
 
 
+EYE_NUDGE_M = 1.0e-3 * (5**0.5 - 1)
+"""How far (about 1.24 mm) the rendering camera sits ahead of the robot's camera point.
+
+pybullet's TinyRenderer spins for hours, holding the GIL, when a face lies exactly in the
+camera's eye plane (its near-plane clipping divides 0 by 0 and loops over a NaN bounding
+box; bullet3 issue #2297). Axis-aligned walls and a robot on a round-number path make that
+common: in the bench's three-room site, (x, 1.6) looking -y puts a wall's end face in the
+eye plane, and the frozen worker kept SQLite's write lock for every other process. An
+irrational offset, far below a pixel, keeps faces of round-number sites out of that plane."""
+
+
+def camera_eye_target(
+    pose: Pose2D, camera_height: float
+) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """`(eye, target)` of the robot's forward camera at `pose`, for `computeViewMatrix`;
+    the eye is nudged forward by `EYE_NUDGE_M` (see there)."""
+    dx, dy = math.cos(pose.yaw), math.sin(pose.yaw)
+    z = pose.z + camera_height
+    eye = (pose.x + EYE_NUDGE_M * dx, pose.y + EYE_NUDGE_M * dy, z)
+    return eye, (eye[0] + dx, eye[1] + dy, z)
+
+
 def _quat_yaw(yaw: float) -> tuple[float, float, float, float]:
     return (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
 
@@ -454,8 +476,7 @@ class SimWorld:
         import pybullet as pb
 
         c = self.client
-        eye = (pose.x, pose.y, pose.z + self.params.camera_height)
-        target = (pose.x + math.cos(pose.yaw), pose.y + math.sin(pose.yaw), eye[2])
+        eye, target = camera_eye_target(pose, self.params.camera_height)
         view = c.computeViewMatrix(eye, target, (0, 0, 1))
         proj = c.computeProjectionMatrixFOV(fov_deg, width / height, 0.05, 30.0)
         img = c.getCameraImage(width, height, view, proj, renderer=pb.ER_TINY_RENDERER)

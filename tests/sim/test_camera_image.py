@@ -71,3 +71,37 @@ def test_feed_keeps_to_its_frame_rate(demo) -> None:
         assert CameraFeed(world, feed.pose, params=ImageParams(fps=0)).maybe_frame() is None
     finally:
         world.close()
+
+
+def test_a_wall_face_in_the_eye_plane_does_not_freeze_the_renderer() -> None:
+    """pybullet's TinyRenderer loops for hours, holding the GIL, when a face lies exactly in
+    the camera's eye plane (bullet3 #2297). In the bench's three-room site, standing at
+    (x, 1.6) looking -y puts a wall's end face there; a `seek worker` rendering that frame
+    froze with SQLite's write lock held and stopped every other process. The frames are
+    rendered in a child process: a renderer that holds the GIL cannot be timed out from
+    inside, and without the fix the child is killed at the timeout."""
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import math\n"
+        "from server.bench.api import THREE_ROOMS\n"
+        "from mission.robot import Pose2D\n"
+        "from mission.site import site_from_dict\n"
+        "from sim.camera_image import ImageParams, render\n"
+        "from sim.world import SimWorld\n"
+        "w = SimWorld.from_site(site_from_dict(THREE_ROOMS))\n"
+        "for x in (7.0, 8.0, 9.4, 9.5):\n"
+        "    for y in (1.6, 2.4):\n"
+        "        for yaw in (-math.pi / 2, math.pi / 2, 0.0, math.pi):\n"
+        "            rgb, seg = render(w, Pose2D(x, y, yaw), ImageParams())\n"
+        "            assert rgb.shape == (144, 192, 3) and (seg >= 0).any()\n"
+        "print('ok')\n"
+    )
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    env = {**os.environ, "PYTHONPATH": root + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    done = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120
+    )
+    assert done.returncode == 0 and done.stdout.strip().endswith("ok"), done.stderr[-2000:]
