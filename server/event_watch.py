@@ -9,7 +9,13 @@ stream when its mission's `last_seq` passed the stream's cursor or the mission e
   waiters of that mission at once; a slow poll (`event_poll_seconds` x 10) is the safety net
   for a lost connection.
 - SQLite (no notifications): one poll for all waiting streams of the process every
-  `event_poll_seconds` (one `SELECT id, last_seq, status ... WHERE id IN (...)`).
+  `event_poll_seconds` (one `SELECT id, last_seq, status ... WHERE id IN (...)`), and a
+  `LiveSignal` between the processes of this host that share the database file: a worker
+  that wrote events of a mission says `stored <mission>` and the API processes waiting on
+  it poll at once; an API process with a stream waiting on a mission says `watch
+  <mission>` (at most once a second per mission) and the workers write that mission's
+  events within `event_live_flush_seconds` instead of batching them for
+  `event_flush_seconds`. Unix datagrams, best effort: a lost one costs a poll period.
 
 Either way the database is read by one task per process, not one per stream.
 """
@@ -18,11 +24,18 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import hashlib
 import logging
+import os
+import socket
+import tempfile
 import threading
+import time
+import uuid
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from pathlib import Path
+from typing import Any, Literal
 
 log = logging.getLogger(__name__)
 
@@ -51,6 +64,144 @@ def listen(
             stop.wait(1.0)
 
 
+Role = Literal["api", "worker"]
+WATCH_EVERY_S = 1.0
+"""An API process repeats `watch <mission>` this often while a stream waits on it."""
+WATCHED_FOR_S = 3.0
+"""A worker treats a mission as watched this long after the last `watch`."""
+
+
+def sqlite_file(store: Any) -> Path | None:
+    """The database file of a SQLite store (None for PostgreSQL or in-memory SQLite)."""
+    url = getattr(getattr(store, "engine", None), "url", None)
+    if url is None or not str(url.drivername).startswith("sqlite"):
+        return None
+    db = url.database
+    if not db or db == ":memory:" or db.startswith("file:"):
+        return None
+    return Path(db).resolve()
+
+
+class LiveSignal:
+    """Unix datagram sockets between the processes of one host that share a SQLite file.
+
+    Each process binds `<tmp>/seek-live-<hash of the file path>/<role>-<pid>-<nonce>`
+    (short, whatever the database path: socket paths are limited to ~100 bytes) and
+    sends `<kind> <mission id>` to every socket of the other role in that directory
+    (the listing is cached for a second; a socket nobody listens on any more is removed).
+    `on_message(kind, mission_id)` runs in the receiving thread. Best effort throughout:
+    a failed send is dropped, never raised.
+    """
+
+    def __init__(self, db_file: Path, role: Role, on_message: Callable[[str, str], None]):
+        digest = hashlib.sha1(str(db_file).encode()).hexdigest()[:16]
+        self.directory = Path(tempfile.gettempdir()) / f"seek-live-{digest}"
+        self.directory.mkdir(mode=0o700, exist_ok=True)
+        self.role = role
+        self.path = self.directory / f"{role}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+        self._on_message = on_message
+        self._sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+        self._sock.bind(str(self.path))
+        self._sock.settimeout(0.5)
+        self._out = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+        self._out.setblocking(False)
+        self._peers: dict[str, tuple[float, list[str]]] = {}
+        self._stop = threading.Event()
+        self.sent = 0
+        self.received = 0
+        self._thread = threading.Thread(
+            target=self._recv_loop, name=f"seek-live-{role}", daemon=True
+        )
+        self._thread.start()
+
+    @classmethod
+    def for_store(
+        cls, store: Any, role: Role, on_message: Callable[[str, str], None]
+    ) -> LiveSignal | None:
+        """A signal for a store on a SQLite file, else None (PostgreSQL has NOTIFY)."""
+        db = sqlite_file(store)
+        if db is None:
+            return None
+        try:
+            return cls(db, role, on_message)
+        except OSError as exc:  # e.g. no writable temp directory: streams just poll
+            log.warning("live signal unavailable (%s); event streams poll", exc)
+            return None
+
+    def send(self, to: Role, kind: str, mission_id: str) -> None:
+        data = f"{kind} {mission_id}".encode()
+        now = time.monotonic()
+        cached = self._peers.get(to)
+        if cached is None or now - cached[0] > 1.0:
+            try:
+                names = [n for n in os.listdir(self.directory) if n.startswith(f"{to}-")]
+            except OSError:
+                names = []
+            cached = (now, names)
+            self._peers[to] = cached
+        for name in list(cached[1]):
+            try:
+                self._out.sendto(data, str(self.directory / name))
+                self.sent += 1
+            except (ConnectionRefusedError, FileNotFoundError):
+                cached[1].remove(name)  # its process is gone
+                if not name.startswith(f"{self.role}-"):
+                    with contextlib.suppress(OSError):
+                        (self.directory / name).unlink()
+            except OSError:  # full buffer and the like: best effort
+                pass
+
+    def _recv_loop(self) -> None:
+        while not self._stop.is_set():
+            try:
+                data = self._sock.recv(512)
+            except TimeoutError:
+                continue
+            except OSError:
+                if self._stop.is_set():
+                    return
+                time.sleep(0.1)
+                continue
+            kind, _, mission_id = data.decode(errors="replace").partition(" ")
+            self.received += 1
+            try:
+                self._on_message(kind, mission_id)
+            except Exception:  # noqa: BLE001 - a handler error must not end the thread
+                log.exception("live signal handler failed")
+
+    def close(self) -> None:
+        self._stop.set()
+        with contextlib.suppress(OSError):
+            self.path.unlink()
+        self._thread.join(timeout=2.0)
+        self._sock.close()
+        self._out.close()
+
+
+class WorkerSignal:
+    """A worker's side of the `LiveSignal`: which missions are watched, `stored` sends."""
+
+    def __init__(self, store: Any) -> None:
+        self._watched: dict[str, float] = {}
+        self.signal = LiveSignal.for_store(store, "worker", self._message)
+
+    def _message(self, kind: str, mission_id: str) -> None:
+        if kind == "watch" and mission_id:
+            self._watched[mission_id] = time.monotonic()
+
+    def is_watched(self, mission_id: str) -> bool:
+        seen = self._watched.get(mission_id)
+        return seen is not None and time.monotonic() - seen < WATCHED_FOR_S
+
+    def stored(self, mission_id: str) -> None:
+        if self.signal is not None:
+            self.signal.send("api", "stored", mission_id)
+
+    def close(self) -> None:
+        if self.signal is not None:
+            self.signal.close()
+
+
 @dataclass(eq=False)
 class _Wait:
     mission_id: str
@@ -74,6 +225,9 @@ class EventWatcher:
         self._stop = threading.Event()
         self._listener: threading.Thread | None = None
         self.polls = 0
+        self._live: LiveSignal | None = None
+        self._live_started = False
+        self._watch_sent: dict[str, float] = {}
 
     async def wait(self, mission_id: str, after_seq: int, timeout: float) -> None:
         """Return when the mission has an event after `after_seq` or ended, or on timeout."""
@@ -83,6 +237,7 @@ class EventWatcher:
             self._waits.add(w)
         if self._kick is not None:
             self._kick.set()  # a new waiter: poll now rather than after a full period
+        self._say_watching(mission_id)
         try:
             with contextlib.suppress(TimeoutError):
                 await asyncio.wait_for(w.event.wait(), timeout)
@@ -96,6 +251,31 @@ class EventWatcher:
             self._task.cancel()
         if self._listener is not None:
             self._listener.join(timeout=2.0)
+        if self._live is not None:
+            self._live.close()
+
+    def _say_watching(self, mission_id: str) -> None:
+        """Tell this host's workers a stream waits on the mission (SQLite; rate-limited)."""
+        if self._live is None:
+            return
+        now = time.monotonic()
+        if now - self._watch_sent.get(mission_id, -WATCH_EVERY_S) < WATCH_EVERY_S:
+            return
+        self._watch_sent[mission_id] = now
+        if len(self._watch_sent) > 4096:  # forget old missions
+            self._watch_sent = {
+                k: v for k, v in self._watch_sent.items() if now - v < WATCH_EVERY_S
+            }
+        self._live.send("worker", "watch", mission_id)
+
+    def _live_message(self, kind: str, mission_id: str) -> None:
+        """A worker stored events of `mission_id`: poll now if a stream waits on it."""
+        if kind != "stored":
+            return
+        with self._lock:
+            waited = any(w.mission_id == mission_id for w in self._waits)
+        if waited:
+            self._notified(mission_id)
 
     # ----- internals -----
 
@@ -106,6 +286,9 @@ class EventWatcher:
         self._loop = loop
         self._kick = asyncio.Event()
         self._task = loop.create_task(self._run())
+        if not self._pg and not self._live_started:
+            self._live_started = True
+            self._live = LiveSignal.for_store(self._store, "api", self._live_message)
         if self._pg and self._listener is None:
             self._listener = threading.Thread(
                 target=listen,

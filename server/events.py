@@ -92,14 +92,27 @@ class EventBus:
         flush_seconds: float = 0.2,
         poll_seconds: float = 0.5,
         wait: Callable[[str, int, float], Awaitable[None]] | None = None,
+        *,
+        live_flush_seconds: float | None = None,
+        is_watched: Callable[[str], bool] | None = None,
+        on_stored: Callable[[str], None] | None = None,
     ) -> None:
         """`wait(mission_id, after_seq, timeout)`: how a subscriber to a mission stored by
         another process waits for more (`server.event_watch.EventWatcher.wait`); without
-        it, a plain sleep of `poll_seconds`."""
+        it, a plain sleep of `poll_seconds`.
+
+        A worker's bus batches writes for `flush_seconds` (fewer transactions), except for
+        a mission `is_watched(mission_id)` says someone streams live: its events are
+        written within `live_flush_seconds`, so the operator's view stays live.
+        `on_stored(mission_id)` is called after each write of that mission's events
+        (`server.event_watch.LiveSignal` tells the API processes of this host)."""
         self._persist = persist
         self._read = read
         self._is_final = is_final
         self._flush_seconds = flush_seconds
+        self._live_flush_seconds = live_flush_seconds
+        self._is_watched = is_watched
+        self._on_stored = on_stored
         self._poll_seconds = poll_seconds
         self._wait = wait
         self._live: dict[str, _Log] = {}
@@ -133,7 +146,7 @@ class EventBus:
             ev = make_event(mission_id, seq, type_, payload)
             lg.events.append(ev)
             waiters = list(lg.waiters)
-            due = time.monotonic() - lg.last_flush >= self._flush_seconds
+            due = time.monotonic() - lg.last_flush >= self._flush_after(mission_id)
         self.published_total += 1
         for w in waiters:
             w.notify()
@@ -142,6 +155,22 @@ class EventBus:
         elif due:
             self.flush(mission_id)
         return ev
+
+    def _flush_after(self, mission_id: str) -> float:
+        if self._live_flush_seconds is not None and self._is_watched is not None:
+            try:
+                if self._is_watched(mission_id):
+                    return min(self._flush_seconds, self._live_flush_seconds)
+            except Exception:  # a best-effort hint; never stop a mission publishing
+                log.exception("is_watched failed")
+        return self._flush_seconds
+
+    def _stored(self, mission_id: str) -> None:
+        if self._on_stored is not None:
+            try:
+                self._on_stored(mission_id)
+            except Exception:  # a best-effort wake; the streams' poll is the safety net
+                log.exception("on_stored failed")
 
     def flush(self, mission_id: str, writer: Callable[[list[Event]], None] | None = None) -> None:
         """Write the mission's pending events to storage (in the calling thread).
@@ -168,6 +197,8 @@ class EventBus:
         with lg.lock:
             lg.unflushed_from += len(batch)
             lg.last_flush = time.monotonic()
+        if batch:
+            self._stored(lg.mission_id)
 
     def add_persisted(self, mission_id: str, event: Event) -> None:
         """Add an event storage wrote itself (e.g. the `state` event of a status change).
@@ -190,6 +221,7 @@ class EventBus:
                 lg.events.append(event)
                 lg.unflushed_from = len(lg.events)
                 waiters = list(lg.waiters)
+        self._stored(mission_id)
         self.published_total += 1
         for w in waiters:
             w.notify()

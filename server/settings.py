@@ -81,6 +81,14 @@ class Settings(BaseSettings):
         le=5.0,
         description="Events of a running mission are written to storage at least this often.",
     )
+    event_live_flush_seconds: float = Field(
+        default=0.05,
+        gt=0.0,
+        le=5.0,
+        description="... and at least this often while a console or client streams it live "
+        "(SQLite: API processes of the same host tell the workers; the delay a live view "
+        "sees from the database hop).",
+    )
 
     site_max_rooms: int = Field(default=500, ge=1, description="Rooms per site.")
     site_max_polygon_vertices: int = Field(

@@ -32,6 +32,7 @@ import time
 import uuid
 from typing import Any
 
+from server.event_watch import WorkerSignal
 from server.events import EventBus
 from server.runner import MissionBody, MissionRunner
 from server.service import MissionService, event_dict
@@ -62,11 +63,15 @@ class Worker:
         self.settings = settings
         self.id = worker_id or new_worker_id()
         self.service = MissionService(store)
+        self.live = WorkerSignal(store)  # SQLite: watched missions, wake the API processes
         self.bus = EventBus(
             self.service.persist_events,
             self.service.events_after,
             self.service.is_final,
             flush_seconds=settings.event_flush_seconds,
+            live_flush_seconds=settings.event_live_flush_seconds,
+            is_watched=self.live.is_watched,
+            on_stored=self.live.stored,
         )
         if body is None:
             from server.dsg_cache import DsgCache
@@ -111,6 +116,7 @@ class Worker:
         )
         for t in self._threads:
             t.join(timeout=2.0)
+        self.live.close()
         log.info("worker %s stopped", self.id)
 
     def wake(self) -> None:

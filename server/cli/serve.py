@@ -179,6 +179,7 @@ class WorkerProcesses:
         env["SEEK_MAX_CONCURRENT_MISSIONS"] = str(self.settings.max_concurrent_missions)
         env["SEEK_LEASE_SECONDS"] = str(self.settings.lease_seconds)
         env["SEEK_EVENT_FLUSH_SECONDS"] = str(self.settings.event_flush_seconds)
+        env["SEEK_EVENT_LIVE_FLUSH_SECONDS"] = str(self.settings.event_live_flush_seconds)
         here = str(Path(__file__).resolve().parents[2])
         env["PYTHONPATH"] = here + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
         cmd = [sys.executable, "-m", "server.cli.main", "worker", "--exit-with-parent"]
