@@ -33,6 +33,7 @@ from console.scene import (
     SceneView,
     ScreenCamera,
     SiteLayout,
+    building_meshes,
     dsg_objects,
     fit_camera,
     layout_from_site,
@@ -79,9 +80,13 @@ class Console:
         self.server_detail = ""
         self.error = ""
         self._sites: dict[str, tuple[SiteLayout, list[Any]]] = {}
+        self._layouts: dict[str, SiteLayout] = {}
         self._rsn_objects: list[str] | None = None
         self._rsn_asked_at = -RSN_RETRY_S
         self.pose_draw_lag_s: deque[float] = deque(maxlen=2000)
+        self.pose_trace: deque[list[Any]] = deque(maxlen=5000)
+        """Per pose event received: [mission id, seq, published t, received t, handed to
+        viser t or None] (epoch seconds; `seek bench console` reads it)."""
         self._draw_wake = threading.Event()
         self._stop = threading.Event()
         self._drawer = threading.Thread(
@@ -166,6 +171,7 @@ class Console:
                 for s in self._each():
                     s.refresh_connection()
                     s.on_sites()
+                self._prefetch_site()
             self.missions = self.client.missions()
             self._refresh_suggestions()
             for s in self._each():
@@ -184,9 +190,43 @@ class Console:
         except Exception:  # noqa: BLE001 - keep polling whatever happens
             log.exception("console poll failed")
 
+    def preferred_site(self) -> str | None:
+        """The site a new tab shows first: the demo office if the server has it."""
+        ids = [str(s["id"]) for s in self.sites]
+        demo = [str(s["id"]) for s in self.sites if "demo" in str(s.get("name", "")).lower()]
+        return (demo or ids or [None])[0]
+
+    def _prefetch_site(self) -> None:
+        """Fetch the first site and build its meshes before any tab asks (a tab's first
+        frame then waits only for viser to send them)."""
+        site_id = self.preferred_site()
+        if site_id is None:
+            return
+        try:
+            building_meshes(self.site_layout(site_id))
+            self.site_data(site_id)  # and its remembered objects (the server builds its DSG)
+        except ServerError as exc:
+            log.warning("could not prefetch site %s: %s", site_id, exc)
+
     def _each(self) -> list[Session]:
         with self.lock:
             return list(self.sessions.values())
+
+    def site_layout(self, site_id: str) -> SiteLayout:
+        """A site's layout (cached), without waiting for its scene graph's objects."""
+        with self.lock:
+            hit = self._sites.get(site_id)
+            layout = self._layouts.get(site_id) if hit is None else hit[0]
+        if layout is None:
+            layout = layout_from_site(site_doc(self.client.site(site_id)))
+            with self.lock:
+                layout = self._layouts.setdefault(site_id, layout)
+        return layout
+
+    def cached_objects(self, site_id: str) -> list[Any] | None:
+        with self.lock:
+            hit = self._sites.get(site_id)
+        return None if hit is None else hit[1]
 
     def site_data(self, site_id: str, refresh: bool = False) -> tuple[SiteLayout, list[Any]]:
         """A site's layout and remembered objects (cached; `refresh` re-reads the objects)."""
@@ -194,9 +234,7 @@ class Console:
             hit = self._sites.get(site_id)
         if hit is not None and not refresh:
             return hit
-        layout = (
-            hit[0] if hit is not None else layout_from_site(site_doc(self.client.site(site_id)))
-        )
+        layout = self.site_layout(site_id)
         objects: list[Any] = []
         try:
             objects = dsg_objects(self.client.dsg(site_id))
@@ -277,6 +315,7 @@ class Session:
         self.replay_playing = False
         self._replay_thread: threading.Thread | None = None
         self._pending: set[str] = set()
+        self._pose_entry: list[Any] | None = None
         self._last_status = 0.0
         self._last_draw = 0.0
         self.preview: dict[str, float] = {}
@@ -349,8 +388,7 @@ class Session:
         ids = [str(s["id"]) for s in sites]
         preferred = self.site_id
         if preferred not in ids:
-            demo = [str(s["id"]) for s in sites if "demo" in str(s.get("name", "")).lower()]
-            preferred = (demo or ids or [None])[0]
+            preferred = self.console.preferred_site()
         self.gui.set_sites(sites, preferred)
         if preferred is not None and preferred != self.site_id:
             self.select_site(preferred)
@@ -447,12 +485,19 @@ class Session:
             return
         if site_id == self.site_id and self.scene.layout is not None:
             return
-        layout, objects = self.console.site_data(site_id)
+        layout = self.console.site_layout(site_id)
+        # The building first; the remembered objects need the site's scene graph, which
+        # the server may still be building (seconds): they follow when it answers.
+        objects = self.console.cached_objects(site_id)
+        if objects is None:
+            threading.Thread(
+                target=self._safe(self._objects_arrived), args=(site_id,), daemon=True
+            ).start()
         with self.lock:
             self.site_id = site_id
             self.site_rooms = [(r.id, r.label) for r in layout.rooms.values()]
             self.view.room_labels = {r.id: r.label for r in layout.rooms.values()}
-            self.scene.build(layout, objects)
+            self.scene.build(layout, objects or [])
             if self.view.mission_id is not None:
                 self.scene.draw(self.view, set(), full=True)
         self.gui.set_rooms(self.site_rooms)
@@ -461,9 +506,18 @@ class Session:
             f"### SEEK console\nserver `{self.api.base_url}` · site **{layout.name}** "
             f"(#{site_id}, {len(layout.rooms)} rooms)"
         )
-        self._remembered = [label for _, label, _ in objects]
+        self._remembered = [label for _, label, _ in objects or []]
         self.refresh_suggestions()
         self.fit_camera()
+
+    def _objects_arrived(self, site_id: str) -> None:
+        _, objects = self.console.site_data(site_id)
+        if site_id != self.site_id or self._closed:
+            return
+        self._remembered = [label for _, label, _ in objects]
+        with self.lock:
+            self.scene.draw_objects(objects)
+        self.refresh_suggestions()
 
     # --- missions ---------------------------------------------------------------------
     def start_mission(self) -> None:
@@ -561,6 +615,10 @@ class Session:
                 return
             if changed:
                 self._pending |= changed
+                if event.get("type") == "pose":
+                    entry = [mission_id, event.get("seq"), event.get("t"), time.time(), None]
+                    self.console.pose_trace.append(entry)
+                    self._pose_entry = entry
         if changed:
             self.console.wake()
 
@@ -582,7 +640,10 @@ class Session:
         self.scene.draw(self.view, changed, full=full)
         if ("pose" in changed or full) and self.view.pose is not None and not full:
             # Server publish time -> handed to viser (seconds), for diagnostics.
-            self.console.pose_draw_lag_s.append(time.time() - self.view.pose.t)
+            now_t = time.time()
+            self.console.pose_draw_lag_s.append(now_t - self.view.pose.t)
+            if self._pose_entry is not None and self._pose_entry[4] is None:
+                self._pose_entry[4] = now_t
         if full or "camera" in changed:
             self.gui.camera.content = camera_html(self.view.camera)
         now = time.monotonic()

@@ -799,7 +799,72 @@ def detection_label_texts(d: DetectionView) -> tuple[str, ...]:
     )
 
 
+TIP_SECONDS = 6.0  # how long a clicked room's full label stays
 ROBOT_TOP_M = WALL_HEIGHT_M + 0.15  # the robot's heading disc floats just above the walls
+
+
+@dataclass(frozen=True)
+class BuildingMeshes:
+    """A site's static geometry (vertices, faces), the same for every tab."""
+
+    ground: tuple[np.ndarray, np.ndarray]
+    rooms: dict[str, tuple[np.ndarray, np.ndarray]]
+    room_areas: dict[str, float]
+    walls: tuple[np.ndarray, np.ndarray]
+    doors: tuple[np.ndarray, np.ndarray] | None
+
+
+_MESHES: dict[int, tuple[SiteLayout, BuildingMeshes]] = {}
+_MESHES_LOCK = threading.Lock()
+
+
+def building_meshes(layout: SiteLayout) -> BuildingMeshes:
+    """The building's meshes, computed once per layout (a new tab only sends them: the
+    shapely work is a few hundred ms on a loaded machine, before the page's first frame)."""
+    with _MESHES_LOCK:
+        hit = _MESHES.get(id(layout))
+        if hit is not None and hit[0] is layout:
+            return hit[1]
+    x0, y0, x1, y1 = layout.bounds
+    cz = layout.center[2]
+    ground = [(x0 - 2, y0 - 2), (x1 + 2, y0 - 2), (x1 + 2, y1 + 2), (x0 - 2, y1 + 2)]
+    rooms = {rid: prism_mesh(r.polygon, r.z, ROOM_SLAB_M) for rid, r in layout.rooms.items()}
+    areas = {rid: float(Polygon(r.polygon).area) for rid, r in layout.rooms.items()}
+    doors = None
+    if layout.doors:
+        # One mesh for all door markers: fewer draw calls for software WebGL.
+        parts = [
+            prism_mesh(
+                [
+                    (d.position[0] - 0.15, d.position[1] - 0.15),
+                    (d.position[0] + 0.15, d.position[1] - 0.15),
+                    (d.position[0] + 0.15, d.position[1] + 0.15),
+                    (d.position[0] - 0.15, d.position[1] + 0.15),
+                ],
+                d.position[2] + ROOM_SLAB_M,
+                0.03,
+            )
+            for d in layout.doors
+        ]
+        offsets = np.cumsum([0] + [len(v) for v, _ in parts[:-1]])
+        doors = (
+            np.concatenate([v for v, _ in parts]),
+            np.concatenate([f + o for (_, f), o in zip(parts, offsets, strict=True)]).astype(
+                np.uint32
+            ),
+        )
+    meshes = BuildingMeshes(
+        ground=prism_mesh(ground, cz - 0.03, 0.02),
+        rooms=rooms,
+        room_areas=areas,
+        walls=walls_mesh(layout.walls, WALL_HEIGHT_M, WALL_THICKNESS_M),
+        doors=doors,
+    )
+    with _MESHES_LOCK:
+        if len(_MESHES) >= 16:  # sites re-read after an edit: keep the newest few
+            _MESHES.pop(next(iter(_MESHES)))
+        _MESHES[id(layout)] = (layout, meshes)
+    return meshes
 
 
 class SceneView:
@@ -839,6 +904,8 @@ class SceneView:
         self.show_all_moves = True
         self.placements: dict[str, LabelPlacement] = {}
         self.pose_applied_at: float | None = None  # wall clock of the last pose drawn
+        self.tip_of: str | None = None  # the label shown in full after a click
+        self._tip_token = 0
 
     # --- building ---------------------------------------------------------------------
     def build(
@@ -856,8 +923,10 @@ class SceneView:
                 "/robot",
                 "/trail",
                 "/detections",
+                "/tip",
             ):
                 scene.remove_by_name(name)
+            self.tip_of = None
             self._rooms.clear()
             self._labels.clear()
             self._label_items.clear()
@@ -870,19 +939,17 @@ class SceneView:
             self._trail_len = 0
             self._route_key = None
             self.layout = layout
-            x0, y0, x1, y1 = layout.bounds
-            cx, cy, cz = layout.center
+            meshes = building_meshes(layout)
             # A plain ground slab, not viser's grid: its shader covers the whole canvas and
             # costs frame time on software WebGL.
-            ground = [(x0 - 2, y0 - 2), (x1 + 2, y0 - 2), (x1 + 2, y1 + 2), (x0 - 2, y1 + 2)]
-            v, f = prism_mesh(ground, cz - 0.03, 0.02)
+            v, f = meshes.ground
             scene.add_mesh_simple(
                 "/building/ground", v, f, color=(245, 245, 248), flat_shading=True,
                     material=SURFACE_MATERIAL,
                 cast_shadow=False, receive_shadow=False,
             )  # fmt: skip
             for rid, room in layout.rooms.items():
-                v, f = prism_mesh(room.polygon, room.z, ROOM_SLAB_M)
+                v, f = meshes.rooms[rid]
                 self._rooms[rid] = scene.add_mesh_simple(
                     f"/rooms/{_safe(rid)}",
                     v,
@@ -892,14 +959,18 @@ class SceneView:
                     material=SURFACE_MATERIAL,
                     cast_shadow=False,
                 )
+                # A click on a room shows its full label, even one hidden to keep the
+                # view legible (viser offers clicks on scene nodes, not hover callbacks;
+                # clickable nodes get viser's hover outline).
+                self._rooms[rid].on_click(lambda _ev, rid=rid: self.show_tip(f"room:{rid}"))
                 self._set_label(
                     f"room:{rid}",
                     f"/labels/{_safe(rid)}",
                     (room.centroid[0], room.centroid[1], room.z + 0.3),
                     room_label_texts(room.label, None),
-                    priority=100.0 + 0.01 * Polygon(room.polygon).area,
+                    priority=100.0 + 0.01 * meshes.room_areas[rid],
                 )
-            v, f = walls_mesh(layout.walls, WALL_HEIGHT_M, WALL_THICKNESS_M)
+            v, f = meshes.walls
             if len(v):
                 scene.add_mesh_simple(
                     "/building/walls",
@@ -911,28 +982,11 @@ class SceneView:
                     side="double",
                     cast_shadow=False,
                 )
-            if layout.doors:
-                # One mesh for all door markers: fewer draw calls for software WebGL.
-                parts = [
-                    prism_mesh(
-                        [
-                            (d.position[0] - 0.15, d.position[1] - 0.15),
-                            (d.position[0] + 0.15, d.position[1] - 0.15),
-                            (d.position[0] + 0.15, d.position[1] + 0.15),
-                            (d.position[0] - 0.15, d.position[1] + 0.15),
-                        ],
-                        d.position[2] + ROOM_SLAB_M,
-                        0.03,
-                    )
-                    for d in layout.doors
-                ]
-                offsets = np.cumsum([0] + [len(v) for v, _ in parts[:-1]])
+            if meshes.doors is not None:
                 scene.add_mesh_simple(
                     "/building/doors",
-                    np.concatenate([v for v, _ in parts]),
-                    np.concatenate(
-                        [f + o for (_, f), o in zip(parts, offsets, strict=True)]
-                    ).astype(np.uint32),
+                    meshes.doors[0],
+                    meshes.doors[1],
                     color=(120, 80, 40),
                     flat_shading=True,
                     material=SURFACE_MATERIAL,
@@ -974,6 +1028,32 @@ class SceneView:
             self._label_shown[key] = (texts[0], "center-center")
         elif old is not None and old.position != position:
             handle.position = position
+
+    def show_tip(self, key: str) -> None:
+        """Show the label `key` in full for TIP_SECONDS, placed before every other label
+        (the others make way; none covers the robot still)."""
+        with self._lock:
+            item = self._label_items.get(key)
+            if item is None:
+                return
+            self._tip_token += 1
+            token = self._tip_token
+            self._set_label(
+                "tip", "/tip", item.position, (item.texts[0],), priority=1e9, scale=0.85
+            )
+            self.tip_of = key
+            self.relayout()
+        timer = threading.Timer(TIP_SECONDS, self._clear_tip, args=(token,))
+        timer.daemon = True
+        timer.start()
+
+    def _clear_tip(self, token: int) -> None:
+        with self._lock:
+            if token != self._tip_token or "tip" not in self._label_items:
+                return
+            self._drop_label("tip")
+            self.tip_of = None
+            self.relayout()
 
     def _drop_label(self, key: str) -> None:
         self._label_items.pop(key, None)
@@ -1045,13 +1125,14 @@ class SceneView:
             for oid, label, pos in objects:
                 name = f"/objects/{_safe(oid)}"
                 z = max(pos[2], 0.11)
-                scene.add_box(
+                box = scene.add_box(
                     name,
                     color=OBJECT_COLOR,
                     dimensions=(0.22, 0.22, 0.22),
                     position=(pos[0], pos[1], z),
                     cast_shadow=False,
                 )
+                box.on_click(lambda _ev, oid=oid: self.show_tip(f"obj:{oid}"))
                 self._set_label(
                     f"obj:{oid}",
                     f"/object-labels/{_safe(oid)}",

@@ -44,6 +44,24 @@ def api(ctx: typer.Context) -> None:
     raise typer.Exit(main(list(ctx.args)))
 
 
+@app.command(
+    "console",
+    context_settings={"allow_extra_args": True, "ignore_unknown_options": True},
+    add_help_option=False,
+)
+def console_latency(ctx: typer.Context) -> None:
+    """Console latency in headless Chromium: pose -> robot drawn in the page, first frame.
+
+    Starts `seek serve --workers 1` (fresh SQLite, demo office), the console and Chromium;
+    one mission per viewport. Options: --viewport 1024x700 (repeatable) --pace 2 --db URL
+    --out artifacts/console/latency.json --doc docs/console.md --json
+    (see `seek bench console --help`).
+    """
+    from server.bench.console_latency import main
+
+    raise typer.Exit(main(list(ctx.args)))
+
+
 _err = Console(stderr=True, soft_wrap=True)
 
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 import os
-import statistics
 import time
 from pathlib import Path
 from typing import Any
@@ -19,6 +18,14 @@ from typing import Any
 import pytest
 
 from console.client import wait_for
+from server.bench.console_latency import (
+    GOAL_FIRST_FRAME_S,
+    GOAL_POSE_TO_PAGE_MS,
+    PAGE_PROBE_JS,
+    page_load_figures,
+    pose_latencies,
+    summary_ms,
+)
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
@@ -90,6 +97,20 @@ def record_timing(artifacts: Path, key: str, value: Any, test: str = "e2e") -> N
     path = artifacts / f"timings-{test}.json"
     data = json.loads(path.read_text()) if path.exists() else {}
     data[key] = value
+    path.write_text(json.dumps(data, indent=2, sort_keys=True))
+
+
+def record_latency(artifacts: Path, viewport: str, run: dict[str, Any]) -> None:
+    """Add one viewport's latency figures to artifacts/console/latency.json (the file
+    `seek bench console` writes too; `source` says which produced it)."""
+    path = artifacts / "latency.json"
+    data = json.loads(path.read_text()) if path.exists() else {}
+    if data.get("source") != "pytest":
+        data = {"source": "pytest", "command": "pytest tests/console/test_browser.py", "runs": []}
+    data["runs"] = [r for r in data["runs"] if r.get("viewport") != viewport]
+    data["runs"].append({"viewport": viewport, **run})
+    data["goals"] = {"pose_to_page_median_ms": GOAL_POSE_TO_PAGE_MS,
+                     "first_frame_s": GOAL_FIRST_FRAME_S}  # fmt: skip
     path.write_text(json.dumps(data, indent=2, sort_keys=True))
 
 
@@ -201,62 +222,12 @@ def wait_camera_still(page: Any, timeout_s: float = 30.0) -> None:
     raise AssertionError("the camera kept moving")
 
 
-def track_robot(page: Any) -> None:
-    """Record, in the page, when the robot node's pose changes (epoch ms, x, y)."""
-    page.evaluate(
-        """() => {
-        window.__seekPoses = [];
-        let last = null;
-        const tick = () => {
-            const r = window.__viserMutable.nodeRefFromName['/robot'];
-            if (r) {
-                const key = r.position.x.toFixed(4) + ',' + r.position.y.toFixed(4);
-                if (key !== last) {
-                    last = key;
-                    window.__seekPoses.push(
-                        [performance.timeOrigin + performance.now(), r.position.x, r.position.y]);
-                }
-            }
-            requestAnimationFrame(tick);
-        };
-        requestAnimationFrame(tick);
-    }"""
-    )
-
-
-def pose_latencies(events: list[dict[str, Any]], seen: list[list[float]]) -> list[float]:
-    """Server publish time (event t) -> the page's robot node at that pose, per pose seen."""
-    poses = [e for e in events if e["type"] == "pose"]
-    out = []
-    for t_ms, x, y in seen:
-        before = [
-            e["t"]
-            for e in poses
-            if abs(e["payload"]["x"] - x) < 2e-4
-            and abs(e["payload"]["y"] - y) < 2e-4
-            and e["t"] <= t_ms / 1000.0
-        ]
-        if before:
-            out.append(t_ms / 1000.0 - max(before))
-    return out
-
-
-def summary_ms(values: list[float]) -> dict[str, float]:
-    v = sorted(values)
-    return {
-        "n": len(v),
-        "median": round(1000 * statistics.median(v), 1),
-        "p95": round(1000 * v[int(0.95 * (len(v) - 1))], 1),
-        "max": round(1000 * v[-1], 1),
-    }
-
-
 # --- tests ------------------------------------------------------------------------------
 
 
 @pytest.mark.parametrize("viewport", VIEWPORTS, ids=VIEWPORT_IDS)
 def test_console_page_renders_the_demo_office(
-    api_server, console_app, browser_page, artifacts, viewport
+    api_server, console_app, browser_page, artifacts, viewport, monkeypatch
 ):
     w, h = viewport
     server = api_server(mission_body=_no_missions)
@@ -284,6 +255,41 @@ def test_console_page_renders_the_demo_office(
     shown = {a["text"].split("\n")[0] for a in state["labels"]}
     assert {"Kitchen", "Reception", "Corridor 1.02"} <= shown, shown
     screenshot(page, artifacts / f"smoke-{w}x{h}.png")
+
+    # A click on a room whose label the declutter hid shows its full label (viser offers
+    # clicks on scene nodes, no hover callback), and the view stays legible.
+    import console.scene
+
+    monkeypatch.setattr(console.scene, "TIP_SECONDS", 60.0)  # a slow page still shows it
+    placements = tab.scene.placements
+    rooms = [k for k in placements if k.startswith("room:")]
+    candidates = [k for k in rooms if placements[k].text is None] + [
+        k for k in rooms if placements[k].text is not None
+    ]
+    rect = page.evaluate(
+        "() => { const r = (window.__viserMutable.canvas || document.querySelector('canvas'))"
+        ".getBoundingClientRect(); return [r.left, r.top]; }"
+    )
+    shown = None
+    for key in candidates[:6]:
+        room = layout.rooms[key.split(":", 1)[1]]
+        (u, v), *_ = corners_on_screen(page, _Box([*room.centroid, room.z]))
+        page.mouse.click(rect[0] + u, rect[1] + v)
+        if wait_for(lambda key=key: tab.scene.tip_of == key, 5):
+            shown = key
+            break
+    assert shown is not None, "no click on a room showed its label"
+    full = tab.scene._label_items[shown].texts[0]
+    page.wait_for_function(
+        "(t) => Object.values(window.__viserSceneTree.getState()).some("
+        "(n) => n && n.message && n.message.type === 'LabelMessage'"
+        " && n.message.props.text === t && n.effectiveVisibility)",
+        arg=full,
+        timeout=15_000,
+    )
+    page.wait_for_timeout(500)
+    check_legible(page, f"tip {w}x{h}")
+    screenshot(page, artifacts / f"tip-{w}x{h}.png")
     record_timing(artifacts, f"first_frame_s_{w}x{h}", round(first_frame, 3), test="smoke")
     record_timing(artifacts, "load_average_1min", round(os.getloadavg()[0], 2), test="smoke")
     assert first_frame < 30.0, (first_frame, os.getloadavg())  # figure above; goal 1 s
@@ -299,12 +305,13 @@ def test_mission_from_the_browser_finds_the_target_end_to_end(
     console = console_app(server.url, server.tokens["operator"])
     page = browser_page
     page.set_viewport_size({"width": w, "height": h})
-    first_frame = open_console(page, console.url)
+    page.add_init_script(PAGE_PROBE_JS)  # page-load times and the robot's poses, in the page
+    open_console(page, console.url)
     wait_scene(page, f"names.filter(n => n.startsWith('/rooms/')).length === {DEMO_ROOMS}")
+    load_figures = page_load_figures(page)
     tab = tab_session(console)
     nodes_before = len(scene_names(page))
     page.wait_for_timeout(1500)  # viser fades new nodes in
-    track_robot(page)
 
     target = input_by_label(page, "Target")
     target.fill("fire extinguisher", timeout=90_000)
@@ -317,9 +324,12 @@ def test_mission_from_the_browser_finds_the_target_end_to_end(
     frames0 = page.evaluate("() => window.__viserTestpoints.rendererInfo.render.frame")
     wall0 = time.monotonic()
 
-    # Server side: exactly one mission, for what was typed, on the demo office.
+    # Server side: exactly one mission, for what was typed, on the demo office. (The page
+    # shows the building within seconds of the server's start, before the server has
+    # loaded the target resolver the first POST /api/missions waits for: tens of seconds
+    # on a loaded machine.)
     with server.client() as c:
-        assert wait_for(lambda: len(c.get("/api/missions").json()) == 1, 10)
+        assert wait_for(lambda: len(c.get("/api/missions").json()) == 1, 120)
         mission = c.get("/api/missions").json()[0]
     assert mission["target"] == "fire extinguisher"
     assert mission["start"] == {"room": "r-office-116"}
@@ -331,7 +341,7 @@ def test_mission_from_the_browser_finds_the_target_end_to_end(
     # (The first mission of a process loads the RSN's encoder first: tens of seconds.)
     page.wait_for_function(
         "() => window.__viserSceneTree.getState()['/robot'] !== undefined"
-        " && window.__seekPoses.length >= 3"
+        " && window.__seekProbe.poses.length >= 3"
         " && document.body.innerText.includes(': running')",
         timeout=240_000,
     )
@@ -402,22 +412,35 @@ def test_mission_from_the_browser_finds_the_target_end_to_end(
     assert 0.2 * s["height"] < uv[1] < 0.8 * s["height"], (uv, s["height"])
     check_legible(page, f"show where {tag}")
 
-    # Pose latency: server publish time (event t) -> the page's robot node at that pose.
-    seen = page.evaluate("() => window.__seekPoses")
+    # Latency (issue 17, item 5): recorded with the load, not asserted against the goals
+    # (performance goals are `seek bench console`'s); asserted: the measurement worked.
+    seen = page.evaluate("() => window.__seekProbe.poses")
     lat = pose_latencies(events, seen)
-    assert len(lat) >= 5  # the page draws 1-5 frames a second on a loaded machine
+    trace = [tr for tr in tab.console.pose_trace if tr[0] == mid]
     load = round(os.getloadavg()[0], 2)
-    record_timing(artifacts, f"first_frame_s_{tag}", round(first_frame, 3))
-    record_timing(artifacts, f"pose_to_view_ms_{tag}", summary_ms(lat))
-    record_timing(
-        artifacts, f"pose_to_console_draw_ms_{tag}", summary_ms(list(tab.console.pose_draw_lag_s))
+    record_latency(
+        artifacts,
+        tag,
+        {
+            "page_load": load_figures,
+            "pose_ms": {
+                "console_received": summary_ms([rcv - t for _, _, t, rcv, _ in trace]),
+                "console_drawn": summary_ms([d - t for _, _, t, _, d in trace if d is not None]),
+                "page": summary_ms(lat),
+            },
+            "page_fps": round(fps, 2),
+            "load_average_1m": load,
+            "meets_goals": {
+                "pose_to_page_median": summary_ms(lat)["median"] <= GOAL_POSE_TO_PAGE_MS,
+                "first_frame": load_figures["building_frame_s"] <= GOAL_FIRST_FRAME_S,
+            },
+        },
     )
-    record_timing(artifacts, f"load_average_1min_{tag}", load)
-    record_timing(artifacts, f"page_frames_per_s_during_mission_{tag}", round(fps, 2))
-    # The goal (median <= 150 ms, issue 17) is a figure measured here and reported with
-    # the load; the assertion only says the page followed the robot live, not in bulk at
-    # the end (software WebGL on a shared 2-core machine is slow).
-    assert statistics.median(lat) < 5.0, (summary_ms(lat), load)
+    assert len(lat) >= 5, (len(lat), len(seen))  # the page followed the robot live...
+    assert all(0.0 < x < 60.0 for x in lat), summary_ms(lat)  # ...after each publication
+    assert len(trace) >= len(lat) and all(rcv >= t for _, _, t, rcv, _ in trace)
+    ff = load_figures
+    assert 0.0 < ff["first_frame_s"] <= ff["building_frame_s"] < 120.0, ff
 
     # Replay follows: Load replay opens the Replay folder on this very mission.
     page.get_by_role("button", name="Load replay").click()
@@ -468,7 +491,7 @@ def test_each_tab_has_its_own_state(api_server, console_app, browser_page, artif
     # A mission started in tab A is watched in A only; B's status and picker stay its own.
     page_a.get_by_role("button", name="Start mission").click()
     with server.client() as c:
-        assert wait_for(lambda: len(c.get("/api/missions").json()) == 1, 10)
+        assert wait_for(lambda: len(c.get("/api/missions").json()) == 1, 120)
         mid = c.get("/api/missions").json()[0]["id"]
     assert wait_for(lambda: a.view.mission_id == mid, 10)
     page_a.wait_for_function(

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import time
 from pathlib import Path
 
 import numpy as np
@@ -298,3 +299,42 @@ def test_declutter_keeps_a_label_where_it_was_while_it_fits():
     # Shortened before, it grows back to the full text as soon as that fits.
     short = {"k": LabelPlacement("Kitchen", "center-center")}
     assert declutter([item], cam, [], previous=short)["k"].text == "Kitchen\n0.54"
+
+
+def test_click_tip_shows_a_hidden_label_in_full_and_then_goes(monkeypatch):
+    """A click on a room shows its full label before every other one (they make way), the
+    robot stays uncovered, and the tip goes after TIP_SECONDS."""
+    import viser
+
+    import console.scene as scene_mod
+    from console.scene import SceneView, building_meshes
+    from tests.console.conftest import free_port
+
+    monkeypatch.setattr(scene_mod, "TIP_SECONDS", 0.3)
+    layout = layout_from_site(json.loads(DEMO.read_text()))
+    assert building_meshes(layout) is building_meshes(layout)  # built once per layout
+    server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    try:
+        view = SceneView(server.scene, server.atomic)
+        view.build(layout, [])
+        view.relayout(_top_camera(layout, 640, 420))  # small canvas: some labels hidden
+        hidden = [k for k, pl in view.placements.items() if pl.text is None]
+        assert hidden, "nothing hidden at this size: the test would show nothing"
+        key = hidden[0]
+        full = view._label_items[key].texts[0]
+        view.show_tip(key)
+        tip = view.placements["tip"]
+        assert tip.text == full and view.tip_of == key
+        boxes = [pl.box for pl in view.placements.values() if pl.box is not None]
+        assert all(not _boxes_overlap(a, b) for i, a in enumerate(boxes) for b in boxes[i + 1 :])
+        deadline = time.monotonic() + 5
+        while "tip" in view.placements and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert "tip" not in view.placements and view.tip_of is None
+        assert view.placements[key].text is None  # hidden again, as before the click
+    finally:
+        server.stop()
+
+
+def _boxes_overlap(a, b) -> bool:
+    return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
