@@ -231,6 +231,13 @@ def create_app(
             )
         return JSONResponse({"detail": errors}, status_code=422)
 
+    from storage.database import DatabaseBusyError
+
+    @app.exception_handler(DatabaseBusyError)
+    async def _busy(request: Request, exc: DatabaseBusyError) -> JSONResponse:
+        # the write lock was not free within the store's deadline: try again later
+        return JSONResponse({"detail": str(exc)}, status_code=503, headers={"Retry-After": "5"})
+
     @app.exception_handler(StarletteHTTPException)
     async def _http(request: Request, exc: StarletteHTTPException) -> Any:
         if exc.status_code == 400 and exc.detail == "There was an error parsing the body":

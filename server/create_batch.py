@@ -60,8 +60,13 @@ class CreateBatcher:
             self._store_batch(batch)
 
     def _store_batch(self, batch: list[tuple[Any, Any, Future[Any]]]) -> None:
+        from storage.database import DatabaseBusyError
+
         try:
             results = self._store.create_missions([(d, e) for d, e, _ in batch])
+        except DatabaseBusyError as exc:  # one by one would wait the deadline once each
+            log.warning("batched mission create failed: %s", exc)
+            results = [exc] * len(batch)
         except Exception:  # the batch failed as a whole (e.g. the database went away)
             log.exception("batched mission create failed; creating one by one")
             results = []

@@ -8,7 +8,8 @@ aggregate repository (`storage.site_repo`, `storage.memory_repo`, `storage.missi
 by threads.
 
 Errors: `NotFoundError` (unknown id), `ConflictError` (duplicate name or step, bad status
-transition), `ValueError` for invalid input; a failed call writes nothing.
+transition), `ValueError` for invalid input, `DatabaseBusyError` when the write lock could
+not be taken within `write_deadline_s`; a failed call writes nothing.
 
 Concurrency: writers run in `BEGIN IMMEDIATE` transactions on SQLite (the write lock is
 held from the first read, so read-modify-write cycles cannot interleave) and lock the rows
@@ -55,6 +56,18 @@ class ConflictError(StoreError, ValueError):
     """A write that contradicts what is stored (duplicate name or step, bad transition)."""
 
 
+class DatabaseBusyError(StoreError):
+    """No write lock within `Database.write_deadline_s`: another connection holds it (on
+    SQLite, one writer at a time for every process; a stuck process holds it until it
+    dies). The API answers 503; nothing was written."""
+
+
+WRITE_DEADLINE_S = 15.0
+"""How long a write keeps retrying lock time-outs and deadlocks before `DatabaseBusyError`
+(SQLite waits up to `storage.db.SQLITE_BUSY_TIMEOUT_MS` per attempt): a request or a worker
+gets a clear error in bounded time instead of waiting for a lock that may never be freed."""
+
+
 def _is_transient(exc: OperationalError) -> bool:
     text = str(exc.orig).lower() if exc.orig is not None else str(exc).lower()
     return any(
@@ -66,8 +79,9 @@ def _is_transient(exc: OperationalError) -> bool:
 class Database:
     """One engine and its transactions; the base of every aggregate repository."""
 
-    def __init__(self, engine: Engine) -> None:
+    def __init__(self, engine: Engine, *, write_deadline_s: float = WRITE_DEADLINE_S) -> None:
         self.engine = engine
+        self.write_deadline_s = write_deadline_s
         self._writer = db.writer(engine)
         self.dialect = engine.dialect.name
 
@@ -88,19 +102,28 @@ class Database:
         with Session(self.engine, expire_on_commit=False) as s, s.begin():
             yield s
 
-    def _write(self, fn: Callable[[Session], T], *, attempts: int = 5) -> T:
-        """Run `fn` in one write transaction; retried on lock time-outs and deadlocks."""
-        for attempt in range(1, attempts + 1):
+    def _write(self, fn: Callable[[Session], T]) -> T:
+        """Run `fn` in one write transaction; lock time-outs and deadlocks are retried until
+        `write_deadline_s` has passed, then `DatabaseBusyError`."""
+        t0 = time.monotonic()
+        attempt = 0
+        while True:
+            attempt += 1
             try:
                 with Session(self._writer, expire_on_commit=False) as s:
                     with s.begin():
                         return fn(s)
             except OperationalError as exc:
-                if attempt == attempts or not _is_transient(exc):
+                if not _is_transient(exc):
                     raise
+                waited = time.monotonic() - t0
+                if waited >= self.write_deadline_s:
+                    raise DatabaseBusyError(
+                        f"the database is busy: no write lock after {waited:.1f} s and "
+                        f"{attempt} attempts ({exc.orig}); another process holds it"
+                    ) from exc
                 log.warning("write retried after %s (attempt %d)", exc.orig, attempt)
-                time.sleep(0.05 * attempt)
-        raise AssertionError("unreachable")
+                time.sleep(min(0.05 * attempt, 0.5))
 
     @staticmethod
     def _lock_site(s: Session, site_id: int) -> Site:

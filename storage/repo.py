@@ -58,7 +58,8 @@ Health
     count("site" | "mission" | "mission_event") -> int
 
 Errors: `NotFoundError` (unknown id), `ConflictError` (duplicate name or step, bad status
-transition), `ValueError` for invalid input; a failed call writes nothing.
+transition), `ValueError` for invalid input, `DatabaseBusyError` (no write lock in bounded
+time); a failed call writes nothing.
 
 Concurrency and lock order: see `storage.database`.
 """
@@ -68,6 +69,7 @@ from __future__ import annotations
 from storage.database import (
     ConflictError,
     Database,
+    DatabaseBusyError,
     NotFoundError,
     StoreError,
     _is_transient,
@@ -94,6 +96,7 @@ __all__ = [
     "TOKEN_PREFIX",
     "ConflictError",
     "Database",
+    "DatabaseBusyError",
     "NotFoundError",
     "ObjectSighting",
     "PosteriorEvidence",

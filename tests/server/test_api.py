@@ -594,3 +594,31 @@ def test_terminal_statuses_agree_everywhere() -> None:
         console.state.TERMINAL_STATUSES,
     ):
         assert other == final
+
+
+def test_a_held_sqlite_write_lock_is_a_503_in_bounded_time(live: Any, tmp_path: Any) -> None:
+    """Another process holds SQLite's write lock (a worker frozen inside a transaction): a
+    POST answers 503 naming the busy database within the store's deadline, the server
+    keeps answering reads, and once the lock is free missions are created again."""
+    import sqlite3
+
+    srv = live(worker=False)
+    site_id = srv.add_site()
+    srv.app.state.seek.store.write_deadline_s = 0.5
+    holder = sqlite3.connect(str(tmp_path / "server.db"), isolation_level=None)
+    body = {"site_id": site_id, "target": "fire extinguisher"}
+    try:
+        holder.execute("BEGIN IMMEDIATE")
+        with srv.client("operator") as c:
+            t0 = time.monotonic()
+            r = c.post("/api/missions", json=body)
+            waited = time.monotonic() - t0
+            assert r.status_code == 503, r.text
+            assert "database is busy" in r.json()["detail"] and r.headers["Retry-After"]
+            assert waited < 12.0  # one 5 s busy wait of SQLite, then the 0.5 s deadline
+            assert c.get("/health").status_code == 200
+        holder.execute("ROLLBACK")
+        with srv.client("operator") as c:
+            assert c.post("/api/missions", json=body).status_code == 201
+    finally:
+        holder.close()

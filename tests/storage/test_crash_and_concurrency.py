@@ -255,3 +255,32 @@ def test_sigkill_of_a_process_running_whole_missions(db_url: str, tmp_path: Path
         assert interrupted == [m.id for m in by_status.get("running", [])]
     finally:
         fresh.close()
+
+
+def test_a_write_lock_held_elsewhere_gives_database_busy_in_bounded_time(
+    sqlite_url: str, three_room_json: dict[str, Any]
+) -> None:
+    """Another process keeps SQLite's write lock (as a frozen worker did): a write gives up
+    with `DatabaseBusyError` after the store's deadline, not after minutes of retries, and
+    writes nothing; once the lock is free the same write goes through."""
+    import sqlite3
+
+    from storage import db
+    from storage.database import DatabaseBusyError
+
+    Store.open(sqlite_url).close()  # migrated
+    st = Store(db.make_engine(sqlite_url, busy_timeout_ms=200), write_deadline_s=1.0)
+    holder = sqlite3.connect(sqlite_url.removeprefix("sqlite:///"), isolation_level=None)
+    try:
+        holder.execute("BEGIN IMMEDIATE")
+        t0 = time.monotonic()
+        with pytest.raises(DatabaseBusyError, match="database is busy.*another process"):
+            st.create_site("hq", three_room_json)
+        waited = time.monotonic() - t0
+        assert 1.0 <= waited < 4.0, waited
+        holder.execute("ROLLBACK")
+        assert st.list_sites() == []
+        assert st.create_site("hq", three_room_json).name == "hq"
+    finally:
+        holder.close()
+        st.close()
