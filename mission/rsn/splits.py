@@ -6,6 +6,9 @@
   parts, and the same seed always gives the same split. Every choice `seek rsn train` makes
   (epochs, learning rate, the label head's L2 weight, the label mapper, calibration) is
   made on this part; the model is fitted on the rest.
+- **Validation by category** (the v2 default, `category_folds`): whole categories dealt into
+  folds, each fold's categories validated by a model fitted on the others (minus
+  near-duplicates, which stay in the fit part), as the v2 held-out set is built.
 - **Held-out** is a separate file, frozen (its SHA-256 is `HELDOUT_SHA256`; a test checks
   the file against it) and scored only by `seek rsn eval`, never by `seek rsn train`.
 - **Near-duplicates**: no held-out object may have a training object (train or validation
@@ -19,7 +22,7 @@
 from __future__ import annotations
 
 import hashlib
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Final
 
@@ -79,6 +82,38 @@ def split_validation(
             f"{len(fit)} to fit and {len(val)} to validate; need both"
         )
     return Split(fit=fit, validation=val, seed=seed, fraction=fraction)
+
+
+def category_folds(
+    counts: Mapping[str, int],
+    n_folds: int,
+    seed: int = SPLIT_SEED,
+    exclude: Sequence[str] = (),
+) -> tuple[tuple[str, ...], ...]:
+    """Whole categories dealt into `n_folds` validation folds of similar size.
+
+    The held-out set of the v2 data is whole categories nobody trained on; a validation
+    split that chooses models for it should hold out whole categories too. Categories
+    (minus `exclude`) are taken in the order of a seeded hash of their name and each goes
+    to the fold with the fewest objects so far (the lowest index on a tie). Depends only on
+    the category names, their sizes and the seed.
+    """
+    cats = [c for c in counts if c not in set(exclude) and counts[c] > 0]
+    if n_folds < 1 or len(cats) < n_folds:
+        raise ValueError(
+            f"{len(cats)} categories cannot make {n_folds} validation folds of whole categories"
+        )
+
+    def key(c: str) -> bytes:
+        return hashlib.blake2b(f"{seed}:category:{c}".encode(), digest_size=8).digest()
+
+    folds: list[list[str]] = [[] for _ in range(n_folds)]
+    size = [0] * n_folds
+    for c in sorted(cats, key=key):
+        i = min(range(n_folds), key=lambda j: (size[j], j))
+        folds[i].append(c)
+        size[i] += counts[c]
+    return tuple(tuple(sorted(f)) for f in folds)
 
 
 @dataclass(frozen=True)

@@ -236,13 +236,22 @@ def train(
         None, "--out", help="Checkpoint to write (default: the shipped mission/rsn/data one)."
     ),
     train_set: str = typer.Option("train", "--train", help="Training set: 'train' or a .jsonl."),
+    validation: str = typer.Option(
+        "categories",
+        "--validation",
+        help="v2: 'categories' (folds of whole categories, as the held-out set) or "
+        "'objects' (one split by object, --validation-fraction).",
+    ),
+    folds: int = typer.Option(5, "--folds", min=2, help="v2 --validation categories: folds."),
 ) -> None:
     """Train the RSN with all-MiniLM-L6-v2; every choice on a validation split of training.
 
     The held-out set is not read: `seek rsn eval` scores it.
     """
     if data == "v2":
-        _train_v2(seed, epochs, epoch_step, lrs, validation_fraction, split_seed, out)
+        _train_v2(
+            seed, epochs, epoch_step, lrs, validation_fraction, split_seed, out, validation, folds
+        )
         return
     if data != "v1":
         _fail(f"--data {data!r}: choose v2 or v1", 2)
@@ -332,6 +341,8 @@ def _train_v2(
     validation_fraction: float,
     split_seed: int,
     out: Path | None,
+    validation: str = "categories",
+    folds: int = 5,
 ) -> None:
     from mission.rsn.dataset import DatasetError
     from mission.rsn.training_v2 import GridV2
@@ -343,9 +354,14 @@ def _train_v2(
         max_epochs=min(epochs, 2500),
         epoch_step=min(epoch_step, epochs),
         lr=rates[0],
+        lrs=tuple(rates),
         split_seed=split_seed,
         validation_fraction=validation_fraction,
+        validation=validation,  # type: ignore[arg-type]
+        folds=folds,
     )
+    if validation not in ("categories", "objects"):
+        _fail(f"--validation {validation!r}: choose categories or objects", 2)
     try:
         with _err.status("training the RSN v2") as status:
             path, fitted, info = train_v2(out, seed, grid, say=status.update)
@@ -355,7 +371,8 @@ def _train_v2(
     scores = ", ".join(f"{k} {v:.5f}" for k, v in c.scores.items() if " " not in k)
     _out.print(
         f"wrote {path} ({path.stat().st_size // 1024} KiB); chosen on the {c.chosen_on}: "
-        f"'{c.kind}' ships (validation MSE {scores}); k={c.k}, MLP epochs {c.epochs}, "
+        f"'{c.kind}' ships (validation MSE {scores}); k={c.k}, MLP learning rate "
+        f"{c.lr:g} and {c.epochs} epochs, "
         f"temperature {c.temperature:.3f} (temperature scaling of the presence logits); "
         f"{info['train_seconds']} s wall, {info['train_cpu_seconds']} s CPU"
     )

@@ -157,7 +157,9 @@ def small_net() -> PresenceNetwork:
         kit["presence"]["office"] = dict(kit["presence"]["home"], kitchen=0.9)
         recs.append(presence_record(kit))
         recs.append(presence_record(_line(f"y bath item {i}", bathroom=0.7)))
-    fitted = choose_and_fit_v2(enc, recs, GridV2(max_epochs=60, epoch_step=20))
+    fitted = choose_and_fit_v2(
+        enc, recs, GridV2(max_epochs=60, epoch_step=20, validation="objects")
+    )
     return PresenceNetwork(enc, fitted.model, build_plan_mapper(enc), fitted.train_objects)
 
 
@@ -187,3 +189,67 @@ def test_targets_are_building_major() -> None:
     assert y[0, EXTENDED_ROOM_TYPES.index("kitchen")] == pytest.approx(0.8)
     assert y[0, N_ROOMS] == pytest.approx(0.4)
     assert float(logit(np.array([0.0]))[0]) < -5
+
+
+def test_category_folds_deal_whole_categories() -> None:
+    from mission.rsn.splits import category_folds
+
+    counts = {f"cat{i}": 5 + 3 * i for i in range(12)} | {"leisure": 9}
+    folds = category_folds(counts, 4, seed=0, exclude=("leisure",))
+    assert folds == category_folds(dict(reversed(counts.items())), 4, seed=0, exclude=("leisure",))
+    flat = [c for f in folds for c in f]
+    assert sorted(flat) == sorted(c for c in counts if c != "leisure")  # each exactly once
+    sizes = [sum(counts[c] for c in f) for f in folds]
+    assert max(sizes) - min(sizes) <= max(counts.values())
+    assert category_folds(counts, 4, seed=1, exclude=("leisure",)) != folds
+    with pytest.raises(ValueError, match="cannot make 20 validation folds"):
+        category_folds(counts, 20)
+
+
+def test_validation_folds_hold_out_whole_categories_minus_near_duplicates() -> None:
+    from mission.rsn.training_v2 import validation_folds
+
+    enc = CharTrigramEncoder()
+    recs = []
+    for c in ("alpha", "beta", "gamma", "delta"):
+        for i in range(6):
+            recs.append(presence_record(_line(f"{c} widget {i} {c}{i}", cat=c, kitchen=0.3)))
+    # a 'beta' object that is an 'alpha' object by another name: it must stay in the fit part
+    recs.append(presence_record(_line("widget alpha0 0 alpha", cat="beta")))
+    recs.append(presence_record(_line("tools thing", cat="tools")))
+    grid = GridV2(folds=4, near_duplicate_cosine=0.95)
+    folds = validation_folds(enc, recs, grid)
+    assert len(folds) == 4
+    assert sorted(c for f in folds for c in f.categories) == ["alpha", "beta", "delta", "gamma"]
+    seen: list[int] = []
+    for f in folds:
+        assert set(f.fit.tolist()).isdisjoint(f.val.tolist())
+        assert len(f.fit) + len(f.val) == len(recs)
+        assert all(recs[i].category in f.categories for i in f.val)
+        kept = {recs[i].name for i in f.fit if recs[i].category in f.categories}
+        assert kept == {m[0] for m in f.moved}
+        seen += f.val.tolist()
+    assert len(seen) == len(set(seen))  # every object validated at most once
+    beta = next(f for f in folds if "beta" in f.categories)
+    assert [m[0] for m in beta.moved] == ["widget alpha0 0 alpha"]
+    assert not any(recs[i].category == "tools" for i in seen)  # excluded category
+
+
+def test_choices_are_made_on_category_folds() -> None:
+    enc = CharTrigramEncoder()
+    recs = []
+    for c, room in (("a", "kitchen"), ("b", "bathroom"), ("c", "kitchen"), ("d", "bathroom")):
+        for i in range(8):
+            recs.append(presence_record(_line(f"{c}{c} item {i}", cat=c, **{room: 0.6})))
+    grid = GridV2(max_epochs=40, epoch_step=20, folds=2)
+    fitted = choose_and_fit_v2(enc, recs, grid)
+    ch = fitted.choices
+    assert "validation by category: 2 folds" in ch.chosen_on
+    assert [f["validation_objects"] for f in ch.folds] == [16, 16]
+    assert len(ch.validation_objects) == len(set(ch.validation_objects)) == 32
+    assert [e for e, _ in ch.mlp_curve] == [20, 40]
+    assert ch.kind in ("mean", "knn", "mlp") and ch.scores[ch.kind] == min(
+        ch.scores[k] for k in ("mean", "knn", "mlp")
+    )
+    objs = choose_and_fit_v2(enc, recs, GridV2(max_epochs=40, epoch_step=20, validation="objects"))
+    assert objs.choices.folds == () and "validation split" in objs.choices.chosen_on

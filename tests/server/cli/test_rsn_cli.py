@@ -298,7 +298,12 @@ def test_train_v2_and_eval_v2(tmp_path: Path) -> None:
     )
     assert r.exit_code == 0, r.output
     ck = load_checkpoint_v2(out)
-    assert ck.info["choices"]["chosen_on"].startswith("validation split")
+    ch = ck.info["choices"]
+    assert ch["chosen_on"].startswith("validation by category: 5 folds")
+    held_cats = set(load_splits_v2()["heldout_categories"])
+    fold_cats = [c for f in ch["folds"] for c in f["categories"]]
+    assert len(fold_cats) == len(set(fold_cats)) and not held_cats & set(fold_cats)
+    assert set(ch["mlp_curves"]) == {"0.001", "0.002", "0.004"}  # every --lrs rate tried
     assert not set(load_splits_v2()["heldout"]) & set(ck.train_objects)
     r = runner.invoke(app, ["rsn", "eval", "--checkpoint", str(out), "--json"])
     assert r.exit_code == 0, r.output
