@@ -341,7 +341,7 @@ def rollout_after_search(
     search: np.ndarray,
     q_s: np.ndarray,
     q_min: float = 0.0,
-    top_k: int = 8,
+    top_k: int = 32,
     should_stop: Callable[[], bool] | None = None,
     deadline: float | None = None,
     plain_below: int = PLAIN_BELOW,
@@ -358,7 +358,7 @@ def _rollout(
     search: np.ndarray,
     q_s: np.ndarray,
     q_min: float = 0.0,
-    top_k: int = 8,
+    top_k: int = 32,
     should_stop: Callable[[], bool] | None = None,
     deadline: float | None = None,
     plain_below: int = PLAIN_BELOW,
@@ -379,7 +379,8 @@ def _rollout(
 
     - ranked rows: the index of going from room c to room j does not depend on the start,
       so every row is ranked once (ties by room order, as argmax breaks them) and a walk's
-      pick is the first room of its current row it has not done yet (`top_k` looked at
+      pick is the first room of its current row it has not done yet (`top_k`, 32: timed
+      against 4 to 128 on the `seek bench perf` offices of 150 to 1,000 rooms, looked at
       first, then blocks of doubling width);
     - rooms every walk has done are dropped from the ranked rows (when they are a quarter
       of the row): late in the walks they are most of each row, and the first room not

@@ -321,7 +321,9 @@ def markdown_table(report: dict[str, Any]) -> str:
         for n in sizes:
             r = report["results"][str(n)]
             cells.append(f"{r[s]['median_ms']:.2f} / {r[s]['p95_ms']:.2f}" if s in r else "-")
-        rows.append(f"| {s} | " + " | ".join(cells) + f" | {report['exponents'][s]:.2f} |")
+        # a cancel's latency is a poll interval, not a size law: no exponent
+        expo = "-" if s.startswith("cancel_") else f"{report['exponents'][s]:.2f}"
+        rows.append(f"| {s} | " + " | ".join(cells) + f" | {expo} |")
     note = "median / p95 in ms"
     if "load" in report:
         note += f"; load average before / after: {report['load'][0]:.2f} / {report['load'][1]:.2f}"

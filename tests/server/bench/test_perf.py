@@ -49,7 +49,8 @@ def test_doc_block_is_replaced_and_the_rest_kept(tmp_path: Path) -> None:
     assert text.startswith("# Title\n\nbefore\n<!-- perf:begin -->\n")
     assert text.endswith("<!-- perf:end -->\nafter\n")
     assert "old table" not in text
-    assert "`seek bench perf --sizes 10,12`" in text and "| cancel_seek |" in text
+    assert "`seek bench perf --sizes 10,12`" in text
+    assert [r for r in text.splitlines() if r.startswith("| cancel_seek |")][0].endswith("| - |")
     assert "load average before / after" in text
     splice_doc(page, report, "again")  # a second run replaces the block again
     assert page.read_text().count("<!-- perf:begin -->") == 1 and "`again`" in page.read_text()
