@@ -223,6 +223,11 @@ class Console:
                 layout = self._layouts.setdefault(site_id, layout)
         return layout
 
+    def cached_layout(self, site_id: str) -> SiteLayout | None:
+        with self.lock:
+            hit = self._sites.get(site_id)
+            return hit[0] if hit is not None else self._layouts.get(site_id)
+
     def cached_objects(self, site_id: str) -> list[Any] | None:
         with self.lock:
             hit = self._sites.get(site_id)
@@ -321,6 +326,7 @@ class Session:
         self.preview: dict[str, float] = {}
         self._remembered: list[str] = []
         self._camera_size: tuple[int, int] | None = None
+        self._prebuilt: tuple[str, list[Any] | None] | None = None
         self._fitted_at: tuple[float, float, float] | None = None
         self._closed = False
         g = self.gui
@@ -335,9 +341,22 @@ class Session:
         g.on_target = self._safe(self.preview_belief)
         g.on_show_where = self._safe(self.show_where)
         g.on_show_moves = self._safe(self.show_moves)
+        self._prebuild()  # the building before the panel: the page's first useful frame
         g.build()
         if client is not None:
             client.camera.on_update(lambda cam: self._camera_moved())
+
+    def _prebuild(self) -> None:
+        """Send the first site's building (if the console has it already) before the GUI
+        panel, so the page can draw it while the panel's hundred messages follow;
+        `select_site` then keeps it."""
+        site_id = self.console.preferred_site() if self.console.connected else None
+        layout = self.console.cached_layout(site_id) if site_id is not None else None
+        if layout is None:
+            return
+        with self.lock:
+            self.scene.build(layout, self.console.cached_objects(site_id) or [])
+            self._prebuilt = (site_id, self.console.cached_objects(site_id))
 
     def close(self) -> None:
         self._closed = True
@@ -497,7 +516,12 @@ class Session:
             self.site_id = site_id
             self.site_rooms = [(r.id, r.label) for r in layout.rooms.values()]
             self.view.room_labels = {r.id: r.label for r in layout.rooms.values()}
-            self.scene.build(layout, objects or [])
+            pre, self._prebuilt = self._prebuilt, None
+            if pre is not None and pre[0] == site_id and self.scene.layout is layout:
+                if objects is not None and pre[1] is None:
+                    self.scene.draw_objects(objects)  # they arrived since the prebuild
+            else:
+                self.scene.build(layout, objects or [])
             if self.view.mission_id is not None:
                 self.scene.draw(self.view, set(), full=True)
         self.gui.set_rooms(self.site_rooms)

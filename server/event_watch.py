@@ -16,6 +16,7 @@ stream when its mission's `last_seq` passed the stream's cursor or the mission e
   <mission>` (at most once a second per mission) and the workers write that mission's
   events within `event_live_flush_seconds` instead of batching them for
   `event_flush_seconds`. Unix datagrams, best effort: a lost one costs a poll period.
+  On PostgreSQL the same watch hint goes to every worker as `NOTIFY seek_watch, <id>`.
 
 Either way the database is read by one task per process, not one per stream.
 """
@@ -178,12 +179,29 @@ class LiveSignal:
         self._out.close()
 
 
+WATCH_CHANNEL = "seek_watch"
+"""PostgreSQL NOTIFY channel: a stream of an API replica waits on a mission (payload: id)."""
+
+
 class WorkerSignal:
-    """A worker's side of the `LiveSignal`: which missions are watched, `stored` sends."""
+    """A worker's side of the watch hint and the wake: which missions someone streams live
+    (SQLite: `LiveSignal` datagrams of this host; PostgreSQL: `NOTIFY seek_watch` from any
+    replica), and `stored` datagrams to this host's API processes (SQLite; on PostgreSQL
+    storage's own NOTIFY wakes them)."""
 
     def __init__(self, store: Any) -> None:
         self._watched: dict[str, float] = {}
+        self._stop = threading.Event()
+        self._listener: threading.Thread | None = None
         self.signal = LiveSignal.for_store(store, "worker", self._message)
+        if getattr(store, "dialect", None) == "postgresql":
+            self._listener = threading.Thread(
+                target=listen,
+                args=(store, WATCH_CHANNEL, lambda mid: self._message("watch", mid), self._stop),
+                name="seek-worker-watch",
+                daemon=True,
+            )
+            self._listener.start()
 
     def _message(self, kind: str, mission_id: str) -> None:
         if kind == "watch" and mission_id:
@@ -198,8 +216,11 @@ class WorkerSignal:
             self.signal.send("api", "stored", mission_id)
 
     def close(self) -> None:
+        self._stop.set()
         if self.signal is not None:
             self.signal.close()
+        if self._listener is not None:
+            self._listener.join(timeout=2.0)
 
 
 @dataclass(eq=False)
@@ -255,8 +276,9 @@ class EventWatcher:
             self._live.close()
 
     def _say_watching(self, mission_id: str) -> None:
-        """Tell this host's workers a stream waits on the mission (SQLite; rate-limited)."""
-        if self._live is None:
+        """Tell the workers a stream waits on the mission (rate-limited): SQLite a datagram
+        to this host's workers, PostgreSQL `NOTIFY seek_watch` (sent from a thread)."""
+        if self._live is None and not self._pg:
             return
         now = time.monotonic()
         if now - self._watch_sent.get(mission_id, -WATCH_EVERY_S) < WATCH_EVERY_S:
@@ -266,7 +288,22 @@ class EventWatcher:
             self._watch_sent = {
                 k: v for k, v in self._watch_sent.items() if now - v < WATCH_EVERY_S
             }
-        self._live.send("worker", "watch", mission_id)
+        if self._live is not None:
+            self._live.send("worker", "watch", mission_id)
+        elif self._pg and self._loop is not None:
+            self._loop.run_in_executor(None, self._notify_watch, mission_id)
+
+    def _notify_watch(self, mission_id: str) -> None:
+        from sqlalchemy import text
+
+        try:
+            with self._store.engine.connect() as conn:
+                conn.execute(
+                    text("SELECT pg_notify(:c, :p)"), {"c": WATCH_CHANNEL, "p": mission_id}
+                )
+                conn.commit()
+        except Exception as exc:  # a hint: the worker batches until the next one
+            log.warning("NOTIFY %s failed: %s", WATCH_CHANNEL, exc)
 
     def _live_message(self, kind: str, mission_id: str) -> None:
         """A worker stored events of `mission_id`: poll now if a stream waits on it."""

@@ -9,6 +9,8 @@ import threading
 import time
 from pathlib import Path
 
+import pytest
+
 from server.event_watch import EventWatcher, LiveSignal, WorkerSignal, sqlite_file
 from server.events import EventBus
 from storage.repo import Store
@@ -133,3 +135,26 @@ class _FakeSeqs:
 
     def last_seqs(self, ids: list[str]) -> dict[str, tuple[int, str]]:
         return {i: (self.state["seq"], "running") for i in ids}
+
+
+@pytest.mark.postgres
+def test_postgresql_watch_hint_reaches_the_worker(postgres_url: str) -> None:
+    """On PostgreSQL a waiting stream's watch hint goes to workers as NOTIFY seek_watch."""
+    store = Store.open(postgres_url)
+    worker = WorkerSignal(store)
+    watcher = EventWatcher(store, poll_seconds=0.1)
+    try:
+        assert worker.signal is None  # no datagrams on PostgreSQL
+        time.sleep(0.5)  # the worker's LISTEN connection is up
+
+        async def main() -> None:
+            await watcher.wait("m-pg", 0, 1.0)  # unknown mission: returns after one poll
+            await asyncio.sleep(0.2)  # the NOTIFY runs in the loop's executor
+
+        asyncio.run(main())
+        assert _until(lambda: worker.is_watched("m-pg"), 10.0)
+        assert not worker.is_watched("m-other")
+    finally:
+        watcher.close()
+        worker.close()
+        store.close()
