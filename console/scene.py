@@ -103,7 +103,7 @@ def legend_html() -> str:
         f"&nbsp; <span style='color:rgb{DETECTION_COLORS['confirmed']}'>&#9679;</span> confirmed"
         f" &nbsp; <span style='color:rgb{OBJECT_COLOR}'>&#9632;</span> remembered object</div>"
         "<div style='color:#666'>Labels that would overlap the robot or each other are "
-        "shortened or hidden; zoom in to see more.</div>"
+        "shortened or hidden; zoom in, or click a room, to see more.</div>"
         "</div>"
     )
 

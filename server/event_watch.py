@@ -11,8 +11,8 @@ stream when its mission's `last_seq` passed the stream's cursor or the mission e
 - SQLite (no notifications): one poll for all waiting streams of the process every
   `event_poll_seconds` (one `SELECT id, last_seq, status ... WHERE id IN (...)`), and a
   `LiveSignal` between the processes of this host that share the database file: a worker
-  that wrote events of a mission says `stored <mission>` and the API processes waiting on
-  it poll at once; an API process with a stream waiting on a mission says `watch
+  that wrote events of a mission says `stored <mission>` and the API processes wake the
+  streams waiting on it at once; an API process with a stream waiting on a mission says `watch
   <mission>` (at most once a second per mission) and the workers write that mission's
   events within `event_live_flush_seconds` instead of batching them for
   `event_flush_seconds`. Unix datagrams, best effort: a lost one costs a poll period.
@@ -145,7 +145,8 @@ class LiveSignal:
                 self._out.sendto(data, str(self.directory / name))
                 self.sent += 1
             except (ConnectionRefusedError, FileNotFoundError):
-                cached[1].remove(name)  # its process is gone
+                with contextlib.suppress(ValueError):  # another thread saw it first
+                    cached[1].remove(name)  # its process is gone
                 if not name.startswith(f"{self.role}-"):
                     with contextlib.suppress(OSError):
                         (self.directory / name).unlink()
@@ -205,7 +206,10 @@ class WorkerSignal:
 
     def _message(self, kind: str, mission_id: str) -> None:
         if kind == "watch" and mission_id:
-            self._watched[mission_id] = time.monotonic()
+            now = time.monotonic()
+            if len(self._watched) > 4096:  # a long-lived worker: forget old missions
+                self._watched = {k: v for k, v in self._watched.items() if now - v < 60}
+            self._watched[mission_id] = now
 
     def is_watched(self, mission_id: str) -> bool:
         seen = self._watched.get(mission_id)
@@ -306,13 +310,15 @@ class EventWatcher:
             log.warning("NOTIFY %s failed: %s", WATCH_CHANNEL, exc)
 
     def _live_message(self, kind: str, mission_id: str) -> None:
-        """A worker stored events of `mission_id`: poll now if a stream waits on it."""
+        """A worker stored events of `mission_id`: wake the streams waiting on it (they
+        read what is new; no poll of the mission table first)."""
         if kind != "stored":
             return
         with self._lock:
-            waited = any(w.mission_id == mission_id for w in self._waits)
-        if waited:
-            self._notified(mission_id)
+            waits = [w for w in self._waits if w.mission_id == mission_id]
+        for w in waits:
+            with contextlib.suppress(RuntimeError):  # its loop is gone
+                w.loop.call_soon_threadsafe(w.event.set)
 
     # ----- internals -----
 

@@ -82,12 +82,13 @@ class Settings(BaseSettings):
         description="Events of a running mission are written to storage at least this often.",
     )
     event_live_flush_seconds: float = Field(
-        default=0.05,
+        default=0.03,
         gt=0.0,
         le=5.0,
         description="... and at least this often while a console or client streams it live "
-        "(SQLite: API processes of the same host tell the workers; the delay a live view "
-        "sees from the database hop).",
+        "(API processes tell the workers; the delay a live view sees from the database "
+        "hop). 0.03: under the 50 ms between poses at pace 2, so each pose of a watched "
+        "mission is written as it is published (demo office runs).",
     )
 
     site_max_rooms: int = Field(default=500, ge=1, description="Rooms per site.")
