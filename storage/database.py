@@ -76,6 +76,29 @@ def _is_transient(exc: OperationalError) -> bool:
     )
 
 
+def notify_at_commit(s: Session, channel: str, payload: str) -> None:
+    """PostgreSQL `NOTIFY channel, payload` when this write transaction commits (nothing on
+    SQLite, where listeners poll). Collected and sent in ONE statement just before the
+    commit, however many events the transaction appended (was a round trip per event)."""
+    if s.get_bind().dialect.name == "postgresql":
+        s.info.setdefault("seek_notify", set()).add((channel, payload))
+
+
+def _send_notifies(s: Session) -> None:
+    pending = s.info.pop("seek_notify", None)
+    if not pending:
+        return
+    from sqlalchemy import text
+
+    chans, payloads = zip(*sorted(pending), strict=True)
+    s.execute(
+        text(
+            "SELECT pg_notify(c, p) FROM unnest(CAST(:c AS text[]), CAST(:p AS text[])) AS t(c, p)"
+        ),
+        {"c": list(chans), "p": list(payloads)},
+    )
+
+
 class Database:
     """One engine and its transactions; the base of every aggregate repository."""
 
@@ -84,6 +107,14 @@ class Database:
         self.write_deadline_s = write_deadline_s
         self._writer = db.writer(engine)
         self.dialect = engine.dialect.name
+        # PostgreSQL reads run without BEGIN/COMMIT (two round trips fewer each): under READ
+        # COMMITTED every statement takes its own snapshot anyway, so a read transaction
+        # gives nothing more; SQLite keeps its BEGIN (a WAL snapshot for the whole read).
+        self._reader = (
+            engine.execution_options(isolation_level="AUTOCOMMIT")
+            if self.dialect == "postgresql"
+            else engine
+        )
 
     @classmethod
     def open(cls, url: str | None = None, *, migrate: bool = True) -> Self:
@@ -99,7 +130,7 @@ class Database:
     # -- sessions ----------------------------------------------------------------
     @contextmanager
     def _read(self) -> Iterator[Session]:
-        with Session(self.engine, expire_on_commit=False) as s, s.begin():
+        with Session(self._reader, expire_on_commit=False) as s, s.begin():
             yield s
 
     def _write(self, fn: Callable[[Session], T]) -> T:
@@ -112,7 +143,9 @@ class Database:
             try:
                 with Session(self._writer, expire_on_commit=False) as s:
                     with s.begin():
-                        return fn(s)
+                        result = fn(s)
+                        _send_notifies(s)
+                        return result
             except OperationalError as exc:
                 if not _is_transient(exc):
                     raise

@@ -8,8 +8,9 @@ The same code runs on both databases; what differs is set up here:
   and explicit transactions (`BEGIN`, or `BEGIN IMMEDIATE` for writers, see `writer()`),
   so that a read-modify-write holds the database's write lock from its first read and two
   writers can never interleave and lose an update.
-- PostgreSQL (`postgresql+psycopg://...`): a pool with pre-ping; writers lock the rows they
-  read (`SELECT ... FOR UPDATE`, done in `storage.repo`).
+- PostgreSQL (`postgresql+psycopg://...`): a pool (no pre-ping, recycled after 30 min);
+  reads run in autocommit, writers lock the rows they read (`SELECT ... FOR UPDATE`, done
+  in `storage.repo`).
 
 `upgrade(url)` brings a database to the newest alembic revision (`seek db upgrade`).
 """
@@ -96,7 +97,12 @@ def make_engine(
         )
         _configure_sqlite(engine, busy_timeout_ms)
         return engine
-    return create_engine(resolved, echo=echo, pool_pre_ping=True, pool_size=5, max_overflow=10)
+    # No pre-ping: it is one more round trip per checkout, every transaction (tens of ms per
+    # request on a loaded host). A connection the server closed fails its one use and is
+    # dropped from the pool (SQLAlchemy invalidates it); recycling keeps them young.
+    return create_engine(
+        resolved, echo=echo, pool_pre_ping=False, pool_recycle=1800, pool_size=5, max_overflow=10
+    )
 
 
 def _configure_sqlite(engine: Engine, busy_timeout_ms: int = SQLITE_BUSY_TIMEOUT_MS) -> None:

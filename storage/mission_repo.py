@@ -26,7 +26,13 @@ from sqlalchemy import func
 from sqlalchemy.exc import IntegrityError
 from sqlmodel import Session, col, select
 
-from storage.database import ConflictError, Database, NotFoundError, StoreError
+from storage.database import (
+    ConflictError,
+    Database,
+    NotFoundError,
+    StoreError,
+    notify_at_commit,
+)
 from storage.memory_repo import ObjectSighting, PosteriorEvidence, _apply_evidence, _upsert_object
 from storage.models import (
     FINAL_STATUSES,
@@ -45,6 +51,7 @@ from storage.models import (
     MissionStepPublic,
     Robot,
     Site,
+    SiteRevision,
     utcnow,
 )
 from storage.site_repo import _revision
@@ -163,6 +170,13 @@ class MissionRepo(Database):
 
         def tx(s: Session) -> list[tuple[MissionPublic, bool] | Exception]:
             out: list[tuple[MissionPublic, bool] | Exception] = []
+            if len(items) == 1:  # no savepoint (two round trips): a refusal is the answer,
+                data, first = items[0]  # a failed INSERT fails the call (the caller retries)
+                try:
+                    out.append(_create_one(s, data, first))
+                except (StoreError, ValueError) as exc:
+                    out.append(exc)
+                return out
             for data, first in items:
                 try:
                     with s.begin_nested():
@@ -630,18 +644,20 @@ def _create_one(
                     f"idempotency key {data.idempotency_key!r} was used for another request"
                 )
             return MissionPublic.model_validate(existing), False
-    if s.get(Site, data.site_id) is None:
+    # the site's current revision in one query (an unknown site: no row)
+    rev_id = s.exec(
+        select(SiteRevision.id)
+        .join(Site, col(Site.id) == col(SiteRevision.site_id))
+        .where(Site.id == data.site_id, SiteRevision.number == Site.current_revision)
+    ).first()
+    if rev_id is None:
         raise NotFoundError(f"site {data.site_id} not found")
-    rev = _revision(s, data.site_id, None)
-    assert rev is not None and rev.id is not None
-    m = Mission(id=uuid.uuid4().hex, revision_id=rev.id, **data.model_dump())
+    m = Mission(id=uuid.uuid4().hex, revision_id=rev_id, **data.model_dump())
     s.add(m)
-    s.flush()
-    if first_event is not None:
+    if first_event is not None:  # seq 1, written in the same flush as the mission
         _add_event(s, m, first_event.type, first_event.payload, first_event.t)
-        s.add(m)
-        s.flush()
     _notify(s, QUEUE_CHANNEL, "")
+    s.flush()
     return MissionPublic.model_validate(m), True
 
 
@@ -652,13 +668,9 @@ QUEUE_CHANNEL = "seek_queue"
 
 
 def _notify(s: Session, channel: str, payload: str) -> None:
-    """NOTIFY on PostgreSQL, delivered when the transaction commits (identical notifications
-    of one transaction are delivered once); nothing on SQLite, where listeners poll."""
-    bind = s.get_bind()
-    if bind.dialect.name == "postgresql":
-        from sqlalchemy import text
-
-        s.execute(text("SELECT pg_notify(:c, :p)"), {"c": channel, "p": payload})
+    """NOTIFY on PostgreSQL when the transaction commits, one statement for all of them
+    (`storage.database.notify_at_commit`); nothing on SQLite, where listeners poll."""
+    notify_at_commit(s, channel, payload)
 
 
 def local_worker_gone(worker_id: str | None) -> bool:
