@@ -506,6 +506,7 @@ class LocalController:
         out: list[Waypoint] = []
         prev_room = self.room_at(start)
         prev_xy = start.xy
+        prev_node: str | None = None
         for n in nodes:
             pos = self.graph.position(n)
             room = self.graph.room_of_node(n)
@@ -513,13 +514,17 @@ class LocalController:
             if room != prev_room:
                 door = passage_between(self.passages, prev_room, room)
                 if door is None or door.portal:
-                    out.append(Waypoint(x, y, z, portal=True))
-                    prev_room, prev_xy = room, (x, y)
+                    # the passage's length on the scene graph (the edge just walked)
+                    edge = self.graph.graph.get_edge_data(prev_node, n) if prev_node else None
+                    w = edge.get("weight") if edge else None
+                    length = float(w) if w is not None else None
+                    out.append(Waypoint(x, y, z, portal=True, length=length))
+                    prev_room, prev_xy, prev_node = room, (x, y), n
                     continue
                 out.extend(self._door_waypoints(door, prev_room, room, z))
             if math.hypot(x - prev_xy[0], y - prev_xy[1]) > 1e-6 or not out:
                 out.append(Waypoint(x, y, z))
-            prev_room, prev_xy = room, (x, y)
+            prev_room, prev_xy, prev_node = room, (x, y), n
         return out
 
     def through_door(

@@ -66,11 +66,11 @@ from mission.planners import (
     PlanningProblem,
     SearchState,
     advance_state,
-    oracle_goal,
 )
 from mission.progress import coverage_tour_length, exhausted, reachable_rooms
 from mission.robot import Detection, Pose2D, Robot
 from mission.scene_graph import SceneGraph
+from mission.shortest import goal_rooms, shortest_path_bound
 from mission.target_belief import BeliefChange, BeliefParams, SensorModel, TargetBelief
 from mission.vocabulary import TargetResolution
 
@@ -121,7 +121,8 @@ class MissionParams:
     - `p_detect_search` 0.9: detection probability of a careful room search, for the room
       belief's naive-Bayes update (as in the episode simulator).
     - `success_radius_m` 1.0: with ground truth, success needs a real instance within this
-      distance of the final pose (a confirmed false positive is a failure).
+      distance of the final pose, in the room the robot stands in (`mission.shortest.
+      goal_rooms`: not through a wall; a confirmed false positive is a failure).
     """
 
     max_distance_m: float | None = None
@@ -313,6 +314,7 @@ class MissionExecutor:
         target: TargetResolution | None = None,
     ) -> None:
         self.graph = graph
+        self.passages = list(passages)
         self.target = target or TargetResolution.literal(belief.target)
         self.planner = planner
         self.robot = robot
@@ -410,7 +412,7 @@ class MissionExecutor:
         self.trace.start_room = start_room
         self._rooms_visited = [start_room]
         self._pose_room = start_room
-        shortest = self._shortest(start_node)  # evaluation only: not in the wall time
+        shortest = self._shortest(pose0, start_room)  # evaluation only: not in the wall time
         costs = self.graph.room_costs()
         rooms = reachable_rooms(costs, start_room)
         p = self.params
@@ -659,29 +661,42 @@ class MissionExecutor:
             return f"{what}: the time budget of {p.max_time_s / 60:.0f} minutes ran out"
         return f"{what} after {p.max_steps} planning steps, the most a mission may take"
 
-    def _shortest(self, start_node: str) -> float | None:
-        """Graph distance from the start to the nearest true instance, less the radius."""
+    def _shortest(self, pose0: Pose2D, start_room: str) -> float | None:
+        """The SPL reference: the shortest drive from the start pose to within the success
+        radius of a true instance, on the scene graph and passages the controller drives
+        (`mission.shortest`: a lower bound of the executed path, which a DSG distance on the
+        location grid is not)."""
         if self.ground_truth is None:
             return None
         # instances of the target's class, whatever the site calls them
-        want = self.target.cls
-        gt = self.ground_truth.objects
-        objs = [(i, want, pos) for i, lbl, pos in gt if self.target.is_match(lbl)]
-        best = oracle_goal(self.graph, objs, want, start_node)
-        if best is None:
-            return None
-        return max(0.0, best[2] - self.params.success_radius_m)
+        goals = [pos for _i, lbl, pos in self.ground_truth.objects if self.target.is_match(lbl)]
+        return shortest_path_bound(
+            self.graph,
+            self.passages,
+            (pose0.x, pose0.y, pose0.z),
+            start_room,
+            goals,
+            self.params.success_radius_m,
+        )
 
     def _judge_success(self, pose: Pose2D) -> tuple[bool, str]:
         """With ground truth, a real instance must lie within the success radius."""
         if self.ground_truth is None:
             return True, ""
         best = math.inf
+        here = self.controller.room_at(pose)
+        walled = False  # one within the radius, but behind a wall (another room's)
         for _oid, label, pos in self.ground_truth.objects:
             if self.target.is_match(label):
-                best = min(best, math.hypot(pos[0] - pose.x, pos[1] - pose.y))
+                d = math.hypot(pos[0] - pose.x, pos[1] - pose.y)
+                if d <= self.params.success_radius_m and here not in goal_rooms(self.graph, pos):
+                    walled = True
+                    continue
+                best = min(best, d)
         if best <= self.params.success_radius_m:
             return True, ""
+        if walled:
+            return False, "the real one nearby is on the other side of a wall"
         if math.isinf(best):
             return False, "this site has none"
         return False, (

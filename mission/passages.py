@@ -2,9 +2,10 @@
 
 A site connection is a door when its two rooms touch on the same floor: at its `position`
 when the plan gives one, otherwise at the middle of the boundary the two rooms share.
-Connections between rooms that do not touch (stairs, elevators, a corridor drawn only as a
-`length`) are portals: the simulator lets the robot through without wall collisions and a
-real robot hands them to its own navigation. The simulator cuts door openings in its
+Connections between rooms that do not touch (stairs, elevators) and connections with a
+`length` (a corridor drawn only as its length) are portals: the simulator lets the robot
+through without wall collisions (charging it the scene graph's length) and a real robot
+hands them to its own navigation. The simulator cuts door openings in its
 walls here and the local controller routes paths through the same points, so both agree.
 """
 
@@ -50,6 +51,12 @@ def passages(site: Site) -> list[Passage]:
         width = c.width if c.width is not None else DEFAULT_DOOR_WIDTH
         same_floor = math.isclose(z_of[a], z_of[b], abs_tol=1e-6)
         touching = same_floor and fa.distance(fb) <= TOUCH_TOLERANCE
+        if c.length is not None:
+            # A fixed `length` is the connection's geometry (the scene graph's edge between
+            # the rooms' anchors): a portal, so the robot is charged that length too.
+            ca, cb = fa.centroid, fb.centroid
+            out.append(Passage(a, b, (ca.x + cb.x) / 2, (ca.y + cb.y) / 2, z_of[a], width, True))
+            continue
         if c.position is not None:
             pt = Point(c.position)
             on_both = (

@@ -56,12 +56,18 @@ class Waypoint:
     `portal` marks the segment that ends here as a passage the floor plan gives no geometry
     for (stairs, an elevator, a connection with only a `length`): a simulator moves through
     it without wall collisions, a real robot hands it to its own navigation stack.
+    `length` (portals only): how long that passage is on the scene graph (its edge weight:
+    a connection's `length`, or the way through its door `position`). A simulator charges
+    the segment this distance and the time it takes at its speed, not the straight line
+    it draws, so the path it reports comes from the same graph as the planner's costs and
+    the SPL reference (`mission.shortest`).
     """
 
     x: float
     y: float
     z: float = 0.0
     portal: bool = False
+    length: float | None = None
 
 
 @dataclass(frozen=True)

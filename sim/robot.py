@@ -115,6 +115,11 @@ class SimRobot:
 
         for wp in path:
             stuck_s = 0.0
+            if wp.portal:
+                ended = self._cross_portal(wp, on_tick)
+                if ended is not None:
+                    return result(*ended)
+                continue
             while True:
                 if self._stop.is_set():
                     return result("stopped", "stop requested")
@@ -158,7 +163,7 @@ class SimRobot:
         p = self._pose
         dx, dy = wp.x - p.x, wp.y - p.y
         if dist <= m.waypoint_tolerance_m:
-            # Straight up or down (stairs or an elevator drawn as a portal): no turning.
+            # Straight up or down: no turning.
             dz = wp.z - p.z
             step = min(m.speed_mps * m.tick_s, abs(dz))
             self._advance(p.x, p.y, p.z + math.copysign(step, dz), p.yaw, step)
@@ -173,9 +178,6 @@ class SimRobot:
         step = min(m.speed_mps * m.tick_s, dist)
         ux, uy = dx / dist, dy / dist
         nz = p.z + (wp.z - p.z) * (step / dist)
-        if wp.portal:
-            self._advance(p.x + ux * step, p.y + uy * step, nz, yaw, step)
-            return True
         for mx, my in ((ux * step, uy * step), (ux * step, 0.0), (0.0, uy * step)):
             if abs(mx) + abs(my) < 1e-6:
                 continue
@@ -185,6 +187,66 @@ class SimRobot:
                 return True
         self._advance(p.x, p.y, p.z, yaw, 0.0)
         return False
+
+    def _cross_portal(self, wp: Waypoint, on_tick: TickFn | None) -> tuple[str, str] | None:
+        """Go through a portal (stairs, an elevator, a connection without geometry) to `wp`.
+
+        The portal costs its length on the scene graph (`Waypoint.length`; the straight
+        line when None), so the distance this robot reports comes from the same graph as
+        the planner's costs and the SPL reference (`mission.shortest`): the robot moves
+        along the straight line without wall collisions at its speed, the odometer counts
+        the graph's length in proportion, and when the portal is longer than the line the
+        robot waits at its end for the time the rest takes. A portal is atomic: stopped or
+        interrupted on the way, the robot comes out at its far end with the whole length
+        counted (never halfway inside a wall, never through it for less). Returns None on
+        arrival, else (status, reason)."""
+        m = self.motion
+        p0 = self._pose
+        seg = math.hypot(math.hypot(wp.x - p0.x, wp.y - p0.y), wp.z - p0.z)
+        length = seg if wp.length is None else max(0.0, float(wp.length))
+        k = length / seg if seg > 1e-9 else 0.0  # odometer metres per metre moved
+        start_odo = self.odometer
+
+        def come_out(status: str, reason: str) -> tuple[str, str]:
+            self._advance(wp.x, wp.y, wp.z, self._pose.yaw, length - (self.odometer - start_odo))
+            return status, reason
+
+        while True:
+            p = self._pose
+            dx, dy, dz = wp.x - p.x, wp.y - p.y, wp.z - p.z
+            flat = math.hypot(dx, dy)
+            rem = math.hypot(flat, dz)
+            if rem <= 1e-9:
+                break
+            if self._stop.is_set():
+                return come_out("stopped", "stop requested")
+            yaw = p.yaw
+            turn_only = False
+            if flat > m.waypoint_tolerance_m:
+                err = wrap_angle(math.atan2(dy, dx) - p.yaw)
+                turn = max(-self._max_turn(), min(self._max_turn(), err))
+                yaw = wrap_angle(p.yaw + turn)
+                turn_only = abs(err - turn) > math.radians(m.heading_tolerance_deg)
+            if turn_only:
+                self._advance(p.x, p.y, p.z, yaw, 0.0)
+            else:
+                f = min(1.0, m.speed_mps * m.tick_s / rem)
+                self._advance(p.x + dx * f, p.y + dy * f, p.z + dz * f, yaw, rem * f * k)
+            if on_tick is not None and not on_tick(self._pose):
+                return come_out("interrupted", "interrupted by the controller")
+        left = length - (self.odometer - start_odo)  # a portal whose ends coincide
+        if left > 1e-12:
+            self.odometer += left
+        wait = max(0.0, length - seg) / m.speed_mps  # the rest of the portal's time
+        while wait > 1e-9:
+            if self._stop.is_set():
+                return ("stopped", "stop requested")
+            p = self._pose
+            self._advance(p.x, p.y, p.z, p.yaw, 0.0)
+            wait -= m.tick_s
+            if on_tick is not None and not on_tick(self._pose):
+                return ("interrupted", "interrupted by the controller")
+        return None
 
     def _advance(self, x: float, y: float, z: float, yaw: float, step: float) -> None:
         """Commit a pose one tick later, pacing against the wall clock when asked."""

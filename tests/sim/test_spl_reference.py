@@ -1,0 +1,128 @@
+"""The robot's path and the SPL reference come from the same graph (issue 14).
+
+"A site with a door 20 m away today gives 'path 23.7 m (shortest 49.3 m), SPL 1.000'":
+the pybullet robot went through the wall (the passage is a portal) while the shortest
+path went by the door on the scene graph. Now a portal costs the robot its scene-graph
+length (`sim.robot.SimRobot._cross_portal`) and the reference is a lower bound of any
+drive (`mission.shortest`); on every benchmark episode path >= shortest and SPL <= 1.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pytest
+
+from mission.episode import EpisodeWorld, planner_context, run_episode
+from mission.perception import make_perception
+from mission.planners import make_planner
+from mission.scene_graph import SceneGraph
+from mission.site import Site, check_site, site_from_dict
+from server.bench.sets import dev_sites
+from sim.session import run_sim_mission
+from storage.files import load_site_named
+
+
+def _uniform(_obj: str, _room: str) -> tuple[float, float]:
+    return (0.3, 0.5)
+
+
+def _far_door_site() -> dict[str, Any]:
+    return {
+        "schema": "seek.site/v1",
+        "name": "far door",
+        "rooms": [
+            {"id": "r-a", "label": "kitchen", "polygon": [[0, 0], [6, 0], [6, 4], [0, 4]]},
+            {"id": "r-b", "label": "office", "polygon": [[6, 0], [12, 0], [12, 4], [6, 4]]},
+        ],
+        "connections": [{"rooms": ["r-a", "r-b"], "position": [6.0, 24.0], "width": 1.0}],
+        "objects": [
+            {
+                "id": "fe-1",
+                "label": "fire extinguisher",
+                "room": "r-b",
+                "position": [11.5, 0.5, 0.4],
+                "size": [0.2, 0.2, 0.6],
+            }
+        ],
+    }
+
+
+def _check(r: Any, what: str) -> None:
+    assert r.shortest_path_length is not None, what
+    assert r.path_length >= r.shortest_path_length - 1e-6, (
+        f"{what}: path {r.path_length:.2f} m < shortest {r.shortest_path_length:.2f} m"
+    )
+    assert r.spl is not None and 0.0 <= r.spl <= 1.0, what
+
+
+def test_a_door_20_m_away_path_is_at_least_the_shortest() -> None:
+    d = _far_door_site()
+    site = site_from_dict(d)
+    assert any("door position [6.0, 24.0]" in str(i) for i in check_site(site))  # warned
+    graph = SceneGraph.from_site(site)
+    tr = run_sim_mission(site, "fire extinguisher", _uniform, start_room="r-a", graph=graph)
+    r = tr.result
+    assert r is not None and r.success, r.reason if r else None
+    _check(r, "far door")
+    # the robot was charged the door's way on the graph (> 40 m: there and back), and the
+    # reference goes the same way: neither is the 6 m through the wall
+    assert r.path_length > 40.0 and r.shortest_path_length > 40.0
+    assert r.spl < 1.0
+
+
+def _dev_building() -> Site:
+    return next(iter(dev_sites(1).values()))[1]
+
+
+def test_every_episode_simulator_benchmark_episode() -> None:
+    """The episode simulator walks the scene graph's edges: its path is never shorter
+    than its DSG shortest path (demo office and a dev building, every start room, two
+    targets, three planners, both perception models)."""
+    n = 0
+    for site in (load_site_named("demo"), _dev_building()):
+        world = EpisodeWorld(site)
+        labels = sorted({o.label for o in site.objects})[:2]
+        for perception in ("geometric", "reveal-on-entry"):
+            perc = make_perception(perception)
+            for target in labels:
+                for start in world.graph.room_ids():
+                    for method in ("seek", "room_coverage", "oracle"):
+                        ctx = planner_context(world, start, target, 1, None, perception)
+                        res = run_episode(
+                            world,
+                            start,
+                            target,
+                            make_planner(method, ctx),
+                            _uniform,
+                            perc,
+                            seed=1,
+                            keep_trace=False,
+                        )
+                        _check(res, f"{site.name} {perception} {target} {start} {method}")
+                        n += 1
+    assert n > 300
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("which", ["demo", "dev"])
+def test_every_pybullet_benchmark_episode(which: str) -> None:
+    """The pybullet robot (room coverage, the planner that goes most directly) from every
+    start room of the demo office (fire extinguisher; SEEK too from the sim study's seven
+    start rooms) and of a dev building (its first object class): path >= shortest and
+    SPL <= 1 on every one."""
+    from server.bench.sim_study import DEFAULT_START_ROOMS
+
+    if which == "demo":
+        site, target = load_site_named("demo"), "fire extinguisher"
+    else:
+        site = _dev_building()
+        target = sorted({o.label for o in site.objects})[0]
+    graph = SceneGraph.from_site(site)
+    runs = [(start, "room_coverage") for start in graph.room_ids()]
+    if which == "demo":
+        runs += [(start, "seek") for start in DEFAULT_START_ROOMS]
+    for start, method in runs:
+        tr = run_sim_mission(site, target, _uniform, start_room=start, method=method, graph=graph)
+        assert tr.result is not None
+        _check(tr.result, f"{site.name} {target} {start} {method}")
