@@ -106,12 +106,23 @@ class MissionParams:
       with the site; the factor was set from searches for absent objects on generated
       `dev` buildings (`python -m server.bench.budget_study`, docs/sim.md).
     - `cover_below_p` 0.01: when every room's P(target in room) has fallen below this,
-      the belief has collapsed (the target believed nowhere) and the planner's choices
-      among rooms at its probability floor are arbitrary: SEEK kept re-searching the room
-      it stood in (a janitor closet 95 times on a generated dev building) and never
-      reached the one unsearched room. The executor then searches the unsearched rooms
-      nearest-first, so the mission ends `exhausted` (a design value, not tuned; None
-      leaves every choice to the planner).
+      the belief has collapsed (the target believed nowhere) and the executor searches the
+      unsearched rooms nearest-first, so the mission ends `exhausted` (a design value, not
+      tuned; None leaves every choice to the planner). Why it is needed: the room belief
+      is exact naive Bayes (a room's odds are its prior odds times (1 - d) per look; a
+      room nobody looked at keeps its prior; tested by hypothesis in
+      tests/mission/test_belief.py), and it does go below the planners' floor legitimately:
+      an absent object's prior under 1e-3, or rooms entered with a high `p_visible` (the
+      RSN gives 0.95 for a refrigerator, so an entry glance takes 0.005 to 2.5e-4). The
+      planners clip every probability to their floor (`MdpParams.p_floor`,
+      `BeliefSearchParams.p_floor`, 1e-3), so then a searched room and an unsearched one
+      are the same number to them, and searching the room the robot stands in again is
+      the cheapest action: seek, seek_paper and seek_bs all search one room over and over
+      (a janitor closet 95 times on a generated dev building;
+      `test_a_collapsed_belief_is_covered_room_by_room`). The belief alone cannot tell a
+      searched room at 0 from an unsearched one at 0; the executor knows which rooms were
+      searched, so the cover is a policy for a belief with no information left, not a
+      patch over a wrong update.
     - `p_detect_rejection` 0.5: a rejected false positive counts as a missed look at its
       room with this detection probability. The active search looked around the candidate,
       not the whole room, so this is weaker than a full search; None uses

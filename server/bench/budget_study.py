@@ -12,6 +12,7 @@ ratio the default budget factor (`MissionParams.budget_factor`) must cover.
 from __future__ import annotations
 
 import argparse
+import collections
 import dataclasses
 import json
 import logging
@@ -22,7 +23,15 @@ DEV_SEED = 4242
 ABSENT = ("unicorn", "submarine", "tractor tyre")
 
 
-def run(n_sites: int, starts: int, targets: tuple[str, ...]) -> list[dict[str, Any]]:
+def run(
+    n_sites: int,
+    starts: int,
+    targets: tuple[str, ...],
+    cover: bool = True,
+    max_steps: int = 1000,
+) -> list[dict[str, Any]]:
+    """One unbudgeted mission per site x start x target; `cover` False turns the executor's
+    collapsed-belief cover off (`MissionParams.cover_below_p`)."""
     from mission.executor import MissionParams
     from mission.generate import generate_sites
     from mission.progress import coverage_tour_length
@@ -33,7 +42,12 @@ def run(n_sites: int, starts: int, targets: tuple[str, ...]) -> list[dict[str, A
     rsn = load_rsn()
     rows = []
     settings = SimSettings(
-        mission=dataclasses.replace(MissionParams(), max_distance_m=1e9, max_steps=1000)
+        mission=dataclasses.replace(
+            MissionParams(),
+            max_distance_m=1e9,
+            max_steps=max_steps,
+            **({} if cover else {"cover_below_p": None}),
+        )
     )
     for k, site in enumerate(generate_sites(n_sites, seed=DEV_SEED, min_rooms=8, max_rooms=30)):
         graph = SceneGraph.from_site(site)
@@ -58,6 +72,12 @@ def run(n_sites: int, starts: int, targets: tuple[str, ...]) -> list[dict[str, A
                         "distance": r.path_length,
                         "tour": tour,
                         "ratio": r.path_length / tour if tour > 0 else None,
+                        "most_searches_of_one_room": max(
+                            collections.Counter(
+                                a["room"] for a in tr.actions if a.get("kind") == "search"
+                            ).values(),
+                            default=0,
+                        ),
                     }
                 )
                 logging.info("%s", rows[-1])
@@ -69,15 +89,18 @@ def main() -> None:
     ap.add_argument("--sites", type=int, default=6)
     ap.add_argument("--starts", type=int, default=2)
     ap.add_argument("--out", type=Path, default=Path("budget-study.json"))
+    ap.add_argument("--no-cover", action="store_true", help="cover_below_p=None")
+    ap.add_argument("--max-steps", type=int, default=1000)
     a = ap.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    rows = run(a.sites, a.starts, ABSENT)
+    rows = run(a.sites, a.starts, ABSENT, cover=not a.no_cover, max_steps=a.max_steps)
     ratios = sorted(r["ratio"] for r in rows if r["ratio"] is not None)
     summary = {
         "missions": len(rows),
         "exhausted": sum(r["status"] == "not_found" for r in rows),
         "ratio_max": ratios[-1] if ratios else None,
         "ratio_median": ratios[len(ratios) // 2] if ratios else None,
+        "most_searches_of_one_room": max((r["most_searches_of_one_room"] for r in rows), default=0),
         "rows": rows,
     }
     a.out.write_text(json.dumps(summary, indent=1))

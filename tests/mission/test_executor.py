@@ -269,3 +269,45 @@ def test_a_fixed_budget_still_fails_at_the_budget(three_room_site):
     )
     r = ex.run().result
     assert r is not None and r.outcome == "distance_budget" and r.max_distance_m == 3.0
+
+
+def _collapsed(site, method: str, **kw):
+    """An absent target whose prior is below the planners' floor (1e-3) in every room."""
+    graph = SceneGraph.from_site(site)
+    problem = PlanningProblem.from_graph(graph, "unicorn")
+    belief = prior_belief("unicorn", problem.rooms, problem.labels, lambda o, r: (5e-4, 0.7))
+    p = graph.position(graph.anchor("r-office"))
+    robot = FakeRobot(
+        Pose2D(float(p[0]), float(p[1]), math.pi),
+        [],
+        room_of=lambda x, y: graph.room_of((x, y, 0.0)),
+    )
+    return MissionExecutor(
+        graph, passages(site), make_planner(method, PlannerContext()), robot, belief, **kw
+    )
+
+
+@pytest.mark.parametrize("method", ["seek", "seek_paper", "seek_bs"])
+def test_a_collapsed_belief_is_covered_room_by_room(three_room_site, method: str) -> None:
+    """Why `MissionParams.cover_below_p` exists. The room belief is right (naive Bayes,
+    tests/mission/test_belief.py), but the planners clip every probability to their floor
+    (`MdpParams.p_floor`, `BeliefSearchParams.p_floor`): once every room is at or below
+    it, a searched room and an unsearched one are the same number, and searching the room
+    the robot stands in (or the first one it goes to) again is the cheapest action, again
+    and again. With the cover the
+    mission searches each room once, nearest first, and ends `exhausted`."""
+    ex = _collapsed(three_room_site, method, params=MissionParams(max_steps=12))
+    r = ex.run().result
+    assert r is not None and (r.status, r.outcome) == ("not_found", "exhausted"), r.reason
+    searches = [a["room"] for a in ex.trace.actions if a["kind"] == "search"]
+    assert sorted(searches) == ["r-hall", "r-kitchen", "r-office"]
+    stuck = _collapsed(
+        three_room_site, method, params=MissionParams(max_steps=12, cover_below_p=None)
+    )
+    s = stuck.run().result
+    # If this starts to fail, the planners no longer collapse and the cover may go.
+    assert s is not None and s.outcome in ("step_budget", "distance_budget"), (
+        s.reason if s else None
+    )
+    again = [a["room"] for a in stuck.trace.actions if a["kind"] == "search"]
+    assert len(set(again)) == 1 and len(again) >= 3, again  # one room, searched over and over
