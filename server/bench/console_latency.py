@@ -175,7 +175,9 @@ def markdown_table(report: dict[str, Any]) -> str:
     row("load average (1 min) at the end of the run", [f"{r['load_average_1m']:.1f}" for r in runs])
     meta = (
         f"`{report['command']}` at {report.get('git', '?')}, {report['when']}, "
-        f"{report['cpus']} CPUs, database {report['database']}, pace {report['pace']}."
+        f"{report['cpus']} CPUs, database {report['database']}, pace {report['pace']}"
+        + (f", page `?{report['page_query']}`" if report.get("page_query") else "")
+        + "."
     )
     return "\n".join(rows) + "\n\n" + meta
 
@@ -277,13 +279,15 @@ def run_viewport(
     viewport: tuple[int, int],
     start_room: str,
     target: str,
+    page_query: str = "",
 ) -> dict[str, Any]:
     """One page at `viewport`, one mission watched in it: the figures of that run."""
     w, h = viewport
     page = browser.new_page(viewport={"width": w, "height": h})
     try:
         page.add_init_script(PAGE_PROBE_JS)
-        load = measure_page_load(page, console.url)
+        url = console.url + (f"/?{page_query}" if page_query else "")
+        load = measure_page_load(page, url)
         c = console.console
         deadline = time.monotonic() + 30
         while not [k for k in c.sessions if k is not None] and time.monotonic() < deadline:
@@ -377,6 +381,12 @@ def main(argv: list[str] | None = None) -> int:
         "--doc", type=Path, default=None, help="Rewrite the generated table in this file."
     )
     ap.add_argument("--json", action="store_true", help="Print the result as JSON only.")
+    ap.add_argument(
+        "--page-query",
+        default="",
+        help="Query string for the console page, e.g. fixedDpr=0.5 (viser's fixed pixel "
+        "ratio: fewer pixels for the software renderer).",
+    )
     args = ap.parse_args(argv)
     viewports = args.viewport or [(1024, 700), (1400, 900)]
     if not Path(CHROMIUM).exists():
@@ -451,6 +461,7 @@ def main(argv: list[str] | None = None) -> int:
                             vp,
                             "r-office-116",
                             "fire extinguisher",
+                            args.page_query,
                         )  # fmt: skip
                     )
             finally:
@@ -471,6 +482,7 @@ def main(argv: list[str] | None = None) -> int:
         "database": "postgresql" if db.startswith("postgres") else "sqlite",
         "pace": args.pace,
         "transport": args.transport,
+        "page_query": args.page_query,
         "goals": {
             "pose_to_page_median_ms": GOAL_POSE_TO_PAGE_MS,
             "first_frame_s": GOAL_FIRST_FRAME_S,

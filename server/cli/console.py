@@ -47,6 +47,7 @@ def console(
         server, token or os.environ.get("SEEK_TOKEN"), port=port, host=host, transport=transport
     )
     _err.print(f"console: {handle.url}  (server {server}); Ctrl-C to stop")
+    _err.print(f"  (no GPU? {handle.url}/?fixedDpr=0.5 draws a quarter of the pixels)")
     done = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: done.set())
     try:

@@ -76,6 +76,8 @@ def demo(
     typer.echo(
         f"SEEK demo\n  API:     {api}  (OpenAPI {api}/docs)\n  console: {console_url}  "
         "(open it in a browser)\n"
+        f"    (no GPU? {console_url}/?fixedDpr=0.5 draws a quarter of the pixels: the robot "
+        "moves smoother)\n"
         f"  operator token: {token}\n"
         f"    ({'new, ' if made else 'the same as last time, '}kept in {kept}; "
         "use it with `seek console --token` or the console's Connection folder)"
