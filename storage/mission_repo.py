@@ -164,25 +164,21 @@ class MissionRepo(Database):
     def create_missions(
         self, items: Sequence[tuple[MissionCreate, MissionEventCreate | None]]
     ) -> list[tuple[MissionPublic, bool] | Exception]:
-        """Many `create_mission` calls in ONE write transaction (group commit): each item in
-        a savepoint of its own, so one refused item (unknown site, key reused for another
-        request) does not undo the others; its place in the answer holds the exception."""
+        """Many `create_mission` calls in ONE write transaction (group commit) and one flush
+        (one multi-row INSERT per table). Every refusal (unknown site, key reused for another
+        request) is decided before its item adds anything, so it does not undo the others;
+        its place in the answer holds the exception. A failed INSERT (another process won a
+        race on an idempotency key) fails the whole call: the caller creates one by one."""
 
         def tx(s: Session) -> list[tuple[MissionPublic, bool] | Exception]:
             out: list[tuple[MissionPublic, bool] | Exception] = []
-            if len(items) == 1:  # no savepoint (two round trips): a refusal is the answer,
-                data, first = items[0]  # a failed INSERT fails the call (the caller retries)
-                try:
-                    out.append(_create_one(s, data, first))
-                except (StoreError, ValueError) as exc:
-                    out.append(exc)
-                return out
+            revisions: dict[int, int | None] = {}
             for data, first in items:
                 try:
-                    with s.begin_nested():
-                        out.append(_create_one(s, data, first))
-                except (StoreError, IntegrityError, ValueError) as exc:
+                    out.append(_create_one(s, data, first, revisions))
+                except (StoreError, ValueError) as exc:
                     out.append(exc)
+            s.flush()
             return out
 
         return self._write(tx)
@@ -625,9 +621,13 @@ class MissionRepo(Database):
 
 
 def _create_one(
-    s: Session, data: MissionCreate, first_event: MissionEventCreate | None
+    s: Session,
+    data: MissionCreate,
+    first_event: MissionEventCreate | None,
+    revisions: dict[int, int | None] | None = None,
 ) -> tuple[MissionPublic, bool]:
-    """`create_mission`'s transaction body, for the batched `create_missions`."""
+    """`create_mission`'s transaction body, for the batched `create_missions` (which flushes
+    once at the end); `revisions` caches site id -> current revision id within a batch."""
     if data.idempotency_key is not None:
         existing = s.exec(
             select(Mission).where(Mission.idempotency_key == data.idempotency_key)
@@ -644,12 +644,14 @@ def _create_one(
                     f"idempotency key {data.idempotency_key!r} was used for another request"
                 )
             return MissionPublic.model_validate(existing), False
-    # the site's current revision in one query (an unknown site: no row)
-    rev_id = s.exec(
-        select(SiteRevision.id)
-        .join(Site, col(Site.id) == col(SiteRevision.site_id))
-        .where(Site.id == data.site_id, SiteRevision.number == Site.current_revision)
-    ).first()
+    revisions = {} if revisions is None else revisions
+    if data.site_id not in revisions:  # its current revision in one query (unknown: None)
+        revisions[data.site_id] = s.exec(
+            select(SiteRevision.id)
+            .join(Site, col(Site.id) == col(SiteRevision.site_id))
+            .where(Site.id == data.site_id, SiteRevision.number == Site.current_revision)
+        ).first()
+    rev_id = revisions[data.site_id]
     if rev_id is None:
         raise NotFoundError(f"site {data.site_id} not found")
     m = Mission(id=uuid.uuid4().hex, revision_id=rev_id, **data.model_dump())
@@ -657,7 +659,6 @@ def _create_one(
     if first_event is not None:  # seq 1, written in the same flush as the mission
         _add_event(s, m, first_event.type, first_event.payload, first_event.t)
     _notify(s, QUEUE_CHANNEL, "")
-    s.flush()
     return MissionPublic.model_validate(m), True
 
 

@@ -386,7 +386,7 @@ def test_misses_commute_so_interleaved_robots_agree(p0: float, misses: list, dat
     assert run(list(order)) == pytest.approx(run(evs), abs=1e-12)
 
 
-def test_create_missions_is_one_transaction_with_a_savepoint_per_mission(
+def test_create_missions_is_one_transaction_whose_refusals_undo_nothing(
     store: Store, three_room_json: dict[str, Any]
 ) -> None:
     site = store.create_site("batch", three_room_json)
