@@ -97,12 +97,19 @@ class LiveSignal:
     def __init__(self, db_file: Path, role: Role, on_message: Callable[[str, str], None]):
         digest = hashlib.sha1(str(db_file).encode()).hexdigest()[:16]
         self.directory = Path(tempfile.gettempdir()) / f"seek-live-{digest}"
-        self.directory.mkdir(mode=0o700, exist_ok=True)
         self.role = role
         self.path = self.directory / f"{role}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
         self._on_message = on_message
         self._sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
-        self._sock.bind(str(self.path))
+        for attempt in range(3):  # the last process out may remove the folder meanwhile
+            self.directory.mkdir(mode=0o700, exist_ok=True)
+            try:
+                self._sock.bind(str(self.path))
+                break
+            except FileNotFoundError:
+                if attempt == 2:
+                    self._sock.close()
+                    raise
         self._sock.settimeout(0.5)
         self._out = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
         self._out.setblocking(False)
@@ -175,6 +182,8 @@ class LiveSignal:
         self._stop.set()
         with contextlib.suppress(OSError):
             self.path.unlink()
+        with contextlib.suppress(OSError):  # the last one out (not an error if others remain)
+            self.directory.rmdir()
         self._thread.join(timeout=2.0)
         self._sock.close()
         self._out.close()
