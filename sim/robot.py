@@ -198,17 +198,26 @@ class SimRobot:
         the graph's length in proportion, and when the portal is longer than the line the
         robot waits at its end for the time the rest takes. A portal is atomic: stopped or
         interrupted on the way, the robot comes out at its far end with the whole length
-        counted (never halfway inside a wall, never through it for less). Returns None on
-        arrival, else (status, reason)."""
+        counted and the mission clock at least at the time the length takes (never halfway
+        inside a wall, never through it for less). Returns None on arrival, else (status,
+        reason)."""
         m = self.motion
         p0 = self._pose
         seg = math.hypot(math.hypot(wp.x - p0.x, wp.y - p0.y), wp.z - p0.z)
         length = seg if wp.length is None else max(0.0, float(wp.length))
         k = length / seg if seg > 1e-9 else 0.0  # odometer metres per metre moved
         start_odo = self.odometer
+        start_t = p0.t
 
         def come_out(status: str, reason: str) -> tuple[str, str]:
+            """Out at the far end with the whole length counted, and at least the time the
+            length takes (one pose jump: the robot was inside the portal)."""
             self._advance(wp.x, wp.y, wp.z, self._pose.yaw, length - (self.odometer - start_odo))
+            due = start_t + length / m.speed_mps
+            if due > self._pose.t:
+                q = self._pose
+                self._pose = Pose2D(q.x, q.y, q.yaw, q.z, due)
+                self.world.place_robot(self._pose)
             return status, reason
 
         while True:
@@ -240,12 +249,12 @@ class SimRobot:
         wait = max(0.0, length - seg) / m.speed_mps  # the rest of the portal's time
         while wait > 1e-9:
             if self._stop.is_set():
-                return ("stopped", "stop requested")
+                return come_out("stopped", "stop requested")
             p = self._pose
             self._advance(p.x, p.y, p.z, p.yaw, 0.0)
             wait -= m.tick_s
             if on_tick is not None and not on_tick(self._pose):
-                return ("interrupted", "interrupted by the controller")
+                return come_out("interrupted", "interrupted by the controller")
         return None
 
     def _advance(self, x: float, y: float, z: float, yaw: float, step: float) -> None:

@@ -126,3 +126,28 @@ def test_every_pybullet_benchmark_episode(which: str) -> None:
         tr = run_sim_mission(site, target, _uniform, start_room=start, method=method, graph=graph)
         assert tr.result is not None
         _check(tr.result, f"{site.name} {target} {start} {method}")
+
+
+@pytest.mark.parametrize("interrupt", [False, True])
+def test_a_portal_costs_the_robot_its_length_and_time(make_world, two_rooms, interrupt) -> None:
+    """`Waypoint.length`: the odometer counts the portal's graph length and the clock the
+    time it takes; interrupted inside, the robot comes out at the far end all the same."""
+    from mission.robot import Pose2D, Waypoint
+    from sim.robot import SimRobot
+
+    world = make_world(two_rooms(), robot_model="box")
+    robot = SimRobot(world, Pose2D(5.0, 2.0, 0.0))
+    ticks = []
+
+    def on_tick(pose: Pose2D) -> bool:
+        ticks.append(pose.t)
+        return not interrupt
+
+    res = robot.follow_path([Waypoint(7.0, 2.0, 0.0, portal=True, length=30.0)], on_tick=on_tick)
+    assert res.status == ("interrupted" if interrupt else "reached")
+    assert (robot.pose().x, robot.pose().y) == pytest.approx((7.0, 2.0))
+    assert robot.odometer == pytest.approx(30.0) and res.distance == pytest.approx(30.0)
+    assert robot.pose().t >= 30.0 / robot.motion.speed_mps - 1e-9
+    if not interrupt:  # poses all the way, at the control rate
+        gaps = [b - a for a, b in zip(ticks, ticks[1:], strict=False)]
+        assert len(ticks) >= 300 and max(gaps) <= 0.1 + 1e-9
