@@ -87,6 +87,7 @@ class PresenceNetwork:
         self._emb: OrderedDict[str, np.ndarray] = OrderedDict()
         self._pred: OrderedDict[str, np.ndarray] = OrderedDict()
         self._labels: dict[str, np.ndarray] = {}
+        self._label_maps: dict[str, dict[str, float]] = {}
         self._label_encoder = _CachedEncoder(self)
 
     # ---- caches -------------------------------------------------------------------------
@@ -117,6 +118,7 @@ class PresenceNetwork:
 
     def clear_label_cache(self) -> None:
         self._labels.clear()
+        self._label_maps.clear()
 
     # ---- model --------------------------------------------------------------------------
     def outputs(self, object_labels: Sequence[str]) -> np.ndarray:
@@ -155,11 +157,15 @@ class PresenceNetwork:
         return np.stack([self._labels[k] for k in keys])
 
     def label_mapping(self, room_labels: Sequence[str]) -> dict[str, dict[str, float]]:
-        w = self.label_weights(room_labels)
-        return {
-            lbl: {EXTENDED_ROOM_TYPES[t]: float(row[t]) for t in np.argsort(-row) if row[t] > 0}
-            for lbl, row in zip(room_labels, w, strict=True)
-        }
+        """Per label, its extended types with weight > 0, heaviest first (cached per label:
+        every prediction reports it; callers get their own dicts)."""
+        todo = [lbl for lbl in dict.fromkeys(room_labels) if lbl not in self._label_maps]
+        if todo:
+            for lbl, row in zip(todo, self.label_weights(todo), strict=True):
+                self._label_maps[lbl] = {
+                    EXTENDED_ROOM_TYPES[t]: float(row[t]) for t in np.argsort(-row) if row[t] > 0
+                }
+        return {lbl: dict(self._label_maps[lbl]) for lbl in room_labels}
 
     def predict_matrix(
         self,

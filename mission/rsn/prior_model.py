@@ -100,13 +100,16 @@ class PriorModel:
         return mlp_logits(self.mlp, x)
 
     def predict(self, emb: np.ndarray) -> np.ndarray:
-        """Probabilities; a k-NN model answers a training object (the same embedding) from
-        that object's own values, not from an average that includes its neighbours."""
+        """Probabilities. The k-NN and the MLP answer a training object (the same
+        embedding) from that object's own values: the data written for it, not an average
+        that includes its neighbours nor a fit that smooths it. The models are for objects
+        they never saw (which is all the validation split can score: a validation object
+        is never in the part its model was fitted on)."""
         if self.kind == "mean":
             return np.repeat(self._mean[None, :], np.asarray(emb).shape[0], axis=0)
         zp, zv = self.raw_logits(emb)
         out = np.concatenate([sigmoid(zp / self.temperature), sigmoid(zv)[:, None]], axis=1)
-        if self.kind == "knn":
+        if self.kind in ("knn", "mlp"):
             sims = np.asarray(emb, dtype=np.float32) @ self.train_embeddings.T
             best = sims.argmax(axis=1)
             own = sims[np.arange(len(best)), best] >= SAME_OBJECT_COSINE

@@ -109,6 +109,29 @@ def test_knn_answers_a_training_object_from_its_own_values() -> None:
     assert not np.allclose(m.predict(q)[0], y[1])
 
 
+def test_mlp_answers_a_training_object_from_its_own_values() -> None:
+    from mission.rsn.mlp import MlpWeights
+
+    rng = np.random.default_rng(2)
+    emb = np.eye(3, dtype=np.float32)
+    y = rng.random((3, N_PRESENCE + 1)).astype(np.float32)
+    w = MlpWeights(
+        (
+            (rng.normal(size=(3, 4)).astype(np.float32), np.zeros(4, np.float32)),
+            (
+                rng.normal(size=(4, N_PRESENCE + 2)).astype(np.float32),
+                np.zeros(N_PRESENCE + 2, np.float32),
+            ),
+        )
+    )
+    m = PriorModel("mlp", emb, y, temperature=1.2, mlp=w)
+    assert np.array_equal(m.predict(emb[2:3])[0], y[2])  # seen: its data, not the fit
+    q = np.array([[0.6, 0.8, 0.0]], dtype=np.float32)
+    zp, zv = m.raw_logits(q)
+    fit = np.concatenate([1 / (1 + np.exp(-zp[0] / 1.2)), 1 / (1 + np.exp(-zv))])
+    assert np.allclose(m.predict(q)[0], fit, atol=1e-6)  # unseen: the MLP
+
+
 def test_temperature_fit_recovers_a_known_temperature() -> None:
     rng = np.random.default_rng(0)
     z = rng.normal(0, 3, size=(200, 20)).astype(np.float32)
