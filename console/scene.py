@@ -59,7 +59,10 @@ SEARCH_COLOR = (230, 40, 120)
 ROBOT_COLOR = (230, 0, 120)
 HEADING_COLOR = (255, 255, 255)
 # The material of every surface: software WebGL's frame time is mostly fragment shading.
-SURFACE_MATERIAL: Literal["standard", "toon3", "toon5"] = "standard"
+# toon3 (three bands of diffuse light) draws a frame of the demo office in about half the
+# time of "standard" (PBR) on SwiftShader: 67-100 vs 167-200 ms at 1400x900, load 8.5,
+# alternating runs; the slabs face the light, so the belief colours look the same.
+SURFACE_MATERIAL: Literal["standard", "toon3", "toon5"] = "toon3"
 TRAIL_COLOR = (0, 170, 200)
 FOV_COLOR = (0, 200, 255)
 DETECTION_COLORS = {
