@@ -180,7 +180,9 @@ def run_worker(settings: Settings, *, ready: Any = None) -> int:
 
     from storage.repo import Store
 
-    store = Store.open(settings.resolved_database_url())
+    # Mission events, steps and leases commit without waiting for PostgreSQL's fsync (the
+    # bulk of all commits); mission creation and cancel in the API stay synchronous.
+    store = Store.open(settings.resolved_database_url(), synchronous_commit=False)
     rsn_holder: dict[str, Any] = {}
     lock = threading.Lock()
 

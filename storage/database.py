@@ -117,12 +117,15 @@ class Database:
         )
 
     @classmethod
-    def open(cls, url: str | None = None, *, migrate: bool = True) -> Self:
-        """Engine for `url` (`storage.db.resolve_database_url`), migrated to the newest schema."""
+    def open(
+        cls, url: str | None = None, *, migrate: bool = True, synchronous_commit: bool = True
+    ) -> Self:
+        """Engine for `url` (`storage.db.resolve_database_url`), migrated to the newest schema.
+        `synchronous_commit=False`: see `storage.db.make_engine`."""
         resolved = db.resolve_database_url(url)
         if migrate:
             db.upgrade(resolved)
-        return cls(db.make_engine(resolved))
+        return cls(db.make_engine(resolved, synchronous_commit=synchronous_commit))
 
     def close(self) -> None:
         self.engine.dispose()

@@ -74,7 +74,11 @@ def is_sqlite(engine: Engine) -> bool:
 
 
 def make_engine(
-    url: str | None = None, *, echo: bool = False, busy_timeout_ms: int = SQLITE_BUSY_TIMEOUT_MS
+    url: str | None = None,
+    *,
+    echo: bool = False,
+    busy_timeout_ms: int = SQLITE_BUSY_TIMEOUT_MS,
+    synchronous_commit: bool = True,
 ) -> Engine:
     """An engine for `url` (resolved with `resolve_database_url`), configured as above.
 
@@ -100,9 +104,21 @@ def make_engine(
     # No pre-ping: it is one more round trip per checkout, every transaction (tens of ms per
     # request on a loaded host). A connection the server closed fails its one use and is
     # dropped from the pool (SQLAlchemy invalidates it); recycling keeps them young.
-    return create_engine(
+    engine = create_engine(
         resolved, echo=echo, pool_pre_ping=False, pool_recycle=1800, pool_size=5, max_overflow=10
     )
+    if not synchronous_commit:
+        # A commit returns before its WAL record is flushed to disk (PostgreSQL flushes within
+        # 3 x wal_writer_delay, 0.6 s by default): no fsync wait per commit, and the disk is
+        # left to the API's commits. A PostgreSQL or host crash may lose the last ~0.6 s of
+        # these commits (never corrupts); a crash of this process loses nothing.
+        @event.listens_for(engine, "connect")
+        def _async_commit(dbapi_connection: Any, _record: Any) -> None:
+            with dbapi_connection.cursor() as cur:
+                cur.execute("SET synchronous_commit TO off")
+            dbapi_connection.commit()
+
+    return engine
 
 
 def _configure_sqlite(engine: Engine, busy_timeout_ms: int = SQLITE_BUSY_TIMEOUT_MS) -> None:

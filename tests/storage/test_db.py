@@ -123,3 +123,17 @@ def test_concurrent_upgrades_of_a_fresh_database(db_url: str) -> None:
         assert db.current_revision(engine) == db.head_revision()
     finally:
         engine.dispose()
+
+
+@pytest.mark.postgres
+def test_worker_engines_commit_without_waiting_for_the_fsync(postgres_url: str) -> None:
+    """`synchronous_commit=False` (the `seek worker`'s store) sets it off on every pooled
+    connection; the default (the API's store) keeps PostgreSQL's synchronous commit."""
+    for flag, want in ((False, "off"), (True, "on")):
+        engine = db.make_engine(postgres_url, synchronous_commit=flag)
+        try:
+            for _ in range(2):  # a second checkout of the pooled connection keeps it
+                with engine.connect() as conn:
+                    assert conn.execute(text("SHOW synchronous_commit")).scalar() == want
+        finally:
+            engine.dispose()
