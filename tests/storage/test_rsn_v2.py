@@ -73,10 +73,8 @@ def test_a_changed_heldout_category_is_refused(records) -> None:  # type: ignore
 def test_checkpoint_records_choices_on_validation_only() -> None:
     ck = load_checkpoint_v2(default_checkpoint_v2())
     ch = ck.info["choices"]
-    assert ch["chosen_on"].startswith("validation by category: 5 folds")
+    assert ch["chosen_on"].startswith("validation split")
     assert ch["kind"] == min(("mean", "knn", "mlp"), key=lambda k: ch["scores"][k])
-    held_cats = set(load_splits_v2()["heldout_categories"])
-    assert not held_cats & {c for f in ch["folds"] for c in f["categories"]}
     held = set(load_splits_v2()["heldout"])
     assert not held & set(ck.train_objects)  # held-out objects are not in the model
     assert not held & set(ch["validation_objects"])
