@@ -1,6 +1,7 @@
 """Markdown tables from `seek bench api --out FILE.json` results (README, docs/server.md).
 
     python -m server.bench.api_report docs/results/api/*.json
+    python -m server.bench.api_report --readme docs/results/api/*.json   (README's two rows)
 
 One table for the latency runs (clients, POST / GET median and p99) and one for the
 sustained runs (missions, real-time factors, API latency meanwhile); every row carries the
@@ -58,12 +59,70 @@ def tables(results: list[dict[str, Any]]) -> str:
     return "\n".join(out)
 
 
+GOAL_POST_P99_MS = 50.0
+GOAL_GET_P99_MS = 20.0
+"""The issue's goals at 50 clients (both databases)."""
+
+
+def readme_rows(results: list[dict[str, Any]]) -> str:
+    """README's two result rows (latency runs, sustained runs), figures from the results."""
+    names = {"sqlite": "SQLite", "postgresql": "PostgreSQL"}
+    lat = sorted(
+        (r for r in results if "post_missions" in r), key=lambda r: (r["clients"], r["database"])
+    )
+    parts: list[str] = []
+    for clients in sorted({r["clients"] for r in lat}):
+        runs = []
+        for r in (r for r in lat if r["clients"] == clients):
+            p, g = r["post_missions"], r["get_mission"]
+            runs.append(
+                f"{names.get(r['database'], r['database'])} {p['median_ms']:.0f} / "
+                f"{g['median_ms']:.0f} ms median (p99 {p['p99_ms']:.0f} / {g['p99_ms']:.0f}), "
+                f"load {r['load_average_1m']}"
+            )
+        parts.append(f"{clients} client{'s' if clients != 1 else ''}: " + "; ".join(runs))
+    at50 = [r for r in lat if r["clients"] == 50]
+    met = bool(at50) and all(
+        r["post_missions"]["p99_ms"] <= GOAL_POST_P99_MS
+        and r["get_mission"]["p99_ms"] <= GOAL_GET_P99_MS
+        for r in at50
+    )
+    goal = f"Goals at 50 clients (p99 {GOAL_POST_P99_MS:.0f} / {GOAL_GET_P99_MS:.0f} ms) "
+    goal += "met" if met else "not met"
+    row1 = (
+        "| `POST /api/missions` / `GET /api/missions/{id}` (missions running in a worker) | "
+        + ". ".join(parts + [goal])
+        + " | `seek bench api --clients 1\\|50 [--db URL]`, tables in docs/server.md |"
+    )
+    sus = [r for r in results if "missions" in r and "post_missions" not in r]
+    cells = [
+        f"{names.get(r['database'], r['database'])}, {r['missions']} missions on "
+        f"{r.get('workers', 1)} worker(s): at most {r['most_missions_executing']} at once, "
+        f"real-time factor min / median {r['real_time_factor_min']} / "
+        f"{r['real_time_factor_median']}, API median / p99 "
+        f"{r['api_while_running']['median_ms']:.0f} / {r['api_while_running']['p99_ms']:.0f} ms, "
+        f"load {r['load_average_1m']}"
+        for r in sorted(sus, key=lambda r: r["database"])
+    ]
+    row2 = (
+        "| concurrent simulated missions (`--sustained`) | "
+        + ("; ".join(cells) if cells else "not measured")
+        + " | `seek bench api --sustained 64 [--db URL]` |"
+    )
+    return row1 + "\n" + row2
+
+
 def main(argv: list[str] | None = None) -> int:
-    paths = [Path(p) for p in (argv if argv is not None else sys.argv[1:])]
+    args = list(argv if argv is not None else sys.argv[1:])
+    readme = "--readme" in args
+    paths = [Path(p) for p in args if p != "--readme"]
     if not paths:
-        print("usage: python -m server.bench.api_report RESULT.json ...", file=sys.stderr)
+        print(
+            "usage: python -m server.bench.api_report [--readme] RESULT.json ...", file=sys.stderr
+        )
         return 2
-    print(tables([json.loads(p.read_text(encoding="utf-8")) for p in paths]))
+    results = [json.loads(p.read_text(encoding="utf-8")) for p in paths]
+    print(readme_rows(results) if readme else tables(results))
     return 0
 
 

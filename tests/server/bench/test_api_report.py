@@ -25,3 +25,26 @@ def test_tables_carry_every_figure_with_load_and_command() -> None:
     assert (
         "| postgresql | 64 | 2 | 5.0 | failed 4, succeeded 60 | 64 | 0.8 / 0.97 | 4.0 / 44.0" in md
     )
+
+
+def test_readme_rows_take_their_figures_and_the_goal_verdict_from_the_results() -> None:
+    from server.bench.api_report import readme_rows
+
+    def lat(db: str, clients: int, post_p99: float, get_p99: float) -> dict:
+        return {
+            "database": db, "clients": clients, "load_average_1m": 7.5,
+            "post_missions": {"median_ms": 10.4, "p99_ms": post_p99},
+            "get_mission": {"median_ms": 4.6, "p99_ms": get_p99},
+        }  # fmt: skip
+
+    rows = readme_rows([lat("sqlite", 1, 30.0, 9.0), lat("postgresql", 50, 49.0, 19.0),
+                        lat("sqlite", 50, 40.0, 21.0)])  # fmt: skip
+    first, second = rows.splitlines()
+    assert "1 client: SQLite 10 / 5 ms median (p99 30 / 9), load 7.5" in first
+    assert "50 clients: PostgreSQL 10 / 5 ms median (p99 49 / 19)" in first
+    assert "SQLite 10 / 5 ms median (p99 40 / 21)" in first
+    assert first.count("|") >= 4 and "not met" in first  # SQLite's GET p99 21 > 20
+    assert "met" in readme_rows([lat("sqlite", 50, 50.0, 20.0)]) and "not met" not in (
+        readme_rows([lat("sqlite", 50, 50.0, 20.0)])
+    )
+    assert second.endswith("|") and "not measured" in second
