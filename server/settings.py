@@ -124,6 +124,14 @@ class Settings(BaseSettings):
         description="How often a worker reads its missions' cancel flags (and renews leases "
         "every third of a lease).",
     )
+    worker_stall_seconds: float = Field(
+        default=60.0,
+        ge=0.0,
+        le=3600.0,
+        description="`seek worker` exits (status 1, with every thread's traceback on stderr) "
+        "when its interpreter made no progress for this long, e.g. a C call holding the GIL: "
+        "a frozen worker would keep its database locks (0: never).",
+    )
     worker_poll_seconds: float = Field(
         default=0.2, gt=0.0, le=10.0, description="How often an idle worker looks for work."
     )

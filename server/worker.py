@@ -174,6 +174,37 @@ class Worker:
         listen(self.store, "seek_queue", lambda _payload: self._wake.set(), self._stop)
 
 
+class StallWatchdog:
+    """Ends the process when its Python threads stop running for `stall_s`.
+
+    A thread re-arms `faulthandler.dump_traceback_later(stall_s, exit=True)` every quarter
+    of `stall_s`; the timer runs in faulthandler's own C thread, which needs no GIL. When a
+    C call holds the GIL (pybullet's renderer once did, for hours), nothing re-arms it: the
+    tracebacks of every thread go to stderr and the process `_exit(1)`s, so the operating
+    system frees its SQLite locks and closes its PostgreSQL connections, and its missions
+    end `interrupted` (dead local pid or lease). `seek serve` starts a new worker."""
+
+    def __init__(self, stall_s: float) -> None:
+        import faulthandler
+        import sys
+
+        self.stall_s = stall_s
+        self._stop = threading.Event()
+        self._faulthandler = faulthandler
+        self._file = sys.stderr
+        faulthandler.dump_traceback_later(stall_s, exit=True, file=self._file)
+        self._thread = threading.Thread(target=self._run, name="seek-worker-watchdog", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.stall_s / 4):
+            self._faulthandler.dump_traceback_later(self.stall_s, exit=True, file=self._file)
+
+    def cancel(self) -> None:
+        self._stop.set()
+        self._faulthandler.cancel_dump_traceback_later()
+
+
 def run_worker(settings: Settings, *, ready: Any = None) -> int:
     """`seek worker`: run one worker until SIGTERM/SIGINT; returns the exit code."""
     import signal
@@ -208,6 +239,9 @@ def run_worker(settings: Settings, *, ready: Any = None) -> int:
             log.warning("RSN not loaded: %s", exc)
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
+    watchdog = (
+        StallWatchdog(settings.worker_stall_seconds) if settings.worker_stall_seconds else None
+    )
     worker.start()
     if ready is not None:
         ready(worker)
@@ -220,4 +254,6 @@ def run_worker(settings: Settings, *, ready: Any = None) -> int:
     finally:
         worker.stop()
         store.close()
+        if watchdog is not None:
+            watchdog.cancel()
     return 0

@@ -164,10 +164,17 @@ class WorkerProcesses:
     """
 
     def __init__(self, settings: Any) -> None:
+        import threading
+
         self.settings = settings
         self.procs: list[Any] = []
+        self.restarts = 0
+        self._spawn: Any = None
+        self._stopping = threading.Event()
+        self._lock = threading.Lock()
 
-    def start(self) -> WorkerProcesses:
+    def start(self, cmd: list[str] | None = None) -> WorkerProcesses:
+        """Start `settings.workers` processes of `cmd` (default: `seek worker`)."""
         import os
         import subprocess
         import sys
@@ -182,15 +189,37 @@ class WorkerProcesses:
         env["SEEK_EVENT_LIVE_FLUSH_SECONDS"] = str(self.settings.event_live_flush_seconds)
         here = str(Path(__file__).resolve().parents[2])
         env["PYTHONPATH"] = here + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-        cmd = [sys.executable, "-m", "server.cli.main", "worker", "--exit-with-parent"]
-        for _ in range(self.settings.workers):
-            self.procs.append(subprocess.Popen(cmd, env=env, preexec_fn=_die_with_parent))
+        argv = cmd or [sys.executable, "-m", "server.cli.main", "worker", "--exit-with-parent"]
+
+        def spawn() -> Any:
+            return subprocess.Popen(argv, env=env, preexec_fn=_die_with_parent)
+
+        self._spawn = spawn
+        with self._lock:
+            for _ in range(self.settings.workers):
+                self.procs.append(spawn())
+        import threading
+
+        threading.Thread(target=self._supervise, name="seek-workers", daemon=True).start()
         return self
+
+    def _supervise(self) -> None:
+        """A worker that exits on its own (its stall watchdog, a crash) is replaced."""
+        while not self._stopping.wait(1.0):
+            with self._lock:
+                for i, p in enumerate(self.procs):
+                    code = p.poll()
+                    if code is not None and not self._stopping.is_set():
+                        _err.print(f"worker {p.pid} exited with status {code}; starting another")
+                        self.procs[i] = self._spawn()
+                        self.restarts += 1
 
     def stop(self) -> None:
         import time
 
-        procs, self.procs = self.procs, []
+        self._stopping.set()
+        with self._lock:
+            procs, self.procs = self.procs, []
         for p in procs:
             if p.poll() is None:
                 p.terminate()
