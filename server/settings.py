@@ -111,11 +111,14 @@ class Settings(BaseSettings):
         "on `seek worker` processes elsewhere).",
     )
     lease_seconds: float = Field(
-        default=10.0,
+        default=30.0,
         ge=1.0,
         le=600.0,
         description="A worker's claim on a running mission lasts this long unless renewed; "
-        "a worker that dies leaves its missions `interrupted` after it.",
+        "a worker that dies leaves its missions `interrupted` after it (one of this host: "
+        "at once). 30 s: with 10 s, 17-21 of 64 missions started at once on a 2-core host "
+        "lost their lease while their worker was busy starting them (seek bench api "
+        "--sustained 64 on PostgreSQL).",
     )
     heartbeat_seconds: float = Field(
         default=0.25,

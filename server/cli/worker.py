@@ -28,7 +28,7 @@ def worker(
         None, "--max-missions", help="Missions run at once by this worker (default 8)."
     ),
     lease: float = typer.Option(
-        None, "--lease", help="Seconds a claim lasts without a heartbeat (default 10)."
+        None, "--lease", help="Seconds a claim lasts without a heartbeat (default 30)."
     ),
     exit_with_parent: bool = typer.Option(
         False, "--exit-with-parent", help="Stop when the starting process is gone (seek serve)."
