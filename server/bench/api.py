@@ -281,7 +281,10 @@ def main(argv: list[str] | None = None) -> int:
         "--out", type=Path, default=None, help="Also write the result as JSON to this file."
     )
     ap.add_argument(
-        "--site", default=None, help="Site file or 'demo' (default: a three-room site)."
+        "--site",
+        default=None,
+        help="Site file, 'demo', or generated-office-N (a generated dev office of N rooms; "
+        "default: a three-room site).",
     )
     ap.add_argument(
         "--sustained",
@@ -297,7 +300,18 @@ def main(argv: list[str] | None = None) -> int:
     tmp = Path(tempfile.mkdtemp(prefix="seek-bench-api-"))
     site = tmp / "site.json"
     start: dict[str, Any] = {}
-    if args.site:
+    if args.site and args.site.startswith("generated-office-"):
+        # a dev building of the generator (seed 0), e.g. generated-office-500: the largest
+        # site the default limits allow (site_max_rooms 500), 50 rooms per floor
+        from mission.generate import GeneratorParams, generate_site
+
+        n = int(args.site.removeprefix("generated-office-"))
+        doc = generate_site(
+            GeneratorParams(kind="office", n_rooms=n, floors=max(1, -(-n // 50)), seed=0)
+        ).to_dict()
+        doc["name"] = f"generated office, {n} rooms (dev seed 0)"
+        site.write_text(json.dumps(doc))
+    elif args.site:
         from storage.files import resolve_site
 
         site.write_text(Path(resolve_site(args.site)).read_text(encoding="utf-8"))

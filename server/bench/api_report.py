@@ -94,7 +94,7 @@ def readme_rows(results: list[dict[str, Any]]) -> str:
         + ". ".join(parts + [goal])
         + " | `seek bench api --clients 1\\|50 [--db URL]`, tables in docs/server.md |"
     )
-    sus = [r for r in results if "missions" in r and "post_missions" not in r]
+    sus = [r for r in results if r.get("missions", 0) > 1 and "post_missions" not in r]
     cells = [
         f"{names.get(r['database'], r['database'])}, {r['missions']} missions on "
         f"{r.get('workers', 1)} worker(s): at most {r['most_missions_executing']} at once, "
