@@ -18,7 +18,7 @@ from typing import Any
 
 from server.events import Event
 from storage.models import FINAL_STATUSES, MissionCreate, MissionEventCreate, MissionPublic
-from storage.repo import NotFoundError, Store
+from storage.repo import ConflictError, NotFoundError, Store
 
 log = logging.getLogger(__name__)
 
@@ -226,7 +226,13 @@ class MissionService:
 
     def persist_events(self, mission_id: str, events: list[Event]) -> None:
         rows = [MissionEventCreate(type=e["type"], t=e["t"], payload=e["payload"]) for e in events]
-        stored = self.store.append_events(mission_id, rows)
+        try:
+            stored = self.store.append_events(mission_id, rows)
+        except ConflictError as exc:
+            # Finished elsewhere (its lease expired and it was marked interrupted, or it was
+            # cancelled and finished): the stream is closed, so these events are dropped.
+            log.warning("mission %s: %d events dropped: %s", mission_id, len(rows), exc)
+            return
         for want, got in zip(events, stored, strict=True):
             if want["seq"] != got.seq:
                 log.error(

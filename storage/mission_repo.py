@@ -285,6 +285,10 @@ class MissionRepo(Database):
     ) -> list[MissionEventPublic]:
         def tx(s: Session) -> list[MissionEventPublic]:
             m = self._lock_mission(s, mission_id)
+            # A final mission's stream ended with its `result` event (`finish`); events after
+            # it (a worker that lost its lease still publishing) would follow the end.
+            if m.status in FINAL_STATUSES:
+                raise ConflictError(f"mission {mission_id!r} is {m.status}; no more events")
             out = [_add_event(s, m, e.type, e.payload, e.t) for e in events]
             s.add(m)
             return out

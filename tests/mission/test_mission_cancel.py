@@ -94,12 +94,9 @@ def big() -> tuple[Site, SceneGraph]:
     return site, graph
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("method", ["seek", "seek_paper", "seek_bs"])
-def test_a_cancelled_mission_stops_its_planner_within_100_ms(
-    big: tuple[Site, SceneGraph], method: str
-) -> None:
-    site, graph = big
+def _cancel_once(site: Site, graph: SceneGraph, method: str) -> tuple[bool, float]:
+    """One mission whose first solve is cancelled 10 ms in: (was the flag set before the
+    planner answered, CPU ms of the mission thread from the flag to the planner's answer)."""
     flag = threading.Event()
     planning = threading.Event()
     mission_thread = threading.get_ident()
@@ -157,4 +154,21 @@ def test_a_cancelled_mission_stops_its_planner_within_100_ms(
     # CPU time of the mission thread from the flag to the planner's answer: load-independent
     # (the wall time under a loaded machine is `seek bench perf`'s cancel_* figure)
     cpu_ms = (answered[0]["cpu"] - set_at["cpu"]) * 1000.0
+    return set_at["wall"] <= answered[0]["wall"], cpu_ms
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method", ["seek", "seek_paper", "seek_bs"])
+def test_a_cancelled_mission_stops_its_planner_within_100_ms(
+    big: tuple[Site, SceneGraph], method: str
+) -> None:
+    site, graph = big
+    # On a loaded machine the cancelling thread may run only after the solve ended on its
+    # own (seek_paper solves this site in ~35 ms); that attempt measures nothing, so retry.
+    for _attempt in range(5):
+        in_solve, cpu_ms = _cancel_once(site, graph, method)
+        if in_solve:
+            break
+    else:
+        pytest.fail(f"{method}: in 5 attempts the flag was never set before the planner answered")
     assert 0.0 <= cpu_ms < 100.0, f"{method}: {cpu_ms:.1f} ms of CPU after the cancel"

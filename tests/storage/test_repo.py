@@ -410,3 +410,22 @@ def test_create_missions_is_one_transaction_whose_refusals_undo_nothing(
     assert not isinstance(plain, Exception) and plain[1] is True
     assert len(store.list_missions()) == 2
     assert [e.seq for e in store.events_after(first[0].id)] == [1]
+
+
+def test_no_events_after_a_mission_is_final(store: Store, three_room_json: dict) -> None:
+    """A worker that lost its lease must not append to a stream `finish` already closed."""
+    from server.service import MissionService
+
+    site = store.create_site("hq", three_room_json)
+    mid = _mission(store, site.id)
+    store.set_status(mid, "running")
+    store.append_event(mid, "pose", {"x": 1.0})
+    store.finish(mid, "interrupted", {"success": False, "path_length": 0.0}, reason="lease expired")
+    before = [(e.seq, e.type) for e in store.events_after(mid)]
+    assert before[-1][1] == "result"
+    with pytest.raises(ConflictError, match="interrupted; no more events"):
+        store.append_events(mid, [MissionEventCreate(type="pose", t=0.0, payload={"x": 2.0})])
+    # The worker's bus drops them (logged) instead of failing the mission thread.
+    event = {"type": "pose", "seq": before[-1][0] + 1, "t": 0.0, "payload": {"x": 3.0}}
+    MissionService(store).persist_events(mid, [event])  # type: ignore[list-item]
+    assert [(e.seq, e.type) for e in store.events_after(mid)] == before
