@@ -97,7 +97,8 @@ def readme_rows(results: list[dict[str, Any]]) -> str:
     sus = [r for r in results if r.get("missions", 0) > 1 and "post_missions" not in r]
     cells = [
         f"{names.get(r['database'], r['database'])}, {r['missions']} missions on "
-        f"{r.get('workers', 1)} worker(s): at most {r['most_missions_executing']} at once, "
+        f"{_site_of(r)}, {r.get('workers', 1)} worker(s): "
+        f"at most {r['most_missions_executing']} at once, "
         f"real-time factor min / median {r['real_time_factor_min']} / "
         f"{r['real_time_factor_median']}, API median / p99 "
         f"{r['api_while_running']['median_ms']:.0f} / {r['api_while_running']['p99_ms']:.0f} ms, "
@@ -110,6 +111,15 @@ def readme_rows(results: list[dict[str, Any]]) -> str:
         + " | `seek bench api --sustained 64 [--db URL]` |"
     )
     return row1 + "\n" + row2
+
+
+def _site_of(result: dict[str, Any]) -> str:
+    """The site a run used, read from its recorded command (`--site`; else the bench's own)."""
+    words = str(result.get("command", "")).split()
+    if "--site" in words[:-1]:
+        name = words[words.index("--site") + 1]
+        return "the demo office" if name == "demo" else name
+    return "the three-room site"
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -48,3 +48,24 @@ def test_readme_rows_take_their_figures_and_the_goal_verdict_from_the_results() 
         readme_rows([lat("sqlite", 50, 50.0, 20.0)])
     )
     assert second.endswith("|") and "not measured" in second
+
+
+def test_readme_sustained_cells_name_the_site_of_each_run() -> None:
+    from server.bench.api_report import readme_rows
+
+    def sus(command: str) -> dict:
+        return {
+            "database": "sqlite", "missions": 64, "workers": 1, "load_average_1m": 3.5,
+            "most_missions_executing": 64, "real_time_factor_min": 0.83,
+            "real_time_factor_median": 0.92,
+            "api_while_running": {"median_ms": 5.5, "p99_ms": 13.9}, "command": command,
+        }  # fmt: skip
+
+    second = readme_rows(
+        [
+            sus("seek bench api --sustained 64 --site demo --json"),
+            sus("seek bench api --sustained 64"),
+        ]
+    ).splitlines()[1]
+    assert "64 missions on the demo office, 1 worker(s)" in second
+    assert "64 missions on the three-room site, 1 worker(s)" in second
