@@ -39,6 +39,11 @@ def test_live_signal_delivers_both_ways_and_forgets_dead_peers(tmp_path: Path) -
         assert _until(lambda: got_worker == [("watch", "m-2")])
         # A peer that went away without closing: its socket file is removed on the next send.
         dead = LiveSignal(db, "api", lambda k, m: None)
+        # As a killed process: its socket released, its file left. The receive thread is
+        # stopped first: a close() while it sits in recv() keeps the kernel socket (and so
+        # its address) alive until that recv returns, and the send below would be delivered.
+        dead._stop.set()
+        dead._thread.join(timeout=2.0)
         dead._sock.close()
         worker._peers.clear()
         worker.send("api", "stored", "m-3")
