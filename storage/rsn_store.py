@@ -223,21 +223,31 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     return a
 
 
-def load_checkpoint(path: str | os.PathLike[str]) -> Checkpoint:
+def _frozen_array(x: Any, dtype: Any = np.float32) -> np.ndarray:
+    """A checkpoint tensor as a read-only numpy array."""
+    return _frozen(x.numpy().astype(dtype))
+
+
+def _read_checkpoint(p: Path, fmt: str) -> dict[str, Any]:
+    """The checkpoint dict at `p` of format `fmt`; any problem is an `RsnUnavailable` that
+    names the file (missing, unreadable, or another format)."""
     import torch
 
-    p = Path(path)
     if not p.is_file():
         raise RsnUnavailable(f"no RSN checkpoint at {p}; run `seek rsn train` to write one")
     try:
         obj = torch.load(p, map_location="cpu", weights_only=True)
     except Exception as exc:  # noqa: BLE001 - any unpickling failure means a bad file
         raise RsnUnavailable(f"cannot read RSN checkpoint {p}: {exc}") from exc
-    if not isinstance(obj, dict) or obj.get("format") != CHECKPOINT_FORMAT:
-        raise RsnUnavailable(f"{p} is not a {CHECKPOINT_FORMAT} checkpoint")
+    if not isinstance(obj, dict) or obj.get("format") != fmt:
+        raise RsnUnavailable(f"{p} is not a {fmt} checkpoint")
+    return obj
 
-    def n(x: Any, dtype: Any = np.float32) -> np.ndarray:
-        return _frozen(x.numpy().astype(dtype))
+
+def load_checkpoint(path: str | os.PathLike[str]) -> Checkpoint:
+    p = Path(path)
+    obj = _read_checkpoint(p, CHECKPOINT_FORMAT)
+    n = _frozen_array
 
     head_w, head_b = obj["label_head"]
     return Checkpoint(
@@ -411,22 +421,11 @@ def save_checkpoint_v2(path: str | os.PathLike[str], ckpt: CheckpointV2) -> None
 
 
 def load_checkpoint_v2(path: str | os.PathLike[str]) -> CheckpointV2:
-    import torch
-
     from mission.rsn.prior_model import PriorModel
 
     p = Path(path)
-    if not p.is_file():
-        raise RsnUnavailable(f"no RSN checkpoint at {p}; run `seek rsn train` to write one")
-    try:
-        obj = torch.load(p, map_location="cpu", weights_only=True)
-    except Exception as exc:  # noqa: BLE001 - any unpickling failure means a bad file
-        raise RsnUnavailable(f"cannot read RSN checkpoint {p}: {exc}") from exc
-    if not isinstance(obj, dict) or obj.get("format") != CHECKPOINT_FORMAT_V2:
-        raise RsnUnavailable(f"{p} is not a {CHECKPOINT_FORMAT_V2} checkpoint")
-
-    def n(x: Any, dtype: Any = np.float32) -> np.ndarray:
-        return _frozen(x.numpy().astype(dtype))
+    obj = _read_checkpoint(p, CHECKPOINT_FORMAT_V2)
+    n = _frozen_array
 
     layers = tuple((n(w), n(b)) for w, b in obj["layers"])
     model = PriorModel(

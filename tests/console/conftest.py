@@ -12,6 +12,8 @@ from typing import Any
 import httpx
 import pytest
 
+from server.bench.console_latency import CHROMIUM, CHROMIUM_ARGS
+
 
 def ev(seq: int, type_: str, payload: dict[str, Any], mission_id: str = "m-1") -> dict[str, Any]:
     return {
@@ -122,19 +124,7 @@ def mission_events() -> list[dict[str, Any]]:
 # --- end-to-end fixtures: the real server (uvicorn), the console, headless Chromium ----
 
 ARTIFACTS = Path(__file__).resolve().parents[2] / "artifacts" / "console"
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--use-gl=swiftshader",
-    "--enable-unsafe-swiftshader",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-    "--disable-quic",
-]
+# the bench's own browser set-up (`seek bench console`), so tests and bench measure alike
 
 
 def free_port() -> int:
