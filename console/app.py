@@ -307,8 +307,9 @@ class Session:
         gui_api = client.gui if client is not None else console.viser.gui
         scene_api = client.scene if client is not None else console.viser.scene
         atomic = client.atomic if client is not None else console.viser.atomic
+        flush = client.flush if client is not None else console.viser.flush
         self.view = MissionView()
-        self.scene = SceneView(scene_api, atomic)
+        self.scene = SceneView(scene_api, atomic, flush=flush)
         self.gui = ConsoleGui(gui_api, console.server_url, api.token)
         self.site_id: str | None = None
         self.site_rooms: list[tuple[str, str]] = []

@@ -7,10 +7,12 @@ the policy into arrows and "search here" rings; it is tested without a browser. 
 `MissionView.apply` reported as changed.
 
 Scene tree names (stable, the browser tests read them):
-`/building/...` (floors, walls, doors, labels), `/rooms/<id>` (coloured prism),
-`/labels/<id>`, `/objects/<id>` (remembered object nodes), `/policy/arrows`,
-`/policy/search/<room>`, `/policy/route`, `/robot` (body, nose, `/robot/fov`),
-`/trail`, `/detections/<key>`.
+`/building/walls`, `/building/doors`, `/rooms/rgb-<hex>` (the room slabs of one belief
+colour, one mesh per colour), `/labels/<id>`, `/objects/cubes` (every remembered object,
+one mesh), `/object-labels/<id>`, `/policy/moves`, `/policy/search` (every ring, one
+node), `/policy/route`, `/robot` (`/robot/body`, `/robot/heading`, `/robot/fov`),
+`/trail`, `/detections/<key>`. Software WebGL (SwiftShader) pays for every draw call, so
+static and same-coloured geometry is merged.
 """
 
 from __future__ import annotations
@@ -806,11 +808,98 @@ TIP_SECONDS = 6.0  # how long a clicked room's full label stays
 ROBOT_TOP_M = WALL_HEIGHT_M + 0.15  # the robot's heading disc floats just above the walls
 
 
+def merge_meshes(
+    parts: list[tuple[np.ndarray, np.ndarray]],
+) -> tuple[np.ndarray, np.ndarray]:
+    """Several meshes (vertices, faces) as one: one draw call in the page instead of many."""
+    parts = [(v, f) for v, f in parts if len(v)]
+    if not parts:
+        return np.zeros((0, 3), np.float32), np.zeros((0, 3), np.uint32)
+    offsets = np.cumsum([0] + [len(v) for v, _ in parts[:-1]])
+    return (
+        np.concatenate([v for v, _ in parts]).astype(np.float32),
+        np.concatenate([f + o for (_, f), o in zip(parts, offsets, strict=True)]).astype(np.uint32),
+    )
+
+
+def _ray_plane_hit(
+    origin: tuple[float, float, float], direction: tuple[float, float, float], z: float
+) -> tuple[float, float, float] | None:
+    """Where the ray meets the horizontal plane at `z`: (t, x, y), None when it does not."""
+    dz = float(direction[2])
+    if abs(dz) < 1e-9:
+        return None
+    t = (z - float(origin[2])) / dz
+    if t <= 0:
+        return None
+    return (
+        t,
+        float(origin[0]) + t * float(direction[0]),
+        float(origin[1]) + t * float(direction[1]),
+    )
+
+
+def room_at_ray(
+    layout: SiteLayout,
+    rooms: list[str] | set[str] | frozenset[str],
+    origin: tuple[float, float, float],
+    direction: tuple[float, float, float],
+) -> str | None:
+    """The room among `rooms` whose slab top a click ray meets first (rooms of one colour
+    share one mesh in the page, so the page reports a click on the mesh, not the room)."""
+    best: tuple[float, str] | None = None
+    for rid in rooms:
+        room = layout.rooms.get(rid)
+        if room is None:
+            continue
+        hit = _ray_plane_hit(origin, direction, room.z + ROOM_SLAB_M)
+        if hit is None:
+            continue
+        t, x, y = hit
+        if Polygon(room.polygon).buffer(0.05).contains(Point(x, y)) and (
+            best is None or t < best[0]
+        ):
+            best = (t, rid)
+    return None if best is None else best[1]
+
+
+def object_at_ray(
+    objects: list[tuple[str, tuple[float, float, float]]],
+    origin: tuple[float, float, float],
+    direction: tuple[float, float, float],
+    radius: float = 0.25,
+) -> str | None:
+    """The object (id, centre) nearest the camera whose centre lies within `radius` of a
+    click ray (all object cubes are one mesh in the page)."""
+    o = np.asarray(origin, float)
+    d = np.asarray(direction, float)
+    n = float(np.linalg.norm(d))
+    if n < 1e-12:
+        return None
+    d = d / n
+    best: tuple[float, str] | None = None
+    for oid, c in objects:
+        w = np.asarray(c, float) - o
+        t = float(w @ d)
+        if t <= 0:
+            continue
+        if float(np.linalg.norm(w - t * d)) <= radius and (best is None or t < best[0]):
+            best = (t, oid)
+    return None if best is None else best[1]
+
+
+def box_mesh(center: tuple[float, float, float], size: float) -> tuple[np.ndarray, np.ndarray]:
+    """An axis-aligned cube of edge `size` around `center`."""
+    h = size / 2
+    x, y, z = center
+    square = [(x - h, y - h), (x + h, y - h), (x + h, y + h), (x - h, y + h)]
+    return prism_mesh(square, z - h, size)
+
+
 @dataclass(frozen=True)
 class BuildingMeshes:
     """A site's static geometry (vertices, faces), the same for every tab."""
 
-    ground: tuple[np.ndarray, np.ndarray]
     rooms: dict[str, tuple[np.ndarray, np.ndarray]]
     room_areas: dict[str, float]
     walls: tuple[np.ndarray, np.ndarray]
@@ -828,36 +917,27 @@ def building_meshes(layout: SiteLayout) -> BuildingMeshes:
         hit = _MESHES.get(id(layout))
         if hit is not None and hit[0] is layout:
             return hit[1]
-    x0, y0, x1, y1 = layout.bounds
-    cz = layout.center[2]
-    ground = [(x0 - 2, y0 - 2), (x1 + 2, y0 - 2), (x1 + 2, y1 + 2), (x0 - 2, y1 + 2)]
     rooms = {rid: prism_mesh(r.polygon, r.z, ROOM_SLAB_M) for rid, r in layout.rooms.items()}
     areas = {rid: float(Polygon(r.polygon).area) for rid, r in layout.rooms.items()}
     doors = None
     if layout.doors:
         # One mesh for all door markers: fewer draw calls for software WebGL.
-        parts = [
-            prism_mesh(
-                [
-                    (d.position[0] - 0.15, d.position[1] - 0.15),
-                    (d.position[0] + 0.15, d.position[1] - 0.15),
-                    (d.position[0] + 0.15, d.position[1] + 0.15),
-                    (d.position[0] - 0.15, d.position[1] + 0.15),
-                ],
-                d.position[2] + ROOM_SLAB_M,
-                0.03,
-            )
-            for d in layout.doors
-        ]
-        offsets = np.cumsum([0] + [len(v) for v, _ in parts[:-1]])
-        doors = (
-            np.concatenate([v for v, _ in parts]),
-            np.concatenate([f + o for (_, f), o in zip(parts, offsets, strict=True)]).astype(
-                np.uint32
-            ),
+        doors = merge_meshes(
+            [
+                prism_mesh(
+                    [
+                        (d.position[0] - 0.15, d.position[1] - 0.15),
+                        (d.position[0] + 0.15, d.position[1] - 0.15),
+                        (d.position[0] + 0.15, d.position[1] + 0.15),
+                        (d.position[0] - 0.15, d.position[1] + 0.15),
+                    ],
+                    d.position[2] + ROOM_SLAB_M,
+                    0.03,
+                )
+                for d in layout.doors
+            ]
         )
     meshes = BuildingMeshes(
-        ground=prism_mesh(ground, cz - 0.03, 0.02),
         rooms=rooms,
         room_areas=areas,
         walls=walls_mesh(layout.walls, WALL_HEIGHT_M, WALL_THICKNESS_M),
@@ -884,20 +964,27 @@ class SceneView:
         atomic: Any,
         fov_deg: float = FOV_DEG_DEFAULT,
         fov_range_m: float = FOV_RANGE_DEFAULT_M,
+        flush: Any = None,
     ):
         self.scene = scene
         self._atomic = atomic
+        # viser sends a tab's messages in windows of 1/60 s; `flush` sends the window at
+        # once (a pose should not wait for the next window).
+        self._flush = flush
         self.layout: SiteLayout | None = None
         self.fov_deg = fov_deg
         self.fov_range_m = fov_range_m
         self._lock = threading.RLock()
-        self._rooms: dict[str, Any] = {}
+        # The room slabs, one mesh per belief colour (software WebGL pays per draw call):
+        # colour -> (mesh handle, the rooms in it); each room's colour.
+        self._room_meshes: dict[tuple[int, int, int], tuple[Any, frozenset[str]]] = {}
+        self._room_color: dict[str, tuple[int, int, int]] = {}
+        self._objects: list[tuple[str, tuple[float, float, float]]] = []
         self._labels: dict[str, Any] = {}  # key -> label handle ("room:<id>", "det:..", ..)
         self._label_items: dict[str, LabelItem] = {}
         self._label_shown: dict[str, tuple[str | None, str]] = {}
         self._search_nodes: set[str] = set()
         self._detection_nodes: set[str] = set()
-        self._object_nodes: set[str] = set()
         self._robot: Any = None
         self._robot_xyz: tuple[float, float, float] | None = None
         self._trail_len = 0
@@ -930,49 +1017,34 @@ class SceneView:
             ):
                 scene.remove_by_name(name)
             self.tip_of = None
-            self._rooms.clear()
+            self._room_meshes.clear()
+            self._room_color.clear()
+            self._objects = []
             self._labels.clear()
             self._label_items.clear()
             self._label_shown.clear()
             self._search_nodes.clear()
             self._detection_nodes.clear()
-            self._object_nodes.clear()
             self._robot = None
             self._robot_xyz = None
             self._trail_len = 0
             self._route_key = None
             self.layout = layout
             meshes = building_meshes(layout)
-            # A plain ground slab, not viser's grid: its shader covers the whole canvas and
-            # costs frame time on software WebGL.
-            v, f = meshes.ground
-            scene.add_mesh_simple(
-                "/building/ground", v, f, color=(245, 245, 248), flat_shading=True,
-                    material=SURFACE_MATERIAL,
-                cast_shadow=False, receive_shadow=False,
-            )  # fmt: skip
-            for rid, room in layout.rooms.items():
-                v, f = meshes.rooms[rid]
-                self._rooms[rid] = scene.add_mesh_simple(
-                    f"/rooms/{_safe(rid)}",
-                    v,
-                    f,
-                    color=NO_BELIEF_COLOR,
-                    flat_shading=True,
-                    material=SURFACE_MATERIAL,
-                    cast_shadow=False,
-                )
-                # A click on a room shows its full label, even one hidden to keep the
-                # view legible (viser offers clicks on scene nodes, not hover callbacks;
-                # clickable nodes get viser's hover outline).
-                self._rooms[rid].on_click(lambda _ev, rid=rid: self.show_tip(f"room:{rid}"))
-                self._set_label(
-                    f"room:{rid}",
-                    f"/labels/{_safe(rid)}",
-                    (room.centroid[0], room.centroid[1], room.z + 0.3),
-                    room_label_texts(room.label, None),
-                    priority=100.0 + 0.01 * meshes.room_areas[rid],
-                )
+            # No shadows, no environment map, no transparency: each costs frame time on
+            # software WebGL (CI, remote desktops), and frame time is the robot's lag.
+            # Sent before any mesh, so the page stops preparing its default environment
+            # map (an HDR image filtered on the GPU) as early as it can.
+            scene.configure_environment_map(None)
+            scene.configure_default_lights(cast_shadow=False)
+            scene.set_up_direction("+z")
+            # Without the environment map the default lights leave vertical faces dark.
+            scene.add_light_ambient("/building/ambient", intensity=1.4)
+            # The building first, in four meshes (rooms of one colour, walls, doors): the
+            # page can draw it as soon as these few messages arrive; labels and objects
+            # follow. No ground slab: the page's plain background is one layer less to
+            # fill per frame on software WebGL.
+            self._color_rooms({rid: NO_BELIEF_COLOR for rid in layout.rooms})
             v, f = meshes.walls
             if len(v):
                 scene.add_mesh_simple(
@@ -982,7 +1054,6 @@ class SceneView:
                     color=(225, 225, 232),
                     flat_shading=True,
                     material=SURFACE_MATERIAL,
-                    side="double",
                     cast_shadow=False,
                 )
             if meshes.doors is not None:
@@ -995,15 +1066,86 @@ class SceneView:
                     material=SURFACE_MATERIAL,
                     cast_shadow=False,
                 )
+            if self._flush is not None:
+                self._flush()
+            for rid, room in layout.rooms.items():
+                self._set_label(
+                    f"room:{rid}",
+                    f"/labels/{_safe(rid)}",
+                    (room.centroid[0], room.centroid[1], room.z + 0.3),
+                    room_label_texts(room.label, None),
+                    priority=100.0 + 0.01 * meshes.room_areas[rid],
+                )
             self.draw_objects(objects)
-            scene.set_up_direction("+z")
-            # No shadows, no environment map, no transparency: each costs frame time on
-            # software WebGL (CI, remote desktops), and frame time is the robot's lag.
-            scene.configure_default_lights(cast_shadow=False)
-            scene.configure_environment_map(None)
-            # Without the environment map the default lights leave vertical faces dark.
-            scene.add_light_ambient("/building/ambient", intensity=1.4)
             self.relayout()
+
+    def _color_rooms(self, colors: dict[str, tuple[int, int, int]]) -> None:
+        """Give rooms their colours: one mesh per colour holding all its rooms; only the
+        meshes whose rooms changed are re-sent."""
+        assert self.layout is not None
+        self._room_color.update(colors)
+        groups: dict[tuple[int, int, int], set[str]] = {}
+        for rid, c in self._room_color.items():
+            groups.setdefault(tuple(c), set()).add(rid)  # type: ignore[arg-type]
+        meshes = building_meshes(self.layout)
+        scene = self.scene
+        for color in list(self._room_meshes):
+            if color not in groups:
+                handle, _ = self._room_meshes.pop(color)
+                handle.remove()
+        for color, rooms in groups.items():
+            members = frozenset(rooms)
+            old = self._room_meshes.get(color)
+            if old is not None and old[1] == members:
+                continue
+            v, f = merge_meshes([meshes.rooms[r] for r in sorted(members)])
+            if old is not None:
+                handle = old[0]
+                handle.vertices = v
+                handle.faces = f
+            else:
+                handle = scene.add_mesh_simple(
+                    "/rooms/rgb-{:02x}{:02x}{:02x}".format(*color),
+                    v,
+                    f,
+                    color=color,
+                    flat_shading=True,
+                    material=SURFACE_MATERIAL,
+                    cast_shadow=False,
+                )
+                # A click on a room shows its full label, even one hidden to keep the
+                # view legible (viser reports clicks on scene nodes and has no hover
+                # event; clickable nodes get viser's hover outline).
+                handle.on_click(lambda ev, color=color: self._room_clicked(color, ev))
+            self._room_meshes[color] = (handle, members)
+
+    def _room_clicked(self, color: tuple[int, int, int], event: Any) -> None:
+        with self._lock:
+            entry = self._room_meshes.get(color)
+            if entry is None or self.layout is None:
+                return
+            rid = room_at_ray(
+                self.layout, entry[1], tuple(event.ray_origin), tuple(event.ray_direction)
+            )
+        if rid is not None:
+            self.show_tip(f"room:{rid}")
+
+    def _object_clicked(self, event: Any) -> None:
+        with self._lock:
+            oid = object_at_ray(self._objects, tuple(event.ray_origin), tuple(event.ray_direction))
+        if oid is not None:
+            self.show_tip(f"obj:{oid}")
+
+    def room_colors(self) -> dict[str, tuple[int, int, int]]:
+        """Each room's colour as drawn now."""
+        return dict(self._room_color)
+
+    def room_meshes(self) -> dict[str, frozenset[str]]:
+        """Scene node name -> the rooms drawn by that mesh."""
+        return {
+            "/rooms/rgb-{:02x}{:02x}{:02x}".format(*c): rooms
+            for c, (_, rooms) in self._room_meshes.items()
+        }
 
     # --- labels -----------------------------------------------------------------------
     def _set_label(
@@ -1117,25 +1259,19 @@ class SceneView:
                     handle.visible = True
 
     def draw_objects(self, objects: list[tuple[str, str, tuple[float, float, float]]]) -> None:
-        """The object nodes the site remembers from earlier deployments."""
+        """The object nodes the site remembers from earlier deployments: all their cubes
+        as one mesh (one draw call), each with its label."""
         with self._lock:
             scene = self.scene
-            for name in self._object_nodes:
-                scene.remove_by_name(name)
+            scene.remove_by_name("/objects")
             for key in [k for k in self._label_items if k.startswith("obj:")]:
                 self._drop_label(key)
-            self._object_nodes.clear()
+            self._objects = []
+            cubes = []
             for oid, label, pos in objects:
-                name = f"/objects/{_safe(oid)}"
                 z = max(pos[2], 0.11)
-                box = scene.add_box(
-                    name,
-                    color=OBJECT_COLOR,
-                    dimensions=(0.22, 0.22, 0.22),
-                    position=(pos[0], pos[1], z),
-                    cast_shadow=False,
-                )
-                box.on_click(lambda _ev, oid=oid: self.show_tip(f"obj:{oid}"))
+                self._objects.append((oid, (pos[0], pos[1], z)))
+                cubes.append(box_mesh((pos[0], pos[1], z), 0.22))
                 self._set_label(
                     f"obj:{oid}",
                     f"/object-labels/{_safe(oid)}",
@@ -1144,7 +1280,18 @@ class SceneView:
                     priority=10.0,
                     scale=0.6,
                 )
-                self._object_nodes.add(name)
+            if cubes:
+                v, f = merge_meshes(cubes)
+                handle = scene.add_mesh_simple(
+                    "/objects/cubes",
+                    v,
+                    f,
+                    color=OBJECT_COLOR,
+                    flat_shading=True,
+                    material=SURFACE_MATERIAL,
+                    cast_shadow=False,
+                )
+                handle.on_click(self._object_clicked)
             self.relayout()
 
     # --- mission state ----------------------------------------------------------------
@@ -1163,8 +1310,8 @@ class SceneView:
             self._trail_len = 0
             self._route_key = None
             if self.layout is not None:
-                for rid, h in self._rooms.items():
-                    h.color = NO_BELIEF_COLOR
+                self._color_rooms({rid: NO_BELIEF_COLOR for rid in self.layout.rooms})
+                for rid in self.layout.rooms:
                     self._update_room_label(rid, None)
             self.relayout()
 
@@ -1192,6 +1339,8 @@ class SceneView:
             if full or "detections" in changed:
                 self._draw_detections(list(view.detections.values()))
             self.relayout()
+        if self._flush is not None:
+            self._flush()
         if "pose" in changed or full:
             self.pose_applied_at = time.time()
 
@@ -1222,12 +1371,9 @@ class SceneView:
 
     def _draw_belief(self, belief: dict[str, float]) -> None:
         assert self.layout is not None
-        for rid, handle in self._rooms.items():
-            p = belief.get(rid)
-            color = belief_color(p)
-            if tuple(handle.color) != color:
-                handle.color = color
-            self._update_room_label(rid, p)
+        self._color_rooms({rid: belief_color(belief.get(rid)) for rid in self.layout.rooms})
+        for rid in self.layout.rooms:
+            self._update_room_label(rid, belief.get(rid))
 
     def _draw_policy(self, view: MissionView) -> None:
         assert self.layout is not None
@@ -1268,18 +1414,24 @@ class SceneView:
             )
         else:
             scene.remove_by_name("/policy/moves")
-        wanted = {f"/policy/search/{_safe(r)}": r for r in drawing.search}
-        for name in self._search_nodes - wanted.keys():
-            scene.remove_by_name(name)
-        for name, r in wanted.items():
-            if name not in self._search_nodes:
+        # Every "search here" ring in one node (one draw call).
+        wanted = set(drawing.search)
+        if wanted != self._search_nodes:
+            if wanted:
                 scene.add_line_segments(
-                    name,
-                    ring_points(self.layout.room_point(r, ARROW_Z_M), 0.7),
+                    "/policy/search",
+                    np.concatenate(
+                        [
+                            ring_points(self.layout.room_point(r, ARROW_Z_M), 0.7)
+                            for r in sorted(wanted)
+                        ]
+                    ),
                     SEARCH_COLOR,
                     thickness=0.1,
                 )
-        self._search_nodes = set(wanted)
+            else:
+                scene.remove_by_name("/policy/search")
+            self._search_nodes = wanted
 
     def set_show_all_moves(self, show: bool, view: MissionView) -> None:
         with self._lock:
@@ -1294,18 +1446,15 @@ class SceneView:
             circle = [
                 (0.4 * math.cos(a), 0.4 * math.sin(a)) for a in np.linspace(0, 2 * math.pi, 17)[:-1]
             ]
-            v, f = prism_mesh(circle, 0.0, 0.6)
-            scene.add_mesh_simple(
-                "/robot/body", v, f, color=ROBOT_COLOR, flat_shading=True,
-                material=SURFACE_MATERIAL,
-            )  # fmt: skip
-            # A disc just above the walls with a white heading arrow: seen from any angle
-            # above, never hidden by a wall.
+            # The body and, just above the walls, a disc with a white heading arrow: seen
+            # from any angle above, never hidden by a wall. One mesh (one draw call).
             angles = np.linspace(0, 2 * math.pi, 25)[:-1]
             disc = [(0.55 * math.cos(a), 0.55 * math.sin(a)) for a in angles]
-            v, f = prism_mesh(disc, ROBOT_TOP_M - 0.04, 0.04)
+            v, f = merge_meshes(
+                [prism_mesh(circle, 0.0, 0.6), prism_mesh(disc, ROBOT_TOP_M - 0.04, 0.04)]
+            )
             scene.add_mesh_simple(
-                "/robot/top",
+                "/robot/body",
                 v,
                 f,
                 color=ROBOT_COLOR,

@@ -85,8 +85,11 @@ PAGE_PROBE_JS = """
           && document.body.innerText.includes('SEEK console')) probe.connected = now;
       if (probe.buildingFrame === null && tree) {
         const names = Object.keys(tree.getState());
-        probe.rooms = names.filter((n) => n.startsWith('/rooms/')).length;
-        if (probe.rooms >= __ROOMS__ && names.includes('/building/walls'))
+        // The room slabs are a few meshes (one per belief colour), sent before the room
+        // labels: all __ROOMS__ room labels in the tree means every slab is there too.
+        probe.rooms = names.filter((n) => n.startsWith('/labels/')).length;
+        if (probe.rooms >= __ROOMS__ && names.some((n) => n.startsWith('/rooms/'))
+            && names.includes('/building/walls'))
           probe.buildingFrame = now;
       }
     }

@@ -30,6 +30,12 @@ from server.bench.console_latency import (
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
 DEMO_ROOMS = 21
+# The building is in the page's scene: the room slabs (a few meshes, one per belief
+# colour, sent before the labels), every room's label and the walls.
+BUILDING_IN_SCENE = (
+    "names.some(n => n.startsWith('/rooms/')) && names.includes('/building/walls')"
+    f" && names.filter(n => n.startsWith('/labels/')).length === {DEMO_ROOMS}"
+)
 TERMINAL = {"succeeded", "not_found", "failed", "cancelled", "interrupted"}
 VIEWPORTS = [(1400, 900), (1024, 700)]
 VIEWPORT_IDS = ["1400x900", "1024x700"]
@@ -235,7 +241,7 @@ def test_console_page_renders_the_demo_office(
     page = browser_page
     page.set_viewport_size({"width": w, "height": h})
     first_frame = open_console(page, console.url)
-    wait_scene(page, f"names.filter(n => n.startsWith('/rooms/')).length === {DEMO_ROOMS}")
+    wait_scene(page, BUILDING_IN_SCENE)
     names = scene_names(page)
     assert sum(n.startswith("/labels/") for n in names) == DEMO_ROOMS
     assert "/building/walls" in names and "/building/doors" in names
@@ -246,6 +252,11 @@ def test_console_page_renders_the_demo_office(
     # The camera shows the whole building at this size (after the tab reported it).
     tab = tab_session(console)
     layout = tab.scene.layout
+    # Every room is in one of the few room meshes (one per belief colour), exactly once.
+    meshes = tab.scene.room_meshes()
+    assert all(n in names for n in meshes), (meshes.keys(), names)
+    drawn = [r for rooms in meshes.values() for r in rooms]
+    assert sorted(drawn) == sorted(layout.rooms)
     assert wait_for(lambda: tab._camera_size is not None, 30)
     wait_camera_still(page)  # viser animates the move to the fitted view
     state = check_legible(page, f"start {w}x{h}")
@@ -307,7 +318,7 @@ def test_mission_from_the_browser_finds_the_target_end_to_end(
     page.set_viewport_size({"width": w, "height": h})
     page.add_init_script(PAGE_PROBE_JS)  # page-load times and the robot's poses, in the page
     open_console(page, console.url)
-    wait_scene(page, f"names.filter(n => n.startsWith('/rooms/')).length === {DEMO_ROOMS}")
+    wait_scene(page, BUILDING_IN_SCENE)
     load_figures = page_load_figures(page)
     tab = tab_session(console)
     nodes_before = len(scene_names(page))
@@ -474,7 +485,7 @@ def test_each_tab_has_its_own_state(api_server, console_app, browser_page, artif
     b = tab_session(console, 2)
     assert a is not b and a.gui is not b.gui
     for page in (page_a, page_b):
-        wait_scene(page, f"names.filter(n => n.startsWith('/rooms/')).length === {DEMO_ROOMS}")
+        wait_scene(page, BUILDING_IN_SCENE)
 
     # Typing in one tab leaves the other's target box empty.
     input_by_label(page_a, "Target").fill("fire ext", timeout=90_000)
@@ -513,7 +524,7 @@ def test_page_shows_stream_lost_and_recovers(api_server, console_app, browser_pa
     console = console_app(server.url, server.tokens["operator"])
     page = browser_page
     open_console(page, console.url)
-    wait_scene(page, f"names.filter(n => n.startsWith('/rooms/')).length === {DEMO_ROOMS}")
+    wait_scene(page, BUILDING_IN_SCENE)
     tab = tab_session(console)
     target = input_by_label(page, "Target")
     target.fill("fire extinguisher", timeout=90_000)
@@ -553,7 +564,7 @@ def test_mission_from_the_browser_by_room_name_and_synonym(
     console = console_app(server.url, server.tokens["operator"])
     page = browser_page
     open_console(page, console.url)
-    wait_scene(page, f"names.filter(n => n.startsWith('/rooms/')).length === {DEMO_ROOMS}")
+    wait_scene(page, BUILDING_IN_SCENE)
     tab = tab_session(console)
     target = input_by_label(page, "Target")
     target.fill("AED", timeout=90_000)

@@ -59,7 +59,11 @@ def test_console_draws_an_imported_ifc_building(
         " document.body.innerText.includes('16 rooms')",
         timeout=60_000,
     )
-    wait_scene(page, "names.filter(n => n.startsWith('/rooms/')).length === 16")
+    wait_scene(
+        page,
+        "names.some(n => n.startsWith('/rooms/'))"
+        " && names.filter(n => n.startsWith('/labels/')).length === 16",
+    )
     names = scene_names(page)
     assert sum(n.startswith("/labels/") for n in names) == 16
     assert "/building/walls" in names and "/building/doors" in names

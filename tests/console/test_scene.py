@@ -25,10 +25,13 @@ from console.scene import (
     fov_mesh,
     label_box,
     layout_from_site,
+    merge_meshes,
+    object_at_ray,
     path_points,
     policy_geometry,
     prism_mesh,
     ring_points,
+    room_at_ray,
     room_label_texts,
     site_doc,
     walls_mesh,
@@ -338,3 +341,66 @@ def test_click_tip_shows_a_hidden_label_in_full_and_then_goes(monkeypatch):
 
 def _boxes_overlap(a, b) -> bool:
     return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
+
+
+def test_merge_meshes_keeps_every_triangle_in_place():
+    a = prism_mesh([(0, 0), (1, 0), (1, 1), (0, 1)], 0.0, 0.1)
+    b = prism_mesh([(5, 5), (6, 5), (6, 7)], 1.0, 0.2)
+    v, f = merge_meshes([a, b])
+    assert len(v) == len(a[0]) + len(b[0]) and len(f) == len(a[1]) + len(b[1])
+    assert np.allclose(v[f[: len(a[1])]], a[0][a[1]])  # the same triangles, same corners
+    assert np.allclose(v[f[len(a[1]) :]], b[0][b[1]])
+
+
+def test_click_ray_finds_the_room_and_the_object_it_hits():
+    """Rooms of one colour and all object cubes are single meshes in the page, so a click
+    is resolved to a room / object from the click's ray."""
+    layout = layout_from_site(json.loads(DEMO.read_text()))
+    cam_pos = np.array([20.0, -15.0, 25.0])
+    for rid, room in layout.rooms.items():
+        # A ray from a camera far away through a point inside the room's slab top.
+        inside = Polygon(room.polygon).representative_point()
+        target = np.array([inside.x, inside.y, room.z + 0.12])
+        d = tuple(target - cam_pos)
+        assert room_at_ray(layout, set(layout.rooms), tuple(cam_pos), d) == rid
+        others = set(layout.rooms) - {rid}
+        assert room_at_ray(layout, others, tuple(cam_pos), d) is None
+    objects = [("a", (1.0, 1.0, 0.2)), ("b", (1.0, 1.0, 2.0)), ("c", (4.0, 1.0, 0.2))]
+    down = (0.0, 0.0, -1.0)
+    assert object_at_ray(objects, (1.0, 1.1, 10.0), down) == "b"  # the nearer of a, b
+    assert object_at_ray(objects, (4.0, 1.0, 10.0), down) == "c"
+    assert object_at_ray(objects, (2.5, 1.0, 10.0), down) is None
+
+
+def test_room_meshes_one_per_colour_and_only_changed_ones_resent():
+    import viser
+
+    from console.scene import SceneView
+    from tests.console.conftest import free_port
+
+    layout = layout_from_site(json.loads(DEMO.read_text()))
+    server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    try:
+        view = SceneView(server.scene, server.atomic, flush=server.flush)
+        view.build(layout, [("o1", "chair", (1.0, 1.0, 0.0))])
+        assert len(view.room_meshes()) == 1  # all grey
+        rooms = sorted(layout.rooms)
+        belief = {r: (0.05 if k % 2 else 0.95) for k, r in enumerate(rooms)}
+        view.draw_belief(belief)
+        meshes = view.room_meshes()
+        assert len(meshes) == 2
+        assert sorted(r for rs in meshes.values() for r in rs) == rooms
+        for name, rs in meshes.items():
+            assert {belief_color(belief[r]) for r in rs} == {
+                tuple(int(name[-6:][i : i + 2], 16) for i in (0, 2, 4))
+            }
+        before = {c: (h, h.vertices) for c, (h, _) in view._room_meshes.items()}
+        view.draw_belief(belief)  # unchanged: no mesh re-sent
+        assert {c: (h, h.vertices) for c, (h, _) in view._room_meshes.items()} == before
+        view.draw_belief(dict(belief, **{rooms[1]: 0.95}))  # one room moved: both re-sent
+        after = {c: h.vertices for c, (h, _) in view._room_meshes.items()}
+        assert after.keys() == before.keys()
+        assert all(after[c] is not before[c][1] for c in after)
+        assert view.room_colors()[rooms[1]] == belief_color(0.95)
+    finally:
+        server.stop()
