@@ -50,8 +50,10 @@ class CameraParams:
     - `confidence_lo` 0.55 .. `confidence_hi` 0.95: mean score of a true detection, rising
       linearly with its detection probability; `confidence_std` 0.08 around it;
       `confidence_mean_fp` 0.45 for a confusion (false positive).
-    - `confusions`: (true class, reported class, probability per frame that a visible object
-      of the true class is reported as the other one).
+    - `confusions`: (true class, reported class, probability that a detection of an object
+      of the true class is reported as the other one). A confusion needs a detection: per
+      frame it happens with `p_detect` x that probability, so it falls with range, size and
+      occlusion as true detections do (the mission's `SensorModel` assumes the same).
     - `clutter_fp_rate` 0.0: per-frame probability of a spurious detection of a random class
       in `clutter_labels` somewhere in view (off by default; tests turn it on).
     - `sigma0_m` 0.05, `sigma_per_m` 0.04: position noise standard deviation,
@@ -205,15 +207,20 @@ class SemanticCamera:
         for i, r, frac in self.visibility(pose):
             obj = self._objects[i]
             pd = p.p_detect(r, float(self._size[i].max()), frac)
-            # A confusion replaces the true class in this frame.
+            # Detected first, then classified (Atanasov et al.: the class confusion applies
+            # to a detection): a look-alike is as hard to detect far away, small or half
+            # hidden as the real thing, so a confusion happens with p_detect x p_confusion
+            # per frame. (Before issue 16 a confusion skipped the detection draw: a trash
+            # can at 7.6 m was reported as a fire extinguisher in 15 % of frames while a
+            # real one there is detected in ~5 %.)
+            if self.rng.random() >= pd:
+                continue
             label = obj.label
             confused = False
             for reported, pc in self._confusions.get(obj.label.strip().lower(), []):
                 if self.rng.random() < pc:
                     label, confused = reported, True
                     break
-            if not confused and self.rng.random() >= pd:
-                continue
             if confused:
                 mean = p.confidence_mean_fp
             else:
