@@ -18,6 +18,7 @@ import json
 from typing import Any
 
 import anyio
+from starlette._utils import get_route_path
 from starlette.routing import Match
 from starlette.types import ASGIApp, Receive, Scope, Send
 
@@ -114,9 +115,23 @@ class AuthGate:
         self.verifier = verifier
         self.routes = routes
         self._needs: dict[int, tuple[str, bool] | None] = {}
+        self._prefixed: tuple[int, list[tuple[str, Any]]] | None = None
+
+    def _candidates(self) -> list[tuple[str, Any]]:
+        """`(literal prefix, route)` of every route: a route can only match a path that
+        starts with the part of its template before the first `{` (checking that first
+        skips the regex of almost every route; the gate ran all of them per request)."""
+        routes = list(self.routes())
+        if self._prefixed is None or self._prefixed[0] != len(routes):
+            pairs = [(str(getattr(r, "path", "")).split("{", 1)[0], r) for r in routes]
+            self._prefixed = (len(routes), pairs)
+        return self._prefixed[1]
 
     def _need_of(self, scope: Scope) -> tuple[str, bool] | None:
-        for route in self.routes():
+        path = get_route_path(scope)  # what `route.matches` matches (root_path removed)
+        for prefix, route in self._candidates():
+            if not path.startswith(prefix):
+                continue
             match, _ = route.matches(scope)
             if match == Match.FULL:
                 key = id(route)

@@ -11,6 +11,7 @@ process from fighting each other for it. PostgreSQL gains one commit per batch t
 
 from __future__ import annotations
 
+import asyncio
 import logging
 import queue
 import threading
@@ -23,11 +24,12 @@ MAX_BATCH = 64
 
 
 class CreateBatcher:
-    """`submit(data, first_event)` -> a Future of `(MissionPublic, created)`."""
+    """`submit(data, first_event)` -> a Future of `(MissionPublic, created)` (`submit_async`
+    from a coroutine)."""
 
     def __init__(self, store: Any) -> None:
         self._store = store
-        self._queue: queue.Queue[tuple[Any, Any, Future[Any]] | None] = queue.Queue()
+        self._queue: queue.Queue[tuple[Any, Any, Any] | None] = queue.Queue()
         self._thread = threading.Thread(target=self._run, name="seek-create-batch", daemon=True)
         self._thread.start()
         self.batches = 0
@@ -35,6 +37,14 @@ class CreateBatcher:
 
     def submit(self, data: Any, first_event: Any) -> Future[Any]:
         fut: Future[Any] = Future()
+        self._queue.put((data, first_event, fut))
+        return fut
+
+    def submit_async(self, data: Any, first_event: Any) -> asyncio.Future[Any]:
+        """`submit` for a coroutine: an asyncio future of the running loop, resolved with
+        the rest of its batch in one `call_soon_threadsafe` (one wake-up of the loop per
+        batch, not one per request as `asyncio.wrap_future` would do)."""
+        fut: asyncio.Future[Any] = asyncio.get_running_loop().create_future()
         self._queue.put((data, first_event, fut))
         return fut
 
@@ -47,7 +57,7 @@ class CreateBatcher:
             first = self._queue.get()
             if first is None:
                 return
-            batch = [first]
+            batch: list[tuple[Any, Any, Any]] = [first]
             while len(batch) < MAX_BATCH:
                 try:
                     nxt = self._queue.get_nowait()
@@ -59,7 +69,7 @@ class CreateBatcher:
                 batch.append(nxt)
             self._store_batch(batch)
 
-    def _store_batch(self, batch: list[tuple[Any, Any, Future[Any]]]) -> None:
+    def _store_batch(self, batch: list[tuple[Any, Any, Any]]) -> None:
         from storage.database import DatabaseBusyError
 
         try:
@@ -76,9 +86,29 @@ class CreateBatcher:
                 except Exception as exc:
                     results.append(exc)
         self.batches += 1
+        by_loop: dict[asyncio.AbstractEventLoop, list[tuple[asyncio.Future[Any], Any]]] = {}
         for (_, _, fut), res in zip(batch, results, strict=True):
-            if isinstance(res, Exception):
+            if not isinstance(res, Exception):
+                self.created += 1
+            if isinstance(fut, asyncio.Future):
+                by_loop.setdefault(fut.get_loop(), []).append((fut, res))
+            elif isinstance(res, Exception):
                 fut.set_exception(res)
             else:
-                self.created += 1
                 fut.set_result(res)
+        for loop, pairs in by_loop.items():
+            try:
+                loop.call_soon_threadsafe(_resolve, pairs)
+            except RuntimeError:  # the loop is closed: nobody waits for these answers
+                log.debug("event loop closed; %d create answers dropped", len(pairs))
+
+
+def _resolve(pairs: list[tuple[asyncio.Future[Any], Any]]) -> None:
+    """In the loop: hand each waiting request its answer (skipping cancelled waits)."""
+    for fut, res in pairs:
+        if fut.done():
+            continue
+        if isinstance(res, Exception):
+            fut.set_exception(res)
+        else:
+            fut.set_result(res)

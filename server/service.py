@@ -50,18 +50,21 @@ class MissionService:
         self._lock = threading.Lock()
         self._batcher: Any = None
 
-    def _create(self, data: MissionCreate, first_event: MissionEventCreate) -> Any:
-        """Through the process's `CreateBatcher` (one transaction for concurrent creates)."""
-        from sqlalchemy.exc import IntegrityError
-
+    def _get_batcher(self) -> Any:
         if self._batcher is None:
             with self._lock:
                 if self._batcher is None:
                     from server.create_batch import CreateBatcher
 
                     self._batcher = CreateBatcher(self.store)
+        return self._batcher
+
+    def _create(self, data: MissionCreate, first_event: MissionEventCreate) -> Any:
+        """Through the process's `CreateBatcher` (one transaction for concurrent creates)."""
+        from sqlalchemy.exc import IntegrityError
+
         try:
-            return self._batcher.submit(data, first_event).result(timeout=120)
+            return self._get_batcher().submit(data, first_event).result(timeout=120)
         except IntegrityError:  # lost a race on the key with another process: its answer
             return self.store.create_mission(data, first_event=first_event)
 
@@ -88,21 +91,50 @@ class MissionService:
         Returns `(mission, created, events)`: `created` False for an Idempotency-Key replay;
         `events` the stored events of a new mission (its `queued` event).
         """
-        queued = MissionEventCreate(
-            type="state", t=time.time(), payload={"status": "queued", "request": request}
+        data, queued = _create_args(
+            site_id, query, target, method, start_room, request, idempotency_key, request_sha256
         )
-        mission, created = self._create(
-            MissionCreate(
-                site_id=site_id,
-                query=query,
-                target=target,
-                method=method,
-                start_room=start_room,
-                idempotency_key=idempotency_key,
-                request_sha256=request_sha256,
-            ),
-            queued,
+        mission, created = self._create(data, queued)
+        return self._created(mission, created, queued, request)
+
+    async def create_async(
+        self,
+        *,
+        site_id: int,
+        query: str,
+        target: str,
+        method: str,
+        start_room: str | None,
+        request: dict[str, Any],
+        idempotency_key: str | None,
+        request_sha256: str | None = None,
+    ) -> tuple[MissionPublic, bool, list[Event]]:
+        """`create` for the event loop: the batcher's future is awaited, so no thread waits
+        for the group commit (the API's POST takes one thread hop, for its validation)."""
+        import asyncio
+
+        from sqlalchemy.exc import IntegrityError
+
+        data, queued = _create_args(
+            site_id, query, target, method, start_room, request, idempotency_key, request_sha256
         )
+        try:
+            mission, created = await asyncio.wait_for(
+                self._get_batcher().submit_async(data, queued), timeout=120
+            )
+        except IntegrityError:  # lost a race on the key with another process: its answer
+            mission, created = await asyncio.to_thread(
+                self.store.create_mission, data, first_event=queued
+            )
+        return self._created(mission, created, queued, request)
+
+    def _created(
+        self,
+        mission: MissionPublic,
+        created: bool,
+        queued: MissionEventCreate,
+        request: dict[str, Any],
+    ) -> tuple[MissionPublic, bool, list[Event]]:
         events: list[Event] = []
         if created:
             events.append(
@@ -123,15 +155,15 @@ class MissionService:
         per (site, revision), as revisions never change."""
         from mission.site import site_from_dict
 
-        rec = self.store.get_site(site_id)
-        if rec is None:
+        number = self.store.current_revision_number(site_id)  # one Core read per call
+        if number is None:
             return None
-        key = (site_id, rec.current_revision)
+        key = (site_id, number)
         with self._lock:
             hit = self._site_cache.get(key)
         if hit is not None:
-            return rec.current_revision, hit
-        rev = self.store.get_revision(site_id, rec.current_revision)
+            return number, hit
+        rev = self.store.get_revision(site_id, number)
         if rev is None:
             return None
         site = site_from_dict(rev.site_json)
@@ -139,7 +171,7 @@ class MissionService:
             if len(self._site_cache) > 256:
                 self._site_cache.clear()
             self._site_cache[key] = site
-        return rec.current_revision, site
+        return number, site
 
     def get(self, mission_id: str) -> MissionPublic | None:
         if not mission_id or len(mission_id) > 64:
@@ -277,6 +309,32 @@ class MissionService:
         """Missions of workers that are gone become `interrupted`, each with a `result`
         event so its stream ends (`MissionRepo.expire_leases`); returns their ids."""
         return list(self.store.expire_leases())
+
+
+def _create_args(
+    site_id: int,
+    query: str,
+    target: str,
+    method: str,
+    start_room: str | None,
+    request: dict[str, Any],
+    idempotency_key: str | None,
+    request_sha256: str | None,
+) -> tuple[MissionCreate, MissionEventCreate]:
+    """The stored mission and its first (`queued`) event, carrying the request details."""
+    queued = MissionEventCreate(
+        type="state", t=time.time(), payload={"status": "queued", "request": request}
+    )
+    data = MissionCreate(
+        site_id=site_id,
+        query=query,
+        target=target,
+        method=method,
+        start_room=start_room,
+        idempotency_key=idempotency_key,
+        request_sha256=request_sha256,
+    )
+    return data, queued
 
 
 def _prior_name(prior: Any) -> str:

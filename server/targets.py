@@ -33,6 +33,8 @@ def resolve_room(site: Site, text: str, what: str = "room", encoder: bool = True
     `encoder` False matches by words only (ids, labels, room synonyms, typos) and never
     loads the text encoder: the CLI refuses a bad room at once."""
     rooms = [(r.id, r.label) for r in site.rooms]
+    if text.strip() in {rid for rid, _ in rooms}:
+        return text.strip()  # an exact id, as `_resolve_room` answers it, without the encoder
     embed = None
     if encoder:
         from storage.vocabulary_store import load_embed

@@ -23,7 +23,7 @@ import logging
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from typing import Self, TypeVar
+from typing import Any, Self, TypeVar
 
 from sqlalchemy import Engine, func
 from sqlalchemy.exc import OperationalError
@@ -135,6 +135,14 @@ class Database:
     def _read(self) -> Iterator[Session]:
         with Session(self._reader, expire_on_commit=False) as s, s.begin():
             yield s
+
+    def _read_row(self, stmt: Any) -> dict[str, Any] | None:
+        """The first row of a SQLAlchemy Core `stmt` as a dict (None when there is none),
+        without an ORM session: no identity map, no model instances (the API's hot reads,
+        about a third of an ORM `Session.get`'s CPU). Same transaction rules as `_read`."""
+        with self._reader.connect() as c:
+            row = c.execute(stmt).mappings().first()
+            return None if row is None else dict(row)
 
     def _write(self, fn: Callable[[Session], T]) -> T:
         """Run `fn` in one write transaction; lock time-outs and deadlocks are retried until

@@ -22,7 +22,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from sqlalchemy import func
+from sqlalchemy import Table, func
+from sqlalchemy import insert as sa_insert
+from sqlalchemy import select as sa_select
 from sqlalchemy.exc import IntegrityError
 from sqlmodel import Session, col, select
 
@@ -55,6 +57,10 @@ from storage.models import (
     utcnow,
 )
 from storage.site_repo import _revision
+
+MISSION_TABLE: Table = Mission.__table__  # type: ignore[attr-defined]
+EVENT_TABLE: Table = MissionEvent.__table__  # type: ignore[attr-defined]
+"""The tables for SQLAlchemy Core statements on the API's hot path (no ORM session)."""
 
 log = logging.getLogger(__name__)
 
@@ -171,22 +177,22 @@ class MissionRepo(Database):
         race on an idempotency key) fails the whole call: the caller creates one by one."""
 
         def tx(s: Session) -> list[tuple[MissionPublic, bool] | Exception]:
+            batch = _CreateBatch()
             out: list[tuple[MissionPublic, bool] | Exception] = []
-            revisions: dict[int, int | None] = {}
             for data, first in items:
                 try:
-                    out.append(_create_one(s, data, first, revisions))
+                    out.append(_create_one(s, data, first, batch))
                 except (StoreError, ValueError) as exc:
                     out.append(exc)
-            s.flush()
+            batch.insert(s)
             return out
 
         return self._write(tx)
 
     def get_mission(self, mission_id: str) -> MissionPublic | None:
-        with self._read() as s:
-            m = s.get(Mission, mission_id)
-            return None if m is None else MissionPublic.model_validate(m)
+        t = MISSION_TABLE  # Core, not the ORM: `GET /api/missions/{id}`'s read
+        row = self._read_row(sa_select(t).where(t.c.id == mission_id))
+        return None if row is None else MissionPublic.model_validate(row)
 
     def list_missions(
         self,
@@ -472,14 +478,14 @@ class MissionRepo(Database):
 
     def latest_event(self, mission_id: str, type: str) -> MissionEventPublic | None:
         """The newest event of one type (e.g. the controller's current action)."""
-        with self._read() as s:
-            ev = s.exec(
-                select(MissionEvent)
-                .where(MissionEvent.mission_id == mission_id, MissionEvent.type == type)
-                .order_by(col(MissionEvent.seq).desc())
-                .limit(1)
-            ).first()
-            return None if ev is None else MissionEventPublic.model_validate(ev)
+        t = EVENT_TABLE  # Core: read by every GET of a running mission
+        row = self._read_row(
+            sa_select(t)
+            .where(t.c.mission_id == mission_id, t.c.type == type)
+            .order_by(t.c.seq.desc())
+            .limit(1)
+        )
+        return None if row is None else MissionEventPublic.model_validate(row)
 
     def count_status(self, status: str) -> int:
         with self._read() as s:
@@ -624,46 +630,110 @@ class MissionRepo(Database):
         return ids
 
 
+@dataclass
+class _CreateBatch:
+    """The rows `create_missions` inserts at the end, with SQLAlchemy Core (one multi-row
+    INSERT per table, no ORM unit of work: the ORM flush was the largest CPU cost of
+    `POST /api/missions`), and what its items found out: current revisions by site, and
+    the missions of this batch by idempotency key (two POSTs with one key in one batch)."""
+
+    revisions: dict[int, int | None] = field(default_factory=dict)
+    missions: list[dict[str, Any]] = field(default_factory=list)
+    events: list[dict[str, Any]] = field(default_factory=list)
+    by_key: dict[str, tuple[MissionPublic, str | None]] = field(default_factory=dict)
+
+    def insert(self, s: Session) -> None:
+        if self.missions:
+            s.execute(sa_insert(MISSION_TABLE), self.missions)
+        if self.events:
+            s.execute(sa_insert(EVENT_TABLE), self.events)
+
+
+def _same_request(existing: Any, data: MissionCreate) -> bool:
+    """Whether a stored mission (or one of this batch) answers `data` under its key."""
+    if data.request_sha256 is not None or existing.request_sha256 is not None:
+        return bool(existing.request_sha256 == data.request_sha256)
+    return bool(
+        (existing.site_id, existing.target, existing.method, existing.start_room)
+        == (data.site_id, data.target, data.method, data.start_room)
+    )
+
+
 def _create_one(
-    s: Session,
-    data: MissionCreate,
-    first_event: MissionEventCreate | None,
-    revisions: dict[int, int | None] | None = None,
+    s: Session, data: MissionCreate, first_event: MissionEventCreate | None, batch: _CreateBatch
 ) -> tuple[MissionPublic, bool]:
-    """`create_mission`'s transaction body, for the batched `create_missions` (which flushes
-    once at the end); `revisions` caches site id -> current revision id within a batch."""
-    if data.idempotency_key is not None:
-        existing = s.exec(
-            select(Mission).where(Mission.idempotency_key == data.idempotency_key)
-        ).first()
+    """One item of the batched `create_missions`: a replay of an idempotency key (stored, or
+    earlier in this batch), a refusal, or a new mission whose rows `batch` inserts later."""
+    key = data.idempotency_key
+    if key is not None:
+        pending = batch.by_key.get(key)
+        if pending is not None:
+            mission, sha = pending
+            if not _same_request(_Requested(mission, sha), data):
+                raise ConflictError(f"idempotency key {key!r} was used for another request")
+            return mission, False
+        existing = s.exec(select(Mission).where(Mission.idempotency_key == key)).first()
         if existing is not None:
-            same = (
-                existing.request_sha256 == data.request_sha256
-                if data.request_sha256 is not None or existing.request_sha256 is not None
-                else (existing.site_id, existing.target, existing.method, existing.start_room)
-                == (data.site_id, data.target, data.method, data.start_room)
-            )
-            if not same:
-                raise ConflictError(
-                    f"idempotency key {data.idempotency_key!r} was used for another request"
-                )
+            if not _same_request(existing, data):
+                raise ConflictError(f"idempotency key {key!r} was used for another request")
             return MissionPublic.model_validate(existing), False
-    revisions = {} if revisions is None else revisions
-    if data.site_id not in revisions:  # its current revision in one query (unknown: None)
-        revisions[data.site_id] = s.exec(
+    if data.site_id not in batch.revisions:  # its current revision in one query (unknown: None)
+        batch.revisions[data.site_id] = s.exec(
             select(SiteRevision.id)
             .join(Site, col(Site.id) == col(SiteRevision.site_id))
             .where(Site.id == data.site_id, SiteRevision.number == Site.current_revision)
         ).first()
-    rev_id = revisions[data.site_id]
+    rev_id = batch.revisions[data.site_id]
     if rev_id is None:
         raise NotFoundError(f"site {data.site_id} not found")
-    m = Mission(id=uuid.uuid4().hex, revision_id=rev_id, **data.model_dump())
-    s.add(m)
-    if first_event is not None:  # seq 1, written in the same flush as the mission
-        _add_event(s, m, first_event.type, first_event.payload, first_event.t)
+    row: dict[str, Any] = {
+        "id": uuid.uuid4().hex,
+        "revision_id": rev_id,
+        **data.model_dump(),
+        # the column defaults of `Mission`, as its constructor would fill them in
+        "status": "queued",
+        "reason": None,
+        "result": None,  # stored as JSON null, as the ORM stores it
+        "success": None,
+        "spl": None,
+        "path_length": None,
+        "last_seq": 1 if first_event is not None else 0,
+        "steps_completed": 0,
+        "created_at": utcnow(),
+        "started_at": None,
+        "finished_at": None,
+        "cancel_requested": False,
+        "worker_id": None,
+        "lease_expires_at": None,
+    }
+    batch.missions.append(row)
+    if first_event is not None:  # seq 1, inserted in the same statement as the batch's others
+        batch.events.append(
+            {
+                "mission_id": row["id"],
+                "seq": 1,
+                "type": first_event.type,
+                "t": time.time() if first_event.t is None else first_event.t,
+                "payload": first_event.payload,
+            }
+        )
+        _notify(s, EVENTS_CHANNEL, row["id"])
     _notify(s, QUEUE_CHANNEL, "")
-    return MissionPublic.model_validate(m), True
+    mission = MissionPublic.model_validate(row)
+    if key is not None:
+        batch.by_key[key] = (mission, data.request_sha256)
+    return mission, True
+
+
+@dataclass
+class _Requested:
+    """A mission of this batch seen as `_same_request` sees a stored one."""
+
+    mission: MissionPublic
+    request_sha256: str | None
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.mission, name)
 
 
 EVENTS_CHANNEL = "seek_events"

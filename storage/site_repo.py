@@ -14,6 +14,8 @@ import json
 import logging
 from typing import Any
 
+from sqlalchemy import Table
+from sqlalchemy import select as sa_select
 from sqlalchemy.exc import IntegrityError
 from sqlmodel import Session, col, select
 
@@ -158,6 +160,13 @@ class SiteRepo(Database):
         with self._read() as s:
             site = s.get(Site, site_id)
             return None if site is None else SitePublic.model_validate(site)
+
+    def current_revision_number(self, site_id: int) -> int | None:
+        """The site's current revision number, None for an unknown site: one Core read (every
+        `POST /api/missions` asks it), no ORM session."""
+        t: Table = Site.__table__  # type: ignore[attr-defined]
+        row = self._read_row(sa_select(t.c.current_revision).where(t.c.id == site_id))
+        return None if row is None else int(row["current_revision"])
 
     def get_site_by_name(self, name: str) -> SitePublic | None:
         with self._read() as s:

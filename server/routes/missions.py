@@ -9,6 +9,7 @@ import time
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Header, HTTPException, Path, Query, Response
+from fastapi.responses import JSONResponse
 from starlette.concurrency import run_in_threadpool
 
 from server.deps import Operator, StateDep, Viewer
@@ -56,15 +57,41 @@ def _get(state: Any, mission_id: str) -> Any:
     },
     summary="Start a mission: find `target` on site `site_id` with the simulated robot",
 )
-def create_mission(
+async def create_mission(
     state: StateDep,
     who: Operator,
     body: MissionCreate,
-    response: Response,
     idempotency_key: IdempotencyKey = None,
 ) -> Any:
+    # One thread hop (the site read and the target's resolution); the group commit is
+    # awaited on the event loop (`MissionService.create_async`).
     from storage.repo import ConflictError, NotFoundError
 
+    args = await run_in_threadpool(_create_args, state, who, body, idempotency_key)
+    try:
+        mission, created, _ = await state.store_adapter.create_async(**args)
+    except ConflictError as exc:
+        msg = str(exc)
+        if "idempotency key" in msg:  # storage names the scoped hash; name the caller's key
+            msg = (
+                f"Idempotency-Key {idempotency_key!r} was used for another request "
+                "(a different body); use a new key for a new mission"
+            )
+        raise HTTPException(422, [{"field": "Idempotency-Key", "msg": msg}]) from None
+    except NotFoundError as exc:
+        raise HTTPException(404, str(exc)) from None
+    if created:
+        state.wake_worker()  # workers elsewhere: NOTIFY (PostgreSQL) or their poll
+        # a new mission is queued: its API form needs no database read (see `_out`)
+        return _respond(_out(state, mission), 201)
+    # an Idempotency-Key replay: the mission as it is now (a second hop, replays only)
+    return _respond(await run_in_threadpool(_read_out, state, mission.id), 200)
+
+
+def _create_args(
+    state: Any, who: Any, body: MissionCreate, idempotency_key: str | None
+) -> dict[str, Any]:
+    """The checked request as `MissionService.create` arguments; 404 / 422 / 503 otherwise."""
     found = state.store_adapter.site_of(body.site_id)
     if found is None:
         raise HTTPException(404, f"no site {body.site_id}")
@@ -98,32 +125,33 @@ def create_mission(
         if isinstance(body.prior, str)
         else [r.model_dump() for r in body.prior],
     }
+    return {
+        "site_id": body.site_id,
+        "query": body.target,
+        "target": body.target,
+        "method": body.method,
+        "start_room": start_room,
+        "request": request,
+        "idempotency_key": _scoped_key(who, idempotency_key),
+        "request_sha256": _request_sha256(body),
+    }
+
+
+def _read_out(state: Any, mission_id: str) -> dict[str, Any]:
+    """A stored mission's API form: its row (and, running, its newest controller event)."""
+    return _out(state, _get(state, mission_id))
+
+
+def _respond(doc: dict[str, Any], status: int) -> Any:
+    """`doc` (a `MissionOut` as `MissionService.public` builds it: the model's fields and
+    types) encoded once, without FastAPI validating and re-serialising it through the
+    response model. A document JSON cannot hold (NaN in a result) goes the usual way."""
     try:
-        mission, created, stored = state.store_adapter.create(
-            site_id=body.site_id,
-            query=body.target,
-            target=body.target,
-            method=body.method,
-            start_room=start_room,
-            request=request,
-            idempotency_key=_scoped_key(who, idempotency_key),
-            request_sha256=_request_sha256(body),
-        )
-    except ConflictError as exc:
-        msg = str(exc)
-        if "idempotency key" in msg:  # storage names the scoped hash; name the caller's key
-            msg = (
-                f"Idempotency-Key {idempotency_key!r} was used for another request "
-                "(a different body); use a new key for a new mission"
-            )
-        raise HTTPException(422, [{"field": "Idempotency-Key", "msg": msg}]) from None
-    except NotFoundError as exc:
-        raise HTTPException(404, str(exc)) from None
-    if created:
-        state.wake_worker()  # workers elsewhere: NOTIFY (PostgreSQL) or their poll
-        return _out(state, mission)
-    response.status_code = 200
-    return _out(state, _get(state, mission.id))
+        content = json.dumps(doc, ensure_ascii=False, allow_nan=False, separators=(",", ":"))
+    except ValueError:
+        checked = MissionOut.model_validate(doc).model_dump(mode="json")  # NaN -> null
+        return JSONResponse(checked, status_code=status)
+    return Response(content.encode("utf-8"), status_code=status, media_type="application/json")
 
 
 def _scoped_key(who: Any, key: str | None) -> str | None:
@@ -193,8 +221,8 @@ def list_missions(
 
 
 @router.get("/{mission_id}", response_model=MissionOut, responses=NOT_FOUND, summary="One mission")
-def get_mission(state: StateDep, _: Viewer, mission_id: MissionId) -> Any:
-    return _out(state, _get(state, mission_id))
+async def get_mission(state: StateDep, _: Viewer, mission_id: MissionId) -> Any:
+    return _respond(await run_in_threadpool(_read_out, state, mission_id), 200)  # one hop
 
 
 @router.post(

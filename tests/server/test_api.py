@@ -457,6 +457,64 @@ def test_admin_token_from_settings_is_accepted(live: Any) -> None:
     assert httpx.get(srv.url + "/api/sites", headers=h).status_code == 401
 
 
+def test_mission_bodies_are_the_response_models_json(live: Any, db_url: str) -> None:
+    """POST and GET /api/missions/{id} encode their answer themselves (not through FastAPI's
+    response model): each body is what the model gives, field for field, and the same as
+    the list route's (which still goes through the model), queued, running and final."""
+    from server.models import MissionOut
+
+    srv = live(db_url=db_url, mission_body=scripted_body(steps=8, tick_s=0.1), mission_pace=1.0)
+    site_id = srv.add_site()
+
+    def check(r: httpx.Response, status: int) -> dict[str, Any]:
+        assert r.status_code == status, r.text
+        assert r.headers["content-type"] == "application/json"
+        body = r.json()
+        assert list(body) == list(MissionOut.model_fields)  # every field, in the model's order
+        assert body == MissionOut.model_validate(body).model_dump(mode="json")
+        return body
+
+    with srv.client("operator") as c:
+        h = {"Idempotency-Key": "model-1"}
+        req = {"site_id": site_id, "target": "fire extinguisher", "start": {"room": "r-hall"}}
+        made = check(c.post("/api/missions", json=req, headers=h), 201)
+        assert made["status"] == "queued" and made["start"] == {"room": "r-hall"}
+        assert made["target_resolved"]["class"] == "fire extinguisher"
+        replay = check(c.post("/api/missions", json=req, headers=h), 200)
+        assert replay["id"] == made["id"]
+        seen: set[str] = set()
+        deadline = time.monotonic() + 30
+        while True:
+            got = check(c.get(f"/api/missions/{made['id']}"), 200)
+            listed = {m["id"]: m for m in c.get("/api/missions").json()}[made["id"]]
+            if listed["status"] == got["status"] and got["status"] != "running":
+                assert got == listed  # same answer as through the response model
+            seen.add(got["status"])
+            if got["status"] not in ("queued", "running"):
+                break
+            assert time.monotonic() < deadline
+            time.sleep(0.05)
+        assert got["status"] == "succeeded" and got["result"]["success"] is True
+        assert "running" in seen
+        assert c.get("/api/missions/nope").status_code == 404
+
+
+def test_mission_body_with_nan_goes_through_the_model() -> None:
+    """A document JSON cannot hold (NaN in a result) is answered as FastAPI's response model
+    answers it (NaN as null), not refused."""
+    from server.routes.missions import _respond
+
+    doc = {"id": "m", "site_id": 1, "target": "mug", "status": "failed", "robot": "sim",
+           "method": "seek", "prior": "rsn", "start": None, "reason": None, "created_at": 1.0,
+           "started_at": None, "finished_at": None, "current_action": None,
+           "target_resolved": None, "result": {"spl": float("nan"), "success": False}}  # fmt: skip
+    r = _respond(doc, 200)
+    assert r.status_code == 200
+    assert json.loads(r.body)["result"] == {"spl": None, "success": False}
+    doc["result"] = {"spl": 0.5, "success": True}
+    assert json.loads(_respond(doc, 201).body) == doc
+
+
 def test_running_mission_shows_its_current_action(live: Any) -> None:
     srv = live(mission_body=scripted_body(steps=20, tick_s=0.5), mission_pace=1.0)
     site_id = srv.add_site()

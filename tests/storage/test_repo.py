@@ -429,3 +429,51 @@ def test_no_events_after_a_mission_is_final(store: Store, three_room_json: dict)
     event = {"type": "pose", "seq": before[-1][0] + 1, "t": 0.0, "payload": {"x": 3.0}}
     MissionService(store).persist_events(mid, [event])  # type: ignore[list-item]
     assert [(e.seq, e.type) for e in store.events_after(mid)] == before
+
+
+def test_batched_create_stores_the_rows_create_mission_stores(
+    store: Store, three_room_json: dict[str, Any]
+) -> None:
+    """`create_missions` inserts with SQLAlchemy Core, `create_mission` through the ORM: the
+    stored rows (every column, raw, e.g. JSON null vs SQL NULL) and what each returns agree."""
+    from sqlalchemy import select, text
+
+    from storage.models import Mission, MissionEvent
+
+    site = store.create_site("rows", three_room_json)
+    ev = MissionEventCreate(type="state", t=12.5, payload={"status": "queued", "request": {}})
+
+    def data(key: str) -> MissionCreate:
+        return MissionCreate(
+            site_id=site.id, query="a mug", target="mug", method="seek", start_room="r1",
+            idempotency_key=key, request_sha256="ab" * 32,
+        )  # fmt: skip
+
+    orm, created = store.create_mission(data("orm"), first_event=ev)
+    assert created
+    [core] = store.create_missions([(data("core"), ev)])
+    assert not isinstance(core, Exception) and core[1] is True
+    core_m = core[0]
+    assert store.get_mission(core_m.id) == core_m  # what it returned is what is stored
+    skip = {"id", "idempotency_key", "created_at"}
+    assert {k: v for k, v in core_m.model_dump().items() if k not in skip} == {
+        k: v for k, v in orm.model_dump().items() if k not in skip
+    }
+
+    def raw(table: Any, where: Any) -> dict[str, Any]:
+        with store.engine.connect() as c:
+            row = c.execute(select(table).where(where)).mappings().one()
+        return {k: v for k, v in row.items() if k not in skip | {"mission_id"}}
+
+    mt, et = Mission.__table__, MissionEvent.__table__  # type: ignore[attr-defined]
+    assert raw(mt, mt.c.id == core_m.id) == raw(mt, mt.c.id == orm.id)
+    core_ev, orm_ev = raw(et, et.c.mission_id == core_m.id), raw(et, et.c.mission_id == orm.id)
+    assert {k: v for k, v in core_ev.items() if k != "id"} == {
+        k: v for k, v in orm_ev.items() if k != "id"
+    }
+    with store.engine.connect() as c:  # `result` is JSON null in both, not SQL NULL
+        nulls = c.execute(
+            text("SELECT COUNT(*) FROM mission WHERE result IS NULL AND id IN (:a, :b)"),
+            {"a": core_m.id, "b": orm.id},
+        ).scalar_one()
+    assert nulls == 0
