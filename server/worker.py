@@ -11,6 +11,13 @@ database, which is the queue:
   looks every `worker_poll_seconds`.
 - run: the mission body runs in a thread of `server.runner.MissionRunner`, whose event bus
   writes the events in batches (`event_flush_seconds`, every global step, the end).
+- write: the event and step writes of all the worker's missions go through one
+  `BatchWriter` thread, which writes whatever the missions handed it meanwhile in ONE
+  transaction (`MissionRepo.write_batch`). A mission thread waits for its write to commit,
+  as it did for its own transaction, so per-mission order and errors are unchanged; but 64
+  missions no longer hold 64 transactions (on PostgreSQL each held one of the pool's 15
+  connections while waiting for the site's row lock, and the other missions waited for a
+  connection; on SQLite each waited for the write lock).
 - heartbeat: every `heartbeat_seconds` the worker reads the cancel flags of its missions
   (one query; a flagged mission is stopped, its body sees `should_stop()` and the planner
   its `PlannerContext.should_stop`), and renews their leases (one UPDATE) once a third of
@@ -30,15 +37,122 @@ import socket
 import threading
 import time
 import uuid
+from concurrent.futures import Future
 from typing import Any
 
 from server.event_watch import WorkerSignal
-from server.events import EventBus
+from server.events import Event, EventBus
 from server.runner import MissionBody, MissionRunner
 from server.service import MissionService, event_dict
 from server.settings import Settings
+from storage.database import ConflictError
+from storage.mission_repo import MissionWrite, MissionWritten, StepRecord
+from storage.models import MissionEventCreate
 
 log = logging.getLogger(__name__)
+
+
+class BatchWriter:
+    """One thread that writes the event appends and global steps of all of a worker's
+    missions, one transaction (`MissionRepo.write_batch`) per round: a round takes every
+    write submitted while the previous one committed. `persist_events` and `record_step`
+    have the signatures of `MissionService`'s (the event bus's persist function and the
+    runner's step sink) and block until their write committed or failed."""
+
+    WAIT_S = 120.0
+    """A mission thread gives up waiting for its write after this long (the write
+    deadline of a transaction is 15 s; this only guards against a lost writer thread)."""
+
+    def __init__(self, store: Any) -> None:
+        self.store = store
+        self._pending: list[tuple[MissionWrite, Future[MissionWritten | Exception]]] = []
+        self._cv = threading.Condition()
+        self._closed = False
+        self.transactions = 0
+        self.writes = 0
+        self.steps = 0
+        self.events = 0
+        self._thread = threading.Thread(target=self._run, name="seek-worker-writer", daemon=True)
+        self._thread.start()
+
+    def submit(self, write: MissionWrite) -> Future[MissionWritten | Exception]:
+        fut: Future[MissionWritten | Exception] = Future()
+        with self._cv:
+            if not self._closed:
+                self._pending.append((write, fut))
+                self._cv.notify()
+                return fut
+        # closed (a mission that outlived the worker's shutdown wait): its own transaction
+        fut.set_result(self.store.write_batch([write])[0])
+        return fut
+
+    def write(self, write: MissionWrite) -> MissionWritten:
+        """Submit and wait; the write's own refusal (e.g. `ConflictError`) is raised."""
+        got = self.submit(write).result(timeout=self.WAIT_S)
+        if isinstance(got, Exception):
+            raise got
+        return got
+
+    def persist_events(self, mission_id: str, events: list[Event]) -> None:
+        """The event bus's persist function (as `MissionService.persist_events`)."""
+        rows = [MissionEventCreate(type=e["type"], t=e["t"], payload=e["payload"]) for e in events]
+        try:
+            stored = self.write(MissionWrite(mission_id, rows)).events
+        except ConflictError as exc:
+            # Finished elsewhere (its lease expired and it was marked interrupted, or it was
+            # cancelled and finished): the stream is closed, so these events are dropped.
+            log.warning("mission %s: %d events dropped: %s", mission_id, len(rows), exc)
+            return
+        for want, got in zip(events, stored, strict=True):
+            if want["seq"] != got.seq:
+                log.error(
+                    "mission %s: event stored as seq %s, published as %s",
+                    mission_id,
+                    got.seq,
+                    want["seq"],
+                )
+
+    def record_step(self, mission_id: str, step: Any, events: list[Event]) -> None:
+        """The runner's step sink (as `MissionService.record_step`): the step, then the events
+        published since the last write."""
+        if not isinstance(step, StepRecord):
+            raise TypeError(f"on_step needs a storage.repo.StepRecord, got {type(step).__name__}")
+        if step.events:
+            raise ValueError("a step's events go through the event bus (publish), not the record")
+        rows = tuple(
+            MissionEventCreate(type=e["type"], t=e["t"], payload=e["payload"]) for e in events
+        )
+        self.write(MissionWrite(mission_id, rows, step))
+
+    def close(self, timeout_s: float = 5.0) -> None:
+        """Write what is pending, then stop the thread."""
+        with self._cv:
+            self._closed = True
+            self._cv.notify()
+        self._thread.join(timeout=timeout_s)
+
+    def _run(self) -> None:
+        while True:
+            with self._cv:
+                while not self._pending and not self._closed:
+                    self._cv.wait()
+                if not self._pending:
+                    return  # closed and drained
+                batch, self._pending = self._pending, []
+            try:
+                results = self.store.write_batch([w for w, _ in batch])
+            except Exception as exc:  # the transaction failed: every write in it failed
+                log.warning("worker writer: %d writes failed: %s", len(batch), exc)
+                for _, fut in batch:
+                    fut.set_result(exc)
+                continue
+            self.transactions += 1
+            self.writes += len(batch)
+            for (_, fut), r in zip(batch, results, strict=True):
+                if not isinstance(r, Exception):
+                    self.steps += r.step is not None
+                    self.events += len(r.events)
+                fut.set_result(r)
 
 
 def new_worker_id() -> str:
@@ -64,13 +178,13 @@ class Worker:
         self.id = worker_id or new_worker_id()
         self.service = MissionService(store)
         self.live = WorkerSignal(store)  # SQLite: watched missions, wake the API processes
+        self.writer = BatchWriter(store)
         self.bus = EventBus(
-            self.service.persist_events,
+            self.writer.persist_events,
             self.service.events_after,
             self.service.is_final,
             flush_seconds=settings.event_flush_seconds,
             live_flush_seconds=settings.event_live_flush_seconds,
-            is_watched=self.live.is_watched,
             on_stored=self.live.stored,
         )
         if body is None:
@@ -85,8 +199,9 @@ class Worker:
             body,
             max_workers=self.slots,
             pace=settings.mission_pace,
-            step_sink=self.service.record_step,
+            step_sink=self.writer.record_step,
             on_plan_seconds=on_plan_seconds,
+            is_watched=self.live.is_watched,
         )
         self._stop = threading.Event()
         self._wake = threading.Event()
@@ -114,6 +229,7 @@ class Worker:
         self.runner.shutdown(
             timeout_s=self.settings.shutdown_seconds if timeout_s is None else timeout_s
         )
+        self.writer.close()
         for t in self._threads:
             t.join(timeout=2.0)
         self.live.close()

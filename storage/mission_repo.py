@@ -9,6 +9,8 @@ append_event(id, type, payload, *, t=None);  append_events(id, events)
 events_after(id, after_seq=0, *, limit=None)  (ordered by seq)
 record_step(id, StepRecord) -> StepWritten  (ONE transaction: the step, posterior
     evidence, object nodes, detections, events; a step number is written once)
+write_batch([MissionWrite]) -> [MissionWritten | Exception]  (many missions' appends and
+    steps in ONE transaction: a worker's writes)
 list_steps(id);  list_detections(*, mission_id, site_id)
 mark_interrupted(*, reason=...)  (missions left `running`)
 """
@@ -90,6 +92,24 @@ class StepWritten:
     event_seqs: tuple[int, ...]
     posterior: dict[str, dict[str, float]]
     """object class -> room -> p after the step."""
+
+
+@dataclass(frozen=True)
+class MissionWrite:
+    """One mission's part of `MissionRepo.write_batch`: events to append, or a global step
+    (written as `record_step` writes it) followed by `events`."""
+
+    mission_id: str
+    events: Sequence[MissionEventCreate] = ()
+    step: StepRecord | None = None
+
+
+@dataclass(frozen=True)
+class MissionWritten:
+    mission_id: str
+    events: tuple[MissionEventPublic, ...]
+    """The stored events of the write, in seq order."""
+    step: StepWritten | None
 
 
 class MissionRepo(Database):
@@ -337,29 +357,91 @@ class MissionRepo(Database):
                 raise ConflictError(
                     f"mission {mission_id!r} step {record.step} is recorded already"
                 )
-            s.add(
-                MissionStep(
-                    mission_id=mission_id,
-                    step=record.step,
-                    action=dict(record.action),
-                    room_id=record.room_id,
-                )
-            )
-            post = _apply_evidence(s, m.site_id, record.evidence, mission_id)
-            now = utcnow()
-            for o in record.objects:
-                _upsert_object(s, m.site_id, m.revision_id, o, mission_id, now)
-            for d in record.detections:
-                s.add(
-                    Detection(
-                        mission_id=mission_id, site_id=m.site_id, step=record.step, **d.model_dump()
-                    )
-                )
-            seqs = tuple(_add_event(s, m, e.type, e.payload, e.t).seq for e in record.events)
-            m.steps_completed += 1
-            s.add(m)
+            written = _add_step(s, m, record, record.events)
             s.flush()
-            return StepWritten(step=record.step, event_seqs=seqs, posterior=post)
+            return written
+
+        return self._write(tx)
+
+    def write_batch(self, writes: Sequence[MissionWrite]) -> list[MissionWritten | Exception]:
+        """Many missions' event appends and global steps in ONE write transaction (a worker
+        writes every mission it runs this way, one transaction per round instead of one per
+        mission and write). Each write is what `append_events` (no `step`) or `record_step`
+        (a `step`, its events in `events`) would write, in the given order, so the events of
+        one mission get consecutive seqs in the order they were submitted.
+
+        Locks: the missions' rows in id order, then the sites of the steps in id order (the
+        order mission, then site, of every other writer). A write that `append_events` /
+        `record_step` would refuse (unknown mission, a mission already final, a step number
+        written before) is decided before it adds anything and does not undo the others; its
+        place in the answer holds the exception. Any other failure fails the whole call."""
+        for w in writes:
+            if w.step is not None:
+                if w.step.step < 0:
+                    raise ValueError(f"step must be >= 0, got {w.step.step}")
+                if w.step.events:
+                    raise ValueError("a batched step's events go in MissionWrite.events")
+        if not writes:
+            return []
+
+        def tx(s: Session) -> list[MissionWritten | Exception]:
+            ids = sorted({w.mission_id for w in writes})
+            missions = {
+                m.id: m
+                for m in s.exec(
+                    select(Mission)
+                    .where(col(Mission.id).in_(ids))
+                    .order_by(col(Mission.id))
+                    .with_for_update()
+                ).all()
+            }
+            sites = sorted(
+                {missions[w.mission_id].site_id for w in writes if w.step is not None
+                 and w.mission_id in missions}
+            )  # fmt: skip
+            for site_id in sites:
+                self._lock_site(s, site_id)
+            done: set[tuple[str, int]] = set()
+            stepped = sorted({w.mission_id for w in writes if w.step is not None})
+            if stepped:
+                numbers = sorted({w.step.step for w in writes if w.step is not None})
+                done = {
+                    (str(mid), int(n))
+                    for mid, n in s.exec(
+                        select(MissionStep.mission_id, MissionStep.step).where(
+                            col(MissionStep.mission_id).in_(stepped),
+                            col(MissionStep.step).in_(numbers),
+                        )
+                    ).all()
+                }
+            out: list[MissionWritten | Exception] = []
+            for w in writes:
+                m = missions.get(w.mission_id)
+                if m is None:
+                    out.append(NotFoundError(f"mission {w.mission_id!r} not found"))
+                    continue
+                if m.status in FINAL_STATUSES:
+                    what = "steps" if w.step is not None else "events"
+                    out.append(ConflictError(f"mission {m.id!r} is {m.status}; no more {what}"))
+                    continue
+                if w.step is None:
+                    evs = tuple(_add_event(s, m, e.type, e.payload, e.t) for e in w.events)
+                    out.append(MissionWritten(w.mission_id, evs, None))
+                    continue
+                key = (w.mission_id, w.step.step)
+                if key in done:
+                    out.append(
+                        ConflictError(f"mission {m.id!r} step {w.step.step} is recorded already")
+                    )
+                    continue
+                done.add(key)
+                evs_out: list[MissionEventPublic] = []
+                written = _add_step(s, m, w.step, w.events, evs_out)
+                out.append(MissionWritten(w.mission_id, tuple(evs_out), written))
+            for m in missions.values():
+                s.add(m)
+            s.flush()
+            return out
 
         return self._write(tx)
 
@@ -657,6 +739,34 @@ def _same_request(existing: Any, data: MissionCreate) -> bool:
         (existing.site_id, existing.target, existing.method, existing.start_room)
         == (data.site_id, data.target, data.method, data.start_room)
     )
+
+
+def _add_step(
+    s: Session,
+    m: Mission,
+    record: StepRecord,
+    events: Sequence[MissionEventCreate],
+    events_out: list[MissionEventPublic] | None = None,
+) -> StepWritten:
+    """A global step on a locked mission whose site the caller holds locked: the step row,
+    posterior evidence, object nodes, detections, then `events`; counts the step."""
+    s.add(
+        MissionStep(
+            mission_id=m.id, step=record.step, action=dict(record.action), room_id=record.room_id
+        )
+    )
+    post = _apply_evidence(s, m.site_id, record.evidence, m.id)
+    now = utcnow()
+    for o in record.objects:
+        _upsert_object(s, m.site_id, m.revision_id, o, m.id, now)
+    for d in record.detections:
+        s.add(Detection(mission_id=m.id, site_id=m.site_id, step=record.step, **d.model_dump()))
+    evs = [_add_event(s, m, e.type, e.payload, e.t) for e in events]
+    if events_out is not None:
+        events_out.extend(evs)
+    m.steps_completed += 1
+    s.add(m)
+    return StepWritten(step=record.step, event_seqs=tuple(e.seq for e in evs), posterior=post)
 
 
 def _create_one(

@@ -1,0 +1,116 @@
+"""The worker's `BatchWriter`: every mission's event and step writes in one transaction per
+round, on one connection, with each mission's events in order (both backends).
+
+Seen on the issue-16 bench (`seek bench api --sustained 64 --site demo`): with a transaction
+per mission and write, 33 of 64 mission threads of one worker waited for one of the
+PostgreSQL pool's 15 connections while 9 others held one each waiting for the site's row
+lock; on SQLite, 32 missions made one wait 15.5 s for the write lock and fail
+(`DatabaseBusyError`)."""
+
+from __future__ import annotations
+
+import threading
+from typing import Any
+
+from sqlalchemy import event
+
+from server.worker import BatchWriter
+from storage.models import MissionCreate
+from storage.repo import StepRecord, Store
+from tests.support import three_room_dict
+
+MISSIONS = 24  # more than the pool's 5 + 10 connections
+ROUNDS = 6
+
+
+def test_many_missions_write_through_one_connection_in_order(db_url: str) -> None:
+    store = Store.open(db_url)
+    try:
+        site = store.create_site("hq", three_room_dict())
+        ids = []
+        for _ in range(MISSIONS):
+            m, _ = store.create_mission(MissionCreate(site_id=site.id, query="mug", target="mug"))
+            store.set_status(m.id, "running")
+            ids.append(m.id)
+        out = {"now": 0, "most": 0, "commits": 0}
+        lock = threading.Lock()
+
+        def checkout(*_a: Any) -> None:
+            with lock:
+                out["now"] += 1
+                out["most"] = max(out["most"], out["now"])
+
+        def checkin(*_a: Any) -> None:
+            with lock:
+                out["now"] -= 1
+
+        def commit(_conn: Any) -> None:
+            out["commits"] += 1
+
+        event.listen(store.engine.pool, "checkout", checkout)
+        event.listen(store.engine.pool, "checkin", checkin)
+        event.listen(store.engine, "commit", commit)
+        writer = BatchWriter(store)
+        start = threading.Barrier(MISSIONS)
+        errors: list[BaseException] = []
+
+        def mission(mid: str) -> None:
+            try:
+                start.wait()
+                seq = 1  # its `running` state event
+                for k in range(ROUNDS):
+                    evs = []
+                    for i in range(3):
+                        seq += 1
+                        evs.append({"type": "pose", "t": float(seq), "seq": seq,
+                                    "payload": {"k": k, "i": i}})  # fmt: skip
+                    if k % 2:
+                        writer.record_step(mid, StepRecord(step=k // 2, room_id="r-hall"), evs)
+                    else:
+                        writer.persist_events(mid, evs)
+            except BaseException as exc:  # reported by the main thread
+                errors.append(exc)
+
+        threads = [threading.Thread(target=mission, args=(mid,)) for mid in ids]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join(timeout=120)
+        writer.close()
+        event.remove(store.engine.pool, "checkout", checkout)
+        event.remove(store.engine.pool, "checkin", checkin)
+        event.remove(store.engine, "commit", commit)
+        assert not errors, errors
+        # batched: one connection at a time, far fewer transactions than writes
+        assert out["most"] == 1
+        assert out["commits"] < MISSIONS * ROUNDS / 2
+        assert out["commits"] == writer.transactions and writer.writes == MISSIONS * ROUNDS
+        for mid in ids:
+            evs = store.events_after(mid, 0)
+            assert [e.seq for e in evs] == list(range(1, 2 + 3 * ROUNDS))
+            assert [(e.payload["k"], e.payload["i"]) for e in evs[1:]] == [
+                (k, i) for k in range(ROUNDS) for i in range(3)
+            ]
+            assert [s.step for s in store.list_steps(mid)] == list(range(ROUNDS // 2))
+    finally:
+        store.close()
+
+
+def test_events_of_a_finished_mission_are_dropped_and_others_written(sqlite_url: str) -> None:
+    store = Store.open(sqlite_url)
+    try:
+        site = store.create_site("hq", three_room_dict())
+        a, _ = store.create_mission(MissionCreate(site_id=site.id, query="mug", target="mug"))
+        store.set_status(a.id, "running")
+        store.finish(a.id, "interrupted", {"success": False, "path_length": 0.0})
+        writer = BatchWriter(store)
+        writer.persist_events(a.id, [{"type": "pose", "t": 1.0, "seq": 4, "payload": {}}])
+        writer.close()
+        assert store.events_after(a.id, 0)[-1].type == "result"
+        # after close, a write still lands (its own transaction)
+        b, _ = store.create_mission(MissionCreate(site_id=site.id, query="mug", target="mug"))
+        store.set_status(b.id, "running")
+        writer.persist_events(b.id, [{"type": "pose", "t": 1.0, "seq": 2, "payload": {}}])
+        assert [e.seq for e in store.events_after(b.id, 0)] == [1, 2]
+    finally:
+        store.close()
