@@ -194,10 +194,29 @@ def make_sim_mission_body(  # noqa: ANN201
         context = PlannerContext(
             seed=seed, semantic_distance=network.semantic_distance, should_stop=ctx.should_stop
         )
-        from sim.camera_image import ImageParams, camera_event_hooks
+        from sim.camera_image import CameraFeed, ImageParams
 
-        # The operator's camera image (a `camera` event at settings.camera_fps).
-        on_world, on_event = camera_event_hooks(ctx.publish, ImageParams(fps=settings.camera_fps))
+        # The operator's camera image (a `camera` event at settings.camera_fps): the first
+        # frame always, the next ones while someone streams the mission (`ctx.watched`).
+        # Rendering them was 40% of a worker's CPU with 32 missions nobody watched (py-spy);
+        # the images feed nothing of the mission (perception has its own camera model).
+        feeds: list[CameraFeed] = []
+        image_params = ImageParams(fps=settings.camera_fps)
+
+        def on_world(world: Any, robot: Any) -> None:
+            feeds.append(CameraFeed(world, robot.pose, robot.recent_detections, image_params))
+
+        def on_event(type_: str, payload: dict[str, Any]) -> None:
+            ctx.publish(type_, payload)  # the pose first: an image never delays it
+            if type_ != "pose" or not feeds:
+                return
+            feed = feeds[-1]
+            if feed.frames and not ctx.watched():
+                return
+            frame = feed.maybe_frame()
+            if frame is not None:
+                ctx.publish("camera", frame)
+
         trace = run_sim_mission(
             site,
             target,

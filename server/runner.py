@@ -72,6 +72,10 @@ class MissionContext:
     on_step: Callable[[Any], None]
     stop_event: threading.Event
     on_plan_seconds: Callable[[float], None] | None = None
+    watched: Callable[[], bool] = lambda: True
+    """Whether someone streams this mission live now (a console, an SSE or WebSocket
+    client): the body sends camera images only then (after its first), as nobody else sees
+    them. Without a watch hint (tests, a runner without a worker): always."""
 
     def should_stop(self) -> bool:
         return self.stop_event.is_set()
@@ -119,8 +123,11 @@ class MissionRunner:
         pace: float = 1.0,
         step_sink: StepSink | None = None,
         on_plan_seconds: Callable[[float], None] | None = None,
+        is_watched: Callable[[str], bool] | None = None,
     ) -> None:
+        """`is_watched(mission_id)`: the watch hint of `MissionContext.watched`."""
         self._store = store
+        self._is_watched = is_watched
         self._bus = bus
         self._body = body
         self._pace = pace
@@ -284,8 +291,19 @@ class MissionRunner:
             sink = self._step_sink
             self._bus.flush(mid, writer=lambda batch: sink(mid, step, batch))
 
+        is_watched = self._is_watched
+
+        def watched() -> bool:
+            if is_watched is None:
+                return True
+            try:
+                return bool(is_watched(mid))
+            except Exception:  # a best-effort hint: show the images
+                log.exception("is_watched failed")
+                return True
+
         ctx = MissionContext(
-            mid, record, self._pace, publish, on_step, slot.stop, self._on_plan_seconds
+            mid, record, self._pace, publish, on_step, slot.stop, self._on_plan_seconds, watched
         )
         try:
             result = self._body(ctx)

@@ -185,6 +185,7 @@ class Worker:
             self.service.is_final,
             flush_seconds=settings.event_flush_seconds,
             live_flush_seconds=settings.event_live_flush_seconds,
+            is_watched=self.live.is_watched,
             on_stored=self.live.stored,
         )
         if body is None:
