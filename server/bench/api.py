@@ -145,8 +145,24 @@ async def _until_a_mission_runs(
 
 
 async def load(
-    base: str, token: str, site_id: int, clients: int, rounds: int, start: dict[str, Any]
+    base: str,
+    token: str,
+    site_id: int,
+    clients: int,
+    rounds: int,
+    start: dict[str, Any],
+    *,
+    rate: float | None = None,
+    server_pid: int | None = None,
 ) -> dict[str, Any]:
+    """The latency run. Closed loop (default): `clients` clients each do `rounds` POST+GET
+    rounds back to back. Open loop (`rate` requests/s): the same `clients * rounds` rounds
+    start on a fixed schedule (a round every 2 / `rate` s: its POST and GET are two
+    requests) over at most `clients` connections; a request's latency runs from its
+    scheduled start, so waiting for a free connection counts (no coordinated omission).
+
+    With `server_pid`, CPU seconds over the timed phase only: the API process, its worker
+    processes, and this process (the load generator, which shares the host's cores)."""
     post_lat: list[float] = []
     get_lat: list[float] = []
     errors: dict[str, int] = {}
@@ -167,32 +183,47 @@ async def load(
 
         await _until_a_mission_runs(client, site_id, start)
 
-        async def worker(k: int) -> None:
+        async def one_round(k: int, i: int, t: float) -> None:
+            """POST a mission then GET it; the POST's latency counts from `t`."""
+            body = {"site_id": site_id, "target": "fire extinguisher",
+                    "seed": k * rounds + i, **start}  # fmt: skip
+            try:
+                r = await client.post("/api/missions", json=body)
+            except httpx.HTTPError as exc:
+                key = f"POST {type(exc).__name__}"
+                errors[key] = errors.get(key, 0) + 1
+                return
+            post_lat.append(time.perf_counter() - t)
+            if r.status_code != 201:
+                errors[f"POST {r.status_code}"] = errors.get(f"POST {r.status_code}", 0) + 1
+                return
+            mid = r.json()["id"]
+            t = time.perf_counter()
+            try:
+                g = await client.get(f"/api/missions/{mid}")
+            except httpx.HTTPError as exc:
+                key = f"GET {type(exc).__name__}"
+                errors[key] = errors.get(key, 0) + 1
+                return
+            get_lat.append(time.perf_counter() - t)
+            if g.status_code != 200:
+                errors[f"GET {g.status_code}"] = errors.get(f"GET {g.status_code}", 0) + 1
+
+        async def worker(k: int) -> None:  # closed loop: the next round when one ends
             for i in range(rounds):
-                body = {"site_id": site_id, "target": "fire extinguisher",
-                        "seed": k * rounds + i, **start}  # fmt: skip
-                t = time.perf_counter()
-                try:
-                    r = await client.post("/api/missions", json=body)
-                except httpx.HTTPError as exc:
-                    key = f"POST {type(exc).__name__}"
-                    errors[key] = errors.get(key, 0) + 1
-                    continue
-                post_lat.append(time.perf_counter() - t)
-                if r.status_code != 201:
-                    errors[f"POST {r.status_code}"] = errors.get(f"POST {r.status_code}", 0) + 1
-                    continue
-                mid = r.json()["id"]
-                t = time.perf_counter()
-                try:
-                    g = await client.get(f"/api/missions/{mid}")
-                except httpx.HTTPError as exc:
-                    key = f"GET {type(exc).__name__}"
-                    errors[key] = errors.get(key, 0) + 1
-                    continue
-                get_lat.append(time.perf_counter() - t)
-                if g.status_code != 200:
-                    errors[f"GET {g.status_code}"] = errors.get(f"GET {g.status_code}", 0) + 1
+                await one_round(k, i, time.perf_counter())
+
+        async def scheduled(t0: float) -> None:  # open loop: rounds on a fixed schedule
+            slots = asyncio.Semaphore(clients)  # at most `clients` connections in use
+            interval = 2.0 / float(rate or 1.0)
+
+            async def timed(n: int) -> None:
+                due = t0 + n * interval
+                await asyncio.sleep(max(0.0, due - time.perf_counter()))
+                async with slots:
+                    await one_round(n % clients, n // clients, due)
+
+            await asyncio.gather(*(timed(n) for n in range(clients * rounds)))
 
         async def watch(stop: asyncio.Event) -> None:
             nonlocal most_executing
@@ -203,21 +234,42 @@ async def load(
 
         stop = asyncio.Event()
         watcher = asyncio.create_task(watch(stop))
+        cpu0 = _cpu_tree(server_pid) if server_pid else (None, None)
+        own0 = time.process_time()
         t0 = time.perf_counter()
-        await asyncio.gather(*(worker(k) for k in range(clients)))
+        if rate:
+            await scheduled(t0)
+        else:
+            await asyncio.gather(*(worker(k) for k in range(clients)))
         wall = time.perf_counter() - t0
+        own = time.process_time() - own0
+        cpu1 = _cpu_tree(server_pid) if server_pid else (None, None)
         stop.set()
         await watcher
+    n = len(post_lat) + len(get_lat)
+    api_cpu = _delta(cpu0[0], cpu1[0])
     return {
         "clients": clients,
         "rounds_per_client": rounds,
+        "mode": "open-loop" if rate else "closed-loop",
+        "rate_per_s": rate,
         "wall_s": round(wall, 2),
-        "requests_per_s": round((len(post_lat) + len(get_lat)) / wall, 1),
+        "requests_per_s": round(n / wall, 1),
         "post_missions": _summary(post_lat),
         "get_mission": _summary(get_lat),
         "errors": errors,
         "most_missions_executing": most_executing,
+        # CPU over the timed phase: the API process, its workers, the load generator
+        "api_cpu_s": api_cpu,
+        "workers_cpu_timed_s": _delta(cpu0[1], cpu1[1]),
+        "client_cpu_s": round(own, 2),
+        "api_cpu_ms_per_request": None if api_cpu is None or not n else round(api_cpu / n * 1e3, 2),
+        "client_cpu_ms_per_request": round(own / n * 1e3, 2) if n else None,
     }
+
+
+def _delta(a: float | None, b: float | None) -> float | None:
+    return None if a is None or b is None else round(b - a, 2)
 
 
 def sustained(
@@ -275,6 +327,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--workers", type=int, default=1, help="Worker processes seek serve starts (default 1)."
     )
+    ap.add_argument(
+        "--rate",
+        type=float,
+        default=None,
+        metavar="R",
+        help="Open loop instead of closed: R requests/s (POST+GET rounds on a fixed schedule) "
+        "over at most --clients connections; latency counts from each scheduled start.",
+    )
     ap.add_argument("--db", default=None, help="Database URL (default: a fresh SQLite file).")
     ap.add_argument("--json", action="store_true", help="Print the result as JSON only.")
     ap.add_argument(
@@ -297,6 +357,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.clients < 1 or args.requests < 1:
         ap.error("--clients and --requests must be >= 1")
+    if args.rate is not None and args.rate <= 0:
+        ap.error("--rate must be > 0")
     tmp = Path(tempfile.mkdtemp(prefix="seek-bench-api-"))
     site = tmp / "site.json"
     start: dict[str, Any] = {}
@@ -333,7 +395,12 @@ def main(argv: list[str] | None = None) -> int:
         if args.sustained > 0:
             result = sustained(base, token, site_id, args.sustained, start)
         else:
-            result = asyncio.run(load(base, token, site_id, args.clients, args.requests, start))
+            result = asyncio.run(
+                load(
+                    base, token, site_id, args.clients, args.requests, start,
+                    rate=args.rate, server_pid=proc.pid,
+                )
+            )  # fmt: skip
         cpu1, wcpu1 = _cpu_tree(proc.pid)
         result.update(
             {
@@ -343,7 +410,9 @@ def main(argv: list[str] | None = None) -> int:
                 "load_average_1m": round(os.getloadavg()[0], 2),
                 "workers": args.workers,
                 "max_missions_per_worker": max_missions,
-                # CPU used during the run by the API process and by its worker processes
+                # CPU from /health answering to the end: the API process (with its start-up:
+                # the RSN and resolver loading in the background) and its worker processes;
+                # the timed phase alone is `api_cpu_s` / `workers_cpu_timed_s`
                 "server_cpu_s": None if cpu0 is None or cpu1 is None else round(cpu1 - cpu0, 2),
                 "workers_cpu_s": None
                 if wcpu0 is None or wcpu1 is None

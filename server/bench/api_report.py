@@ -3,7 +3,9 @@
     python -m server.bench.api_report docs/results/api/*.json
     python -m server.bench.api_report --readme docs/results/api/*.json   (README's two rows)
 
-One table for the latency runs (clients, POST / GET median and p99) and one for the
+One table for the latency runs (clients, POST / GET median and p99, CPU per request of
+the API process and of the load generator; open-loop `--rate` runs are labelled as such and
+never count for the goals) and one for the
 sustained runs (missions, real-time factors, API latency meanwhile); every row carries the
 load average the run saw and the command that made it, so no figure is typed in by hand.
 """
@@ -28,16 +30,17 @@ def tables(results: list[dict[str, Any]]) -> str:
     if lat:
         out += [
             "| database | clients | load avg (1 min) | req/s | POST median / p99 (ms) "
-            "| GET median / p99 (ms) | errors | command |",
-            "|---|---|---|---|---|---|---|---|",
+            "| GET median / p99 (ms) | errors | CPU per request, API / load generator (ms) "
+            "| command |",
+            "|---|---|---|---|---|---|---|---|---|",
         ]
-        for r in sorted(lat, key=lambda r: (r["database"], r["clients"])):
+        for r in sorted(lat, key=lambda r: (r["database"], r["clients"], _rate(r))):
             p, g = r["post_missions"], r["get_mission"]
             out.append(
-                f"| {r['database']} | {r['clients']} | {r['load_average_1m']} | "
+                f"| {r['database']} | {_clients(r)} | {r['load_average_1m']} | "
                 f"{r['requests_per_s']} | {_ms(p, 'median_ms')} / {_ms(p, 'p99_ms')} | "
                 f"{_ms(g, 'median_ms')} / {_ms(g, 'p99_ms')} | {sum(r['errors'].values())} | "
-                f"`{r.get('command', '')}` |"
+                f"{_cpu(r)} | `{r.get('command', '')}` |"
             )
     if sus:
         if out:
@@ -59,6 +62,22 @@ def tables(results: list[dict[str, Any]]) -> str:
     return "\n".join(out)
 
 
+def _rate(r: dict[str, Any]) -> float:
+    """The open-loop rate of a latency run (0 for the closed loop, the headline runs)."""
+    return float(r.get("rate_per_s") or 0.0)
+
+
+def _clients(r: dict[str, Any]) -> str:
+    if _rate(r):
+        return f"{r['clients']} (open loop, {_rate(r):g} req/s offered)"
+    return str(r["clients"])
+
+
+def _cpu(r: dict[str, Any]) -> str:
+    """API and load-generator CPU per request over the timed phase ("-": not recorded)."""
+    return f"{_ms(r, 'api_cpu_ms_per_request')} / {_ms(r, 'client_cpu_ms_per_request')}"
+
+
 GOAL_POST_P99_MS = 50.0
 GOAL_GET_P99_MS = 20.0
 """The issue's goals at 50 clients (both databases)."""
@@ -67,9 +86,9 @@ GOAL_GET_P99_MS = 20.0
 def readme_rows(results: list[dict[str, Any]]) -> str:
     """README's two result rows (latency runs, sustained runs), figures from the results."""
     names = {"sqlite": "SQLite", "postgresql": "PostgreSQL"}
-    lat = sorted(
-        (r for r in results if "post_missions" in r), key=lambda r: (r["clients"], r["database"])
-    )
+    every = [r for r in results if "post_missions" in r]
+    lat = sorted((r for r in every if not _rate(r)), key=lambda r: (r["clients"], r["database"]))
+    open_loop = sorted((r for r in every if _rate(r)), key=lambda r: (r["database"], _rate(r)))
     parts: list[str] = []
     for clients in sorted({r["clients"] for r in lat}):
         runs = []
@@ -89,9 +108,17 @@ def readme_rows(results: list[dict[str, Any]]) -> str:
     )
     goal = f"Goals at 50 clients (p99 {GOAL_POST_P99_MS:.0f} / {GOAL_GET_P99_MS:.0f} ms) "
     goal += "met" if met else "not met"
+    extra = [
+        f"Open loop (not the goal's closed loop), {r['clients']} connections at "
+        f"{_rate(r):g} req/s offered: {names.get(r['database'], r['database'])} "
+        f"{r['post_missions']['median_ms']:.0f} / {r['get_mission']['median_ms']:.0f} ms "
+        f"median (p99 {r['post_missions']['p99_ms']:.0f} / {r['get_mission']['p99_ms']:.0f}), "
+        f"load {r['load_average_1m']}"
+        for r in open_loop
+    ]
     row1 = (
         "| `POST /api/missions` / `GET /api/missions/{id}` (missions running in a worker) | "
-        + ". ".join(parts + [goal])
+        + ". ".join(parts + [goal] + extra)
         + " | `seek bench api --clients 1\\|50 [--db URL]`, tables in docs/server.md |"
     )
     sus = [r for r in results if r.get("missions", 0) > 1 and "post_missions" not in r]

@@ -69,3 +69,25 @@ def test_readme_sustained_cells_name_the_site_of_each_run() -> None:
     ).splitlines()[1]
     assert "64 missions on the demo office, 1 worker(s)" in second
     assert "64 missions on the three-room site, 1 worker(s)" in second
+
+
+def test_open_loop_runs_are_labelled_and_do_not_decide_the_goals() -> None:
+    from server.bench.api_report import readme_rows
+
+    def lat(clients: int, p99: float, rate: float | None = None) -> dict:
+        return {
+            "database": "sqlite", "clients": clients, "load_average_1m": 2.0,
+            "requests_per_s": 99.0, "errors": {}, "rate_per_s": rate,
+            "post_missions": {"median_ms": 5.0, "p99_ms": p99},
+            "get_mission": {"median_ms": 2.0, "p99_ms": 10.0},
+            "api_cpu_ms_per_request": 1.25, "client_cpu_ms_per_request": 3.5,
+        }  # fmt: skip
+
+    closed, open_ = lat(50, 900.0), lat(50, 30.0, rate=100.0)
+    md = tables([open_, closed])
+    assert "| sqlite | 50 | 2.0 | 99.0 | 5.0 / 900.0 | 2.0 / 10.0 | 0 | 1.2 / 3.5 |" in md
+    assert "| sqlite | 50 (open loop, 100 req/s offered) | 2.0 |" in md
+    first = readme_rows([open_, closed]).splitlines()[0]
+    assert "not met" in first  # the closed loop decides, however good the open loop looks
+    assert "Open loop (not the goal's closed loop), 50 connections at 100 req/s" in first
+    assert "50 clients: SQLite 5 / 2 ms median (p99 900 / 10)" in first
