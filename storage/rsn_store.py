@@ -399,6 +399,7 @@ def save_checkpoint_v2(path: str | os.PathLike[str], ckpt: CheckpointV2) -> None
         "kind": m.kind,
         "k": m.k,
         "temperature": m.temperature,
+        "shrink": m.shrink.as_dict() if m.shrink is not None else None,
         "layers": [[t(w), t(b)] for w, b in m.mlp.layers] if m.mlp is not None else [],
         "train_objects": list(ckpt.train_objects),
         "train_embeddings": t(m.train_embeddings.astype(np.float16)),
@@ -421,11 +422,12 @@ def save_checkpoint_v2(path: str | os.PathLike[str], ckpt: CheckpointV2) -> None
 
 
 def load_checkpoint_v2(path: str | os.PathLike[str]) -> CheckpointV2:
-    from mission.rsn.prior_model import PriorModel
+    from mission.rsn.prior_model import PriorModel, Shrinkage
 
     p = Path(path)
     obj = _read_checkpoint(p, CHECKPOINT_FORMAT_V2)
     n = _frozen_array
+    sh = obj.get("shrink")  # absent in checkpoints before the shrunk k-NN
 
     layers = tuple((n(w), n(b)) for w, b in obj["layers"])
     model = PriorModel(
@@ -435,6 +437,15 @@ def load_checkpoint_v2(path: str | os.PathLike[str]) -> CheckpointV2:
         k=int(obj["k"]),
         temperature=float(obj["temperature"]),
         mlp=MlpWeights(layers) if layers else None,
+        shrink=(
+            Shrinkage(
+                weight=float(sh["weight"]),
+                floor=None if sh["floor"] is None else float(sh["floor"]),
+                space=sh["space"],
+            )
+            if sh
+            else None
+        ),
     )
     from mission.rsn.labels import PlanLabelMapper
 

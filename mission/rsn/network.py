@@ -12,6 +12,7 @@ Embeddings of labels and of recently asked objects are cached in memory.
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -88,7 +89,33 @@ class RoomPredictor(Protocol):
     def prior_fn(self, object_label: str, room_label: str) -> tuple[float, float]: ...
 
 
-class RelationalSemanticNetwork:
+class KnownObjects(ABC):
+    """What both networks (v1 `RelationalSemanticNetwork`, v2 `PresenceNetwork`) say about
+    their training objects: whether a name is one of them, and the nearest ones to a name
+    (what an out-of-vocabulary prediction leans on). Needs `train_objects`, `_train_keys`
+    (their normalised names), `train_embeddings` (unit rows) and `embed`."""
+
+    train_objects: tuple[str, ...]
+    train_embeddings: np.ndarray
+    _train_keys: set[str]
+
+    @abstractmethod
+    def embed(self, texts: Sequence[str]) -> np.ndarray:
+        """Unit embeddings of `texts`, one row each."""
+
+    def is_known(self, object_label: str) -> bool:
+        return normalize_object(object_label) in self._train_keys
+
+    def nearest_objects(
+        self, object_label: str, k: int = N_NEAREST
+    ) -> tuple[tuple[str, float], ...]:
+        key = normalize_object(check_text(object_label))
+        sims = self.train_embeddings @ self.embed([key])[0]
+        order = np.argsort(-sims)[:k]
+        return tuple((self.train_objects[i], float(sims[i])) for i in order)
+
+
+class RelationalSemanticNetwork(KnownObjects):
     """Encoder + MLP + label mapper, with in-memory caches."""
 
     def __init__(
@@ -181,18 +208,7 @@ class RelationalSemanticNetwork:
             for lbl, row in zip(room_labels, w, strict=True)
         }
 
-    # ---- the public face ----------------------------------------------------------------
-    def is_known(self, object_label: str) -> bool:
-        return normalize_object(object_label) in self._train_keys
-
-    def nearest_objects(
-        self, object_label: str, k: int = N_NEAREST
-    ) -> tuple[tuple[str, float], ...]:
-        key = normalize_object(check_text(object_label))
-        sims = self.train_embeddings @ self.embed([key])[0]
-        order = np.argsort(-sims)[:k]
-        return tuple((self.train_objects[i], float(sims[i])) for i in order)
-
+    # ---- the public face (is_known, nearest_objects: KnownObjects) ---------------------
     def predict(
         self,
         object_label: str,

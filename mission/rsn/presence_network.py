@@ -23,7 +23,7 @@ from mission.building_type import UNKNOWN_MIX, normalize_building_type
 from mission.rsn.dataset import normalize_object
 from mission.rsn.encoder import TextEncoder
 from mission.rsn.labels import PlanLabelMapper, normalize_label
-from mission.rsn.network import N_NEAREST, RsnInputError, RsnPrediction, check_text
+from mission.rsn.network import KnownObjects, RsnInputError, RsnPrediction, check_text
 from mission.rsn.presence import N_ROOMS, PRESENCE_BUILDING_TYPES
 from mission.rsn.prior_model import N_PRESENCE, PriorModel
 from mission.rsn.room_types import EXTENDED_ROOM_TYPES
@@ -61,7 +61,7 @@ class _CachedEncoder:
         return self._net.embed(list(texts))
 
 
-class PresenceNetwork:
+class PresenceNetwork(KnownObjects):
     """Encoder + `PriorModel` + extended label mapper, with in-memory caches."""
 
     def __init__(
@@ -181,18 +181,7 @@ class PresenceNetwork:
         w = self.label_weights(room_labels)
         return np.clip(per_type @ w.T, 0.0, 1.0), out[:, N_PRESENCE]
 
-    # ---- the public face ----------------------------------------------------------------
-    def is_known(self, object_label: str) -> bool:
-        return normalize_object(object_label) in self._train_keys
-
-    def nearest_objects(
-        self, object_label: str, k: int = N_NEAREST
-    ) -> tuple[tuple[str, float], ...]:
-        key = normalize_object(check_text(object_label))
-        sims = self.train_embeddings @ self.embed([key])[0]
-        order = np.argsort(-sims)[:k]
-        return tuple((self.train_objects[i], float(sims[i])) for i in order)
-
+    # ---- the public face (is_known, nearest_objects: KnownObjects) ---------------------
     def predict(
         self,
         object_label: str,

@@ -7,6 +7,13 @@ Three candidates, one of which ships (chosen on the validation split by `seek rs
 - `knn`: the similarity-weighted mean, in logit space, of the k nearest training objects'
   values. Averaging logits rather than probabilities keeps a rare object's neighbours'
   rarity (two objects at 0.01 and 0.3 average to 0.06, not 0.16).
+- `shrink`: the k-NN's answer shrunk toward the training mean (`Shrinkage`):
+  p = a(s) p_knn + (1 - a(s)) p_mean in probability space, or the same blend of logits,
+  where s is the object's highest cosine similarity to any training object and a(s) falls
+  from `weight` to 0 as s falls to `floor` (constant `weight` without a floor). This is the
+  explicit prevalence term of the k-NN: an object unlike anything known gets the average
+  prevalence rather than a confident neighbour's. Its k, temperature, weight, floor and
+  space are chosen together on the validation folds (`training_v2.choose_shrinkage`).
 - `mlp`: three dense layers with an explicit prevalence term:
   logit p(o, b, r) = prevalence(o) + shape(o)[b, r]; `prevalence` is its own output,
   trained toward the object's mean logit over all (b, r) as well as through the presence
@@ -28,7 +35,8 @@ import numpy as np
 from mission.rsn.mlp import MlpWeights
 from mission.rsn.presence import N_BUILDING, N_ROOMS
 
-ModelKind = Literal["mlp", "knn", "mean"]
+ModelKind = Literal["mlp", "knn", "mean", "shrink"]
+BlendSpace = Literal["probability", "logit"]
 N_PRESENCE = N_BUILDING * N_ROOMS
 LOGIT_EPS = 0.005  # targets are clipped to [eps, 1 - eps] before taking logits
 # An embedding this close to a training object's is that object (float16 storage noise).
@@ -63,6 +71,52 @@ def mlp_logits(mlp: MlpWeights, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 @dataclass(frozen=True)
+class Shrinkage:
+    """How far a `shrink` model trusts its k-NN: a(s) = weight * ramp(s), where s is the
+    query's highest cosine similarity to a training object and ramp(s) = clip((s - floor)
+    / (1 - floor), 0, 1), or 1 when `floor` is None. a = 1: the k-NN; a = 0: the mean."""
+
+    weight: float = 1.0
+    floor: float | None = None
+    space: BlendSpace = "probability"
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.weight <= 1.0:
+            raise ValueError(f"shrinkage weight {self.weight} is outside [0, 1]")
+        if self.floor is not None and not -1.0 <= self.floor < 1.0:
+            raise ValueError(f"shrinkage floor {self.floor} is outside [-1, 1)")
+        if self.space not in ("probability", "logit"):
+            raise ValueError(f"shrinkage space {self.space!r}: probability or logit")
+
+    def trust(self, max_similarity: np.ndarray) -> np.ndarray:
+        """(n,) blend weight a(s) in [0, 1] of the k-NN for each query."""
+        s = np.asarray(max_similarity, dtype=np.float32)
+        if self.floor is None:
+            return np.full(s.shape, self.weight, dtype=np.float32)
+        ramp = np.clip((s - self.floor) / (1.0 - self.floor), 0.0, 1.0)
+        return (self.weight * ramp).astype(np.float32)
+
+    def blend(
+        self,
+        knn: np.ndarray,
+        mean: np.ndarray,
+        max_similarity: np.ndarray,
+        logits: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> np.ndarray:
+        """(n, o) blend of the k-NN's probabilities `knn` (n, o) with the mean (o,) or
+        (n, o). `logits` = (logit(knn), logit(mean)) when the caller has them (a grid
+        search reuses them across weights)."""
+        a = self.trust(max_similarity)[:, None]
+        if self.space == "probability":
+            return np.clip(a * knn + (1.0 - a) * mean, 0.0, 1.0).astype(np.float32)
+        zk, zm = logits if logits is not None else (logit(knn), logit(mean))
+        return sigmoid(a * zk + (1.0 - a) * zm)
+
+    def as_dict(self) -> dict[str, float | str | None]:
+        return {"weight": self.weight, "floor": self.floor, "space": self.space}
+
+
+@dataclass(frozen=True)
 class PriorModel:
     """The shipped predictor; `predict(emb)` -> (n, N_PRESENCE + 1) probabilities."""
 
@@ -72,15 +126,19 @@ class PriorModel:
     k: int = 5
     temperature: float = 1.0
     mlp: MlpWeights | None = None
+    shrink: Shrinkage | None = None  # kind "shrink" only
     _train_logits: np.ndarray = field(init=False, repr=False, compare=False)
     _mean: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
+        if self.kind == "shrink" and self.shrink is None:
+            raise ValueError("a 'shrink' model needs its Shrinkage")
         object.__setattr__(self, "_train_logits", logit(self.train_targets))
         object.__setattr__(self, "_mean", self.train_targets.mean(axis=0).astype(np.float32))
 
     def raw_logits(self, emb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Uncalibrated (presence logits, p_visible logits) for unit embeddings (n, dim)."""
+        """Uncalibrated (presence logits, p_visible logits) for unit embeddings (n, dim).
+        For `shrink`, the k-NN's (the blend with the mean comes after the temperature)."""
         x = np.asarray(emb, dtype=np.float32)
         if self.kind == "mean":
             n = x.shape[0]
@@ -88,7 +146,7 @@ class PriorModel:
                 np.repeat(logit(self._mean[None, :N_PRESENCE]), n, axis=0),
                 np.repeat(logit(self._mean[None, N_PRESENCE:]), n, axis=0)[:, 0],
             )
-        if self.kind == "knn":
+        if self.kind in ("knn", "shrink"):
             sims = x @ self.train_embeddings.T
             k = min(self.k, sims.shape[1])
             idx = np.argpartition(-sims, k - 1, axis=1)[:, :k]
@@ -100,20 +158,24 @@ class PriorModel:
         return mlp_logits(self.mlp, x)
 
     def predict(self, emb: np.ndarray) -> np.ndarray:
-        """Probabilities. The k-NN and the MLP answer a training object (the same
-        embedding) from that object's own values: the data written for it, not an average
-        that includes its neighbours nor a fit that smooths it. The models are for objects
-        they never saw (which is all the validation split can score: a validation object
-        is never in the part its model was fitted on)."""
+        """Probabilities. The k-NN, its shrunk form and the MLP answer a training object
+        (the same embedding) from that object's own values: the data written for it, not
+        an average that includes its neighbours, a blend with the mean nor a fit that
+        smooths it. The models are for objects they never saw (which is all the
+        validation split can score: a validation object is never in the part its model
+        was fitted on)."""
         if self.kind == "mean":
             return np.repeat(self._mean[None, :], np.asarray(emb).shape[0], axis=0)
         zp, zv = self.raw_logits(emb)
         out = np.concatenate([sigmoid(zp / self.temperature), sigmoid(zv)[:, None]], axis=1)
-        if self.kind in ("knn", "mlp"):
-            sims = np.asarray(emb, dtype=np.float32) @ self.train_embeddings.T
-            best = sims.argmax(axis=1)
-            own = sims[np.arange(len(best)), best] >= SAME_OBJECT_COSINE
-            out[own] = self.train_targets[best[own]]
+        sims = np.asarray(emb, dtype=np.float32) @ self.train_embeddings.T
+        best = sims.argmax(axis=1)
+        top = sims[np.arange(len(best)), best]
+        if self.kind == "shrink":
+            assert self.shrink is not None
+            out = self.shrink.blend(out, self._mean, top)
+        own = top >= SAME_OBJECT_COSINE
+        out[own] = self.train_targets[best[own]]
         return out
 
     @property

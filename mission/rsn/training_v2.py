@@ -4,9 +4,11 @@
 out of the training objects (`GridV2.validation`: by default whole categories per fold,
 as the held-out set is whole new categories; or one seeded split by object), then, on the
 validation objects only (pooled over the folds, each predicted by a model fitted on the
-rest), chooses k for the k-NN, the MLP's number of epochs (validation curve), each
-candidate's temperature, and which of mean / k-NN / MLP ships (the lowest validation MSE;
-the MLP ships only if it beats the simpler ones). It then refits the chosen kind on all
+rest), chooses k for the k-NN, the shrinkage of a k-NN toward the training mean (its k,
+temperature, weight, similarity floor and blend space together: `choose_shrinkage`), the
+MLP's number of epochs (validation curve), each candidate's temperature, and which of
+mean / k-NN / shrunk k-NN / MLP ships (the lowest validation MSE; a tie goes to the
+simpler, in that order). It then refits the chosen kind on all
 training objects; the temperature stays the one fitted on validation.
 """
 
@@ -25,9 +27,14 @@ from mission.rsn.mlp import MlpWeights
 from mission.rsn.presence import HELDOUT_CATEGORIES, PresenceRecord, split_heldout, targets_v2
 from mission.rsn.prior_model import (
     N_PRESENCE,
+    SAME_OBJECT_COSINE,
+    BlendSpace,
     ModelKind,
     PriorModel,
+    Shrinkage,
     fit_temperature,
+    logit,
+    sigmoid,
     train_prevalence_mlp,
 )
 from mission.rsn.splits import (
@@ -58,7 +65,12 @@ class GridV2:
     lr: float = 2e-3
     lrs: tuple[float, ...] = ()  # learning rates tried, chosen on validation; () = (lr,)
     hidden: tuple[int, ...] = (256, 128)
-    kinds: tuple[ModelKind, ...] = ("mean", "knn", "mlp")
+    kinds: tuple[ModelKind, ...] = ("mean", "knn", "shrink", "mlp")
+    # the shrunk k-NN's grid (with `ks` and `temperatures`): a(s) = weight * ramp(s)
+    shrink_weights: tuple[float, ...] = tuple(round(0.1 * i, 1) for i in range(11))
+    shrink_floors: tuple[float | None, ...] = (None, 0.0, 0.2, 0.4, 0.6)
+    shrink_spaces: tuple[BlendSpace, ...] = ("probability", "logit")
+    temperatures: tuple[float, ...] = tuple(float(t) for t in np.geomspace(0.5, 3.0, 26))
     split_seed: int = SPLIT_SEED
     validation_fraction: float = VALIDATION_FRACTION  # validation "objects" only
     # "categories": whole categories held out per fold, as the held-out set is built
@@ -104,6 +116,8 @@ class ChoicesV2:
     folds: tuple[dict[str, Any], ...] = ()
     lr: float = 2e-3  # the MLP's learning rate (chosen when `GridV2.lrs` has several)
     mlp_curves: dict[str, list[tuple[int, float]]] = field(default_factory=dict)  # per rate
+    # the shrunk k-NN's choice: k, temperature, weight, floor, space, validation MSE
+    shrink: dict[str, Any] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, Any]:
         d = dict(self.__dict__)
@@ -111,6 +125,7 @@ class ChoicesV2:
         d["validation_objects"] = list(self.validation_objects)
         d["folds"] = [dict(f) for f in self.folds]
         d["mlp_curves"] = {k: [list(p) for p in v] for k, v in self.mlp_curves.items()}
+        d["shrink"] = dict(self.shrink)
         return d
 
 
@@ -151,8 +166,71 @@ def validation_folds(
 
 def _with_temperature(model: PriorModel, t: float) -> PriorModel:
     return PriorModel(
-        model.kind, model.train_embeddings, model.train_targets, model.k, t, model.mlp
+        model.kind,
+        model.train_embeddings,
+        model.train_targets,
+        model.k,
+        t,
+        model.mlp,
+        model.shrink,
     )
+
+
+@dataclass(frozen=True)
+class ShrinkChoice:
+    k: int
+    temperature: float
+    shrinkage: Shrinkage
+    score: float  # pooled validation MSE of all outputs
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "k": self.k,
+            "temperature": self.temperature,
+            "score": self.score,
+            **self.shrinkage.as_dict(),
+        }
+
+
+def choose_shrinkage(
+    parts: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]], grid: GridV2
+) -> ShrinkChoice:
+    """The shrunk k-NN with the lowest pooled validation MSE over `grid`'s ks x
+    temperatures x weights x floors x spaces. `parts` = per fold (fit embeddings, fit
+    targets, validation embeddings, validation targets); each fold's validation objects are
+    predicted by the k-NN and the mean of its fit part only. A training object is never
+    scored (its own values would answer it), so the blend is chosen for unseen objects.
+    A tie goes to the first in grid order (deterministic)."""
+    y = np.concatenate([p[3] for p in parts])
+    means = np.concatenate(
+        [np.repeat(p[1].mean(axis=0, keepdims=True), len(p[3]), axis=0) for p in parts]
+    ).astype(np.float32)
+    z_means = logit(means)
+    sims = [p[2] @ p[0].T for p in parts]
+    top = np.concatenate([m.max(axis=1) for m in sims])
+    # as `PriorModel.predict`: a validation object with a fit object's very embedding is
+    # answered by that object's values, whatever the blend
+    own = top >= SAME_OBJECT_COSINE
+    own_values = np.concatenate([p[1][m.argmax(axis=1)] for p, m in zip(parts, sims, strict=True)])
+    best: ShrinkChoice | None = None
+    for k in grid.ks:
+        z = [PriorModel("knn", xf, yf, k=k).raw_logits(xv) for xf, yf, xv, _ in parts]
+        zp = np.concatenate([a for a, _ in z])
+        pv = sigmoid(np.concatenate([b for _, b in z]))[:, None]
+        for t in grid.temperatures:
+            knn = np.concatenate([sigmoid(zp / t), pv], axis=1)
+            zs = (logit(knn), z_means)
+            for space in grid.shrink_spaces:
+                for floor in grid.shrink_floors:
+                    for w in grid.shrink_weights:
+                        sh = Shrinkage(weight=w, floor=floor, space=space)
+                        pred = sh.blend(knn, means, top, zs)
+                        pred[own] = own_values[own]
+                        score = mse(pred, y)
+                        if best is None or score < best.score:
+                            best = ShrinkChoice(k, t, sh, score)
+    assert best is not None
+    return best
 
 
 def _pooled_mse(
@@ -206,6 +284,11 @@ def choose_and_fit_v2(
         for k, (s, t) in knn_scores.items():
             scores[f"knn k={k}"] = s
             temps[f"knn k={k}"] = t
+    shrink: ShrinkChoice | None = None
+    if "shrink" in grid.kinds:
+        say("shrunk k-NN: k, temperature and blend with the mean on the validation split")
+        shrink = choose_shrinkage(parts, grid)
+        scores["shrink"], temps["shrink"] = shrink.score, shrink.temperature
     best_lr = grid.lr
     curves: dict[str, list[tuple[int, float]]] = {}
     if "mlp" in grid.kinds:
@@ -248,14 +331,25 @@ def choose_and_fit_v2(
         scores["mlp"], temps["mlp"], best_epochs = snap["s"], snap["t"], snap["epoch"]
         best_lr = snap["lr"]
         curve = curves[f"{best_lr:g}"]
-    kinds = [k for k in ("mean", "knn", "mlp") if k in scores]
-    # The simpler kind wins ties: mean, then k-NN, then the MLP.
+    kinds = [k for k in ("mean", "knn", "shrink", "mlp") if k in scores]
+    # The simpler kind wins ties: mean, then k-NN, then the shrunk k-NN, then the MLP.
     kind: ModelKind = min(kinds, key=lambda k: (scores[k], kinds.index(k)))  # type: ignore[assignment]
     say(f"refit '{kind}' on all {len(train)} training objects")
     mlp = None
     if kind == "mlp":
         mlp = train_prevalence_mlp(x_all, y_all, grid.hidden, best_epochs, best_lr, seed=seed)
-    model = PriorModel(kind, x_all, y_all, k=best_k, temperature=temps[kind], mlp=mlp)
+    if kind == "shrink":
+        assert shrink is not None
+        model = PriorModel(
+            kind,
+            x_all,
+            y_all,
+            k=shrink.k,
+            temperature=shrink.temperature,
+            shrink=shrink.shrinkage,
+        )
+    else:
+        model = PriorModel(kind, x_all, y_all, k=best_k, temperature=temps[kind], mlp=mlp)
     n_val = sum(len(f.val) for f in folds)
     if grid.validation == "objects":
         chosen_on = (
@@ -279,6 +373,7 @@ def choose_and_fit_v2(
         mlp_curve=curve,
         lr=best_lr,
         mlp_curves=curves,
+        shrink=shrink.as_dict() if shrink is not None else {},
         validation_objects=tuple(train[int(i)].name for f in folds for i in f.val),
         chosen_on=chosen_on,
         folds=tuple(f.as_dict() for f in folds) if grid.validation == "categories" else (),

@@ -243,6 +243,12 @@ def train(
         "'objects' (one split by object, --validation-fraction).",
     ),
     folds: int = typer.Option(5, "--folds", min=2, help="v2 --validation categories: folds."),
+    kinds: str = typer.Option(
+        "mean,knn,shrink,mlp",
+        "--kinds",
+        help="v2: candidates chosen among on validation (mean, knn, shrink = k-NN shrunk "
+        "toward the mean, mlp); e.g. the simpler ones when the MLP failed the held-out gate.",
+    ),
 ) -> None:
     """Train the RSN with all-MiniLM-L6-v2; every choice on a validation split of training.
 
@@ -250,7 +256,16 @@ def train(
     """
     if data == "v2":
         _train_v2(
-            seed, epochs, epoch_step, lrs, validation_fraction, split_seed, out, validation, folds
+            seed,
+            epochs,
+            epoch_step,
+            lrs,
+            validation_fraction,
+            split_seed,
+            out,
+            validation,
+            folds,
+            kinds,
         )
         return
     if data != "v1":
@@ -343,6 +358,7 @@ def _train_v2(
     out: Path | None,
     validation: str = "categories",
     folds: int = 5,
+    kinds: str = "mean,knn,shrink,mlp",
 ) -> None:
     from mission.rsn.dataset import DatasetError
     from mission.rsn.training_v2 import GridV2
@@ -350,7 +366,11 @@ def _train_v2(
     from storage.rsn_store import RsnUnavailable
 
     rates = _floats(lrs, "--lrs")
+    chosen = tuple(dict.fromkeys(k.strip() for k in kinds.split(",") if k.strip()))
+    if not chosen or not set(chosen) <= {"mean", "knn", "shrink", "mlp"}:
+        _fail(f"--kinds {kinds!r}: comma-separated among mean, knn, shrink, mlp", 2)
     grid = GridV2(
+        kinds=chosen,  # type: ignore[arg-type]
         max_epochs=min(epochs, 2500),
         epoch_step=min(epoch_step, epochs),
         lr=rates[0],
@@ -371,9 +391,15 @@ def _train_v2(
     scores = ", ".join(f"{k} {v:.5f}" for k, v in c.scores.items() if " " not in k)
     _out.print(
         f"wrote {path} ({path.stat().st_size // 1024} KiB); chosen on the {c.chosen_on}: "
-        f"'{c.kind}' ships (validation MSE {scores}); k={c.k}, MLP learning rate "
-        f"{c.lr:g} and {c.epochs} epochs, "
-        f"temperature {c.temperature:.3f} (temperature scaling of the presence logits); "
+        f"'{c.kind}' ships (validation MSE {scores}); k={c.k}, "
+        + (f"MLP learning rate {c.lr:g} and {c.epochs} epochs, " if "mlp" in c.scores else "")
+        + (
+            f"shrunk k-NN k={c.shrink['k']} weight {c.shrink['weight']:g} floor "
+            f"{c.shrink['floor']} in {c.shrink['space']} space, "
+            if c.shrink
+            else ""
+        )
+        + f"temperature {c.temperature:.3f} (temperature scaling of the presence logits); "
         f"{info['train_seconds']} s wall, {info['train_cpu_seconds']} s CPU"
     )
 

@@ -125,3 +125,29 @@ def test_predict_cli_accepts_building_type(tmp_path: Path) -> None:
     home, office = [json.loads(x) for x in out.read_text().splitlines()]
     assert office["rooms"]["kitchen"] > home["rooms"]["kitchen"]
     assert home["building_type"] == "home"
+
+
+def test_shrunk_knn_checkpoint_round_trips(tmp_path: Path) -> None:
+    """A `shrink` model is written with its Shrinkage and read back to the same answers
+    (float16 storage noise aside); an older checkpoint without the key loads with none."""
+    from mission.rsn.prior_model import N_PRESENCE, PriorModel, Shrinkage
+    from storage.rsn_store import CheckpointV2, save_checkpoint_v2
+
+    shipped = load_checkpoint_v2(default_checkpoint_v2())
+    rng = np.random.default_rng(0)
+    emb = rng.normal(size=(6, shipped.model.train_embeddings.shape[1])).astype(np.float32)
+    emb /= np.linalg.norm(emb, axis=1, keepdims=True)
+    y = rng.random((6, N_PRESENCE + 1)).astype(np.float32)
+    sh = Shrinkage(weight=0.7, floor=0.2, space="logit")
+    model = PriorModel("shrink", emb, y, k=2, temperature=1.3, shrink=sh)
+    out = tmp_path / "shrink.pt"
+    save_checkpoint_v2(
+        out, CheckpointV2(shipped.encoder, model, tuple("abcdef"), shipped.mapper, {})
+    )
+    back = load_checkpoint_v2(out).model
+    assert back.kind == "shrink" and back.shrink == sh and back.k == 2
+    q = rng.normal(size=(3, emb.shape[1])).astype(np.float32)
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    assert np.allclose(back.predict(q), model.predict(q), atol=5e-3)
+    if shipped.model.kind != "shrink":
+        assert shipped.model.shrink is None

@@ -205,6 +205,21 @@ def test_batch_matrix_equals_single_predictions(small_net: PresenceNetwork) -> N
         assert p.p_visible == pytest.approx(float(vis[i]), abs=1e-6)
 
 
+def test_known_and_nearest_objects_as_the_v1_network(small_net: PresenceNetwork) -> None:
+    """`is_known` / `nearest_objects` come from `KnownObjects`, shared with v1."""
+    from mission.rsn.network import KnownObjects, RelationalSemanticNetwork
+
+    assert PresenceNetwork.is_known is RelationalSemanticNetwork.is_known
+    assert isinstance(small_net, KnownObjects)
+    assert small_net.is_known("  X Kitchen   Thing 3 ") and not small_net.is_known("gizmo")
+    near = small_net.nearest_objects("y bath item 4", k=4)
+    assert near[0] == ("y bath item 4", pytest.approx(1.0, abs=1e-5))
+    assert [s for _, s in near] == sorted((s for _, s in near), reverse=True)
+    assert all(n.startswith("y bath") for n, _ in near)
+    pred = small_net.predict("y bath gizmo", ["bathroom"])
+    assert pred.out_of_vocabulary and pred.nearest == small_net.nearest_objects("y bath gizmo")
+
+
 def test_targets_are_building_major() -> None:
     rec = presence_record(_line("z", office=0.4, kitchen=0.8))
     y = targets_v2([rec])
@@ -271,8 +286,139 @@ def test_choices_are_made_on_category_folds() -> None:
     assert [f["validation_objects"] for f in ch.folds] == [16, 16]
     assert len(ch.validation_objects) == len(set(ch.validation_objects)) == 32
     assert [e for e, _ in ch.mlp_curve] == [20, 40]
-    assert ch.kind in ("mean", "knn", "mlp") and ch.scores[ch.kind] == min(
-        ch.scores[k] for k in ("mean", "knn", "mlp")
-    )
+    kinds = ("mean", "knn", "shrink", "mlp")
+    assert ch.kind in kinds and ch.scores[ch.kind] == min(ch.scores[k] for k in kinds)
+    # the shrunk k-NN's grid holds the k-NN (weight 1) and the mean (weight 0)
+    assert ch.scores["shrink"] <= min(ch.scores["knn"], ch.scores["mean"]) + 1e-9
+    assert set(ch.shrink) == {"k", "temperature", "score", "weight", "floor", "space"}
     objs = choose_and_fit_v2(enc, recs, GridV2(max_epochs=40, epoch_step=20, validation="objects"))
     assert objs.choices.folds == () and "validation split" in objs.choices.chosen_on
+
+
+# ---- the shrunk k-NN (k-NN blended with the training mean) ---------------------------
+def _unit_rows(rng: np.random.Generator, n: int, dim: int = 6) -> np.ndarray:
+    x = rng.normal(size=(n, dim)).astype(np.float32)
+    return x / np.linalg.norm(x, axis=1, keepdims=True)
+
+
+_spaces = st.sampled_from(["probability", "logit"])
+_floors = st.one_of(st.none(), st.floats(-0.9, 0.9))
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    seed=st.integers(0, 10_000),
+    weight=st.floats(0.0, 1.0),
+    floor=_floors,
+    space=_spaces,
+    k=st.integers(1, 6),
+    temperature=st.floats(0.5, 3.0),
+)
+def test_shrunk_knn_outputs_are_probabilities(
+    seed: int, weight: float, floor: float | None, space: str, k: int, temperature: float
+) -> None:
+    from mission.rsn.prior_model import Shrinkage
+
+    rng = np.random.default_rng(seed)
+    emb = _unit_rows(rng, 8)
+    y = rng.random((8, N_PRESENCE + 1)).astype(np.float32) ** 3  # many near-zero values
+    sh = Shrinkage(weight=weight, floor=floor, space=space)  # type: ignore[arg-type]
+    m = PriorModel("shrink", emb, y, k=k, temperature=temperature, shrink=sh)
+    p = m.predict(_unit_rows(rng, 5))
+    assert p.shape == (5, N_PRESENCE + 1)
+    assert np.all(np.isfinite(p)) and p.min() >= 0.0 and p.max() <= 1.0
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 10_000), space=_spaces, k=st.integers(1, 6))
+def test_shrinkage_one_is_the_knn_and_zero_is_the_mean(seed: int, space: str, k: int) -> None:
+    from mission.rsn.prior_model import LOGIT_EPS, Shrinkage
+
+    rng = np.random.default_rng(seed)
+    emb = _unit_rows(rng, 8)
+    y = rng.random((8, N_PRESENCE + 1)).astype(np.float32)
+    q = _unit_rows(rng, 4)
+    knn = PriorModel("knn", emb, y, k=k, temperature=1.3).predict(q)
+    one = Shrinkage(weight=1.0, space=space)  # type: ignore[arg-type]
+    p1 = PriorModel("shrink", emb, y, k=k, temperature=1.3, shrink=one).predict(q)
+    assert np.allclose(
+        p1, np.clip(knn, LOGIT_EPS, 1 - LOGIT_EPS) if space == "logit" else knn, atol=2e-6
+    )
+    zero = Shrinkage(weight=0.0, floor=0.3, space=space)  # type: ignore[arg-type]
+    p0 = PriorModel("shrink", emb, y, k=k, temperature=1.3, shrink=zero).predict(q)
+    mean = PriorModel("mean", emb, y).predict(q)
+    want = np.clip(mean, LOGIT_EPS, 1 - LOGIT_EPS) if space == "logit" else mean
+    assert np.allclose(p0, want, atol=2e-6)
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    seed=st.integers(0, 10_000),
+    weight=st.floats(0.0, 1.0),
+    floor=_floors,
+    space=_spaces,
+    i=st.integers(0, 7),
+)
+def test_shrunk_knn_answers_a_training_object_from_its_own_values(
+    seed: int, weight: float, floor: float | None, space: str, i: int
+) -> None:
+    from mission.rsn.prior_model import Shrinkage
+
+    rng = np.random.default_rng(seed)
+    emb = _unit_rows(rng, 8)
+    y = rng.random((8, N_PRESENCE + 1)).astype(np.float32)
+    sh = Shrinkage(weight=weight, floor=floor, space=space)  # type: ignore[arg-type]
+    m = PriorModel("shrink", emb, y, k=3, temperature=1.5, shrink=sh)
+    assert np.array_equal(m.predict(emb[i : i + 1])[0], y[i])
+
+
+def test_far_objects_shrink_more_toward_the_mean() -> None:
+    from mission.rsn.prior_model import Shrinkage
+
+    sh = Shrinkage(weight=0.8, floor=0.2)
+    a = sh.trust(np.array([-0.5, 0.2, 0.6, 1.0], dtype=np.float32))
+    assert np.allclose(a, [0.0, 0.0, 0.4, 0.8], atol=1e-6)
+    assert np.allclose(Shrinkage(weight=0.8).trust(np.array([-0.5, 0.9])), 0.8)
+    for bad in ({"weight": 1.5}, {"floor": 1.0}, {"space": "odds"}):
+        with pytest.raises(ValueError):
+            Shrinkage(**bad)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="needs its Shrinkage"):
+        PriorModel("shrink", np.eye(2, dtype=np.float32), np.zeros((2, N_PRESENCE + 1)))
+
+
+def test_shrinkage_is_chosen_on_validation_folds() -> None:
+    """The chosen blend is the grid's best pooled validation MSE, scored as `predict`
+    scores each fold's validation objects (model fitted on the fit part only)."""
+    from mission.rsn.prior_model import Shrinkage
+    from mission.rsn.training_v2 import choose_shrinkage, mse
+
+    rng = np.random.default_rng(4)
+    parts = []
+    for _ in range(2):
+        xf, xv = _unit_rows(rng, 12), _unit_rows(rng, 5)
+        yf = rng.random((12, N_PRESENCE + 1)).astype(np.float32) ** 2
+        yv = rng.random((5, N_PRESENCE + 1)).astype(np.float32) ** 2
+        parts.append((xf, yf, xv, yv))
+    grid = GridV2(
+        ks=(1, 3),
+        temperatures=(1.0, 2.0),
+        shrink_weights=(0.0, 0.5, 1.0),
+        shrink_floors=(None, 0.0),
+    )
+    ch = choose_shrinkage(parts, grid)
+    y = np.concatenate([p[3] for p in parts])
+
+    def score(k: int, t: float, sh: Shrinkage) -> float:
+        ms = [PriorModel("shrink", xf, yf, k=k, temperature=t, shrink=sh) for xf, yf, _, _ in parts]
+        return mse(np.concatenate([m.predict(p[2]) for m, p in zip(ms, parts, strict=True)]), y)
+
+    assert abs(score(ch.k, ch.temperature, ch.shrinkage) - ch.score) < 1e-6
+    every = [
+        score(k, t, Shrinkage(w, f, s))  # type: ignore[arg-type]
+        for k in (1, 3)
+        for t in (1.0, 2.0)
+        for w in (0.0, 0.5, 1.0)
+        for f in (None, 0.0)
+        for s in ("probability", "logit")
+    ]
+    assert ch.score <= min(every) + 1e-7

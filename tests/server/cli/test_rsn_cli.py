@@ -304,6 +304,8 @@ def test_train_v2_and_eval_v2(tmp_path: Path) -> None:
     fold_cats = [c for f in ch["folds"] for c in f["categories"]]
     assert len(fold_cats) == len(set(fold_cats)) and not held_cats & set(fold_cats)
     assert set(ch["mlp_curves"]) == {"0.001", "0.002", "0.004"}  # every --lrs rate tried
+    assert {"mean", "knn", "shrink", "mlp"} <= set(ch["scores"])  # every candidate
+    assert ch["shrink"]["score"] == ch["scores"]["shrink"]
     assert not set(load_splits_v2()["heldout"]) & set(ck.train_objects)
     r = runner.invoke(app, ["rsn", "eval", "--checkpoint", str(out), "--json"])
     assert r.exit_code == 0, r.output
@@ -313,6 +315,14 @@ def test_train_v2_and_eval_v2(tmp_path: Path) -> None:
     assert all(row["brier"] >= row["mse_presence"] for row in res["heldout"]["rows"])
     assert {row["split"] for row in res["room_labels"]} == {"validation", "test"}
     assert "procthor_houses" in res["checks"]
+
+
+def test_train_refuses_unknown_kinds(tmp_path: Path) -> None:
+    r = runner.invoke(
+        app, ["rsn", "train", "--kinds", "knn,forest", "--out", str(tmp_path / "x.pt")]
+    )
+    assert r.exit_code == 2 and "--kinds" in r.output
+    assert not (tmp_path / "x.pt").exists()
 
 
 def test_parse_distill_used_by_cli_is_strict() -> None:
