@@ -296,7 +296,9 @@ class LocalController:
                 self.hooks.on_candidate(BeliefChange(c, "candidate"))
                 self._switch("navigate", robot.pose(), f"no free viewpoint for {cid}", cid)
                 return ActionOutcome("rejected", rejected=[c], reason=f"no viewpoint for {cid}")
-            res = self._go_to(robot, view, face=c.mean, watch_cid=cid)
+            res = self._go_to(
+                robot, view, face=c.mean, watch_cid=cid, room=self.room_of_position(c.mean)
+            )
             if res.status == "stopped":
                 return ActionOutcome("stopped", reason="cancelled")
             if res.status == "blocked":
@@ -331,7 +333,9 @@ class LocalController:
                     confirmed=c,
                     reason=f"no free pose within {self.params.inspect_radius_m} m of {c.id}",
                 )
-            res = self._go_to(robot, goal, face=c.mean, watch_cid=None)
+            res = self._go_to(
+                robot, goal, face=c.mean, watch_cid=None, room=self.room_of_position(c.mean)
+            )
             if res.status == "stopped":
                 return ActionOutcome("stopped", reason="cancelled")
             if res.status == "blocked":
@@ -347,12 +351,20 @@ class LocalController:
 
     # ------------------------------------------------------------------ motion helpers
     def _go_to(
-        self, robot: Robot, goal: tuple[float, float], face: Sequence[float], watch_cid: str | None
+        self,
+        robot: Robot,
+        goal: tuple[float, float],
+        face: Sequence[float],
+        watch_cid: str | None,
+        room: str | None = None,
     ) -> MotionResult:
+        """Walk to `goal` in `room` (default: the room at the goal on the robot's storey) and
+        face `face`; a goal room on another storey is reached over the scene graph (stairs,
+        elevators) and the goal is on that room's floor."""
         pose = robot.pose()
         here = self.room_at(pose)
-        z = pose.z
-        goal_room = self.room_of_point(goal[0], goal[1], z)
+        goal_room = room if room is not None else self.room_of_point(goal[0], goal[1], pose.z)
+        z = pose.z if goal_room == here else self.floor_z(goal_room)
         if goal_room == here and self._straight_ok(here, pose.xy, goal):
             path = [Waypoint(goal[0], goal[1], z)]
         else:
@@ -434,7 +446,10 @@ class LocalController:
         def p_detect(p: Pose2D, position: tuple[float, float, float]) -> float:
             # No evidence of absence through walls: only candidates in the robot's room, or
             # in a neighbouring room seen straight through the door between the two.
-            there = self.room_of_point(position[0], position[1], p.z)
+            # The candidate's room on its own storey: from another floor the robot cannot see
+            # it, so a frame there is no evidence of absence (issue 16: the real extinguisher
+            # on floor 1, seen from the stairs, was rejected by frames taken on floor 2).
+            there = self.room_of_position(position)
             if there != here and not self.through_door(p.xy, position[:2], here, there):
                 return 0.0
             return self.sensor.p_detect(p, position)
@@ -464,6 +479,15 @@ class LocalController:
         r = self.graph.room_of(_xyz(pose))
         self._room_hint = r
         return r
+
+    def room_of_position(self, position: Sequence[float]) -> str:
+        """The room of a 3D point such as a candidate's estimate: on the storey of its own
+        z (`SceneGraph.room_of`), not the robot's."""
+        return self.room_of_point(float(position[0]), float(position[1]), float(position[2]))
+
+    def floor_z(self, room: str) -> float:
+        """The floor height of a room (its storey's elevation)."""
+        return float(self.graph.position(f"room:{room}")[2])
 
     def room_of_point(self, x: float, y: float, z: float) -> str:
         """`SceneGraph.room_of` memoised on a 5 cm grid (candidate positions repeat)."""
@@ -570,10 +594,11 @@ class LocalController:
 
         Score = H(p) * p_d(view) + var reduction at that range (relative) + novelty bonus
         - travel_weight * distance from the robot, over rings around the estimate, in the
-        candidate's room.
+        candidate's room (on the candidate's storey, which need not be the robot's).
         """
         p = self.params
-        room = self.room_of_point(c.mean[0], c.mean[1], pose.z)
+        room = self.room_of_position(c.mean)
+        floor = pose.z if room == self.room_at(pose) else self.floor_z(room)
         free = self.free_area(room)
         prob = min(max(c.p, 1e-6), 1 - 1e-6)
         entropy = -(prob * math.log(prob) + (1 - prob) * math.log(1 - prob))
@@ -585,7 +610,7 @@ class LocalController:
                 vx, vy = c.mean[0] + d * math.cos(ang), c.mean[1] + d * math.sin(ang)
                 if not free.covers(Point(vx, vy)):
                     continue
-                facing = Pose2D(vx, vy, math.atan2(c.mean[1] - vy, c.mean[0] - vx), pose.z)
+                facing = Pose2D(vx, vy, math.atan2(c.mean[1] - vy, c.mean[0] - vx), floor)
                 pd = self.sensor.p_detect(facing, c.mean)
                 s = self.sensor.sigma(d)
                 var_gain = (var - var * s * s / (var + s * s)) / var if var > 0 else 0.0
@@ -602,9 +627,11 @@ class LocalController:
 
     def inspection_pose(self, target: Sequence[float], pose: Pose2D) -> tuple[float, float] | None:
         """The free point nearest the object within the inspection radius (nearest the robot
-        among equally near ones), or None when there is none."""
+        among equally near ones), or None when there is none. The room is the target's on its
+        own storey when `target` has a z, else on the robot's."""
         p = self.params
-        room = self.room_of_point(target[0], target[1], pose.z)
+        z = float(target[2]) if len(target) > 2 else pose.z
+        room = self.room_of_point(target[0], target[1], z)
         free = self.free_area(room)
         for d in p.inspect_standoffs_m:
             pts = []

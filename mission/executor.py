@@ -556,7 +556,7 @@ class MissionExecutor:
         seen_in = None
         if outcome.status == "found" and outcome.confirmed is not None:
             c = outcome.confirmed
-            seen_in = self.controller.room_of_point(c.mean[0], c.mean[1], pose.z)
+            seen_in = self.controller.room_of_position(c.mean)
         completed = outcome.status in ("completed", "found")
         # An interrupted search is no search: count only the rooms the robot entered.
         effective: GlobalAction = action if completed else Move(here)
@@ -572,7 +572,7 @@ class MissionExecutor:
             evidence[effective.room] = "searched"
         b = new.belief
         for c in outcome.rejected:
-            room = self.controller.room_of_point(c.mean[0], c.mean[1], pose.z)
+            room = self.controller.room_of_position(c.mean)  # its storey, not the robot's
             p_rej = p.p_detect_search if p.p_detect_rejection is None else p.p_detect_rejection
             b = update_false_alarm(b, room, p_rej)
             evidence[room] = "rejected"
