@@ -46,6 +46,14 @@ log = logging.getLogger(__name__)
 STATUS_EVERY_S = 1.0  # text panels on pose-only changes: each is a re-render in the page
 MIN_DRAW_GAP_S = 0.02
 RSN_RETRY_S = 10.0
+# A new tab gets its building, then (this long after) its GUI panel. The page applies
+# scene messages at its next frame and GUI messages at once when nothing is queued before
+# them; a panel arriving with the building is rendered in the same task (React, a few
+# hundred ms on software WebGL at load 8-10) and the building's first frame waits for it.
+# The page's frame interval when loaded is 100-300 ms. Measured (`seek bench console`
+# and a page-load probe at load 6-11): the building's frame came 245-500 ms after the
+# first frame with the panel deferred, 400-1300 ms without.
+PANEL_AFTER_BUILDING_S = 0.35
 
 
 class Console:
@@ -342,22 +350,25 @@ class Session:
         g.on_target = self._safe(self.preview_belief)
         g.on_show_where = self._safe(self.show_where)
         g.on_show_moves = self._safe(self.show_moves)
-        self._prebuild()  # the building before the panel: the page's first useful frame
+        if self._prebuild() and client is not None:
+            # The building before the panel: the page's first useful frame.
+            time.sleep(PANEL_AFTER_BUILDING_S)
         g.build()
         if client is not None:
             client.camera.on_update(lambda cam: self._camera_moved())
 
-    def _prebuild(self) -> None:
+    def _prebuild(self) -> bool:
         """Send the first site's building (if the console has it already) before the GUI
-        panel, so the page can draw it while the panel's hundred messages follow;
-        `select_site` then keeps it."""
+        panel, so the page can draw it before the panel's hundred messages follow;
+        `select_site` then keeps it. True when it sent one."""
         site_id = self.console.preferred_site() if self.console.connected else None
         layout = self.console.cached_layout(site_id) if site_id is not None else None
         if layout is None:
-            return
+            return False
         with self.lock:
             self.scene.build(layout, self.console.cached_objects(site_id) or [])
             self._prebuilt = (site_id, self.console.cached_objects(site_id))
+        return True
 
     def close(self) -> None:
         self._closed = True

@@ -980,6 +980,8 @@ class SceneView:
         self._room_meshes: dict[tuple[int, int, int], tuple[Any, frozenset[str]]] = {}
         self._room_color: dict[str, tuple[int, int, int]] = {}
         self._objects: list[tuple[str, tuple[float, float, float]]] = []
+        self._object_mesh: Any = None
+        self._clickable = True  # False while build() sends the building
         self._labels: dict[str, Any] = {}  # key -> label handle ("room:<id>", "det:..", ..)
         self._label_items: dict[str, LabelItem] = {}
         self._label_shown: dict[str, tuple[str | None, str]] = {}
@@ -1030,6 +1032,8 @@ class SceneView:
             self._trail_len = 0
             self._route_key = None
             self.layout = layout
+            self._clickable = False
+            self._object_mesh = None
             meshes = building_meshes(layout)
             # No shadows, no environment map, no transparency: each costs frame time on
             # software WebGL (CI, remote desktops), and frame time is the robot's lag.
@@ -1077,6 +1081,14 @@ class SceneView:
                     priority=100.0 + 0.01 * meshes.room_areas[rid],
                 )
             self.draw_objects(objects)
+            # Clicks last: a clickable node makes the page compile its hover-outline
+            # shader (software WebGL: a stall), which the building's first frame need
+            # not wait for.
+            self._clickable = True
+            for color, (handle, _) in self._room_meshes.items():
+                self._bind_room_click(color, handle)
+            if self._object_mesh is not None:
+                self._object_mesh.on_click(self._object_clicked)
             self.relayout()
 
     def _color_rooms(self, colors: dict[str, tuple[int, int, int]]) -> None:
@@ -1113,11 +1125,15 @@ class SceneView:
                     material=SURFACE_MATERIAL,
                     cast_shadow=False,
                 )
-                # A click on a room shows its full label, even one hidden to keep the
-                # view legible (viser reports clicks on scene nodes and has no hover
-                # event; clickable nodes get viser's hover outline).
-                handle.on_click(lambda ev, color=color: self._room_clicked(color, ev))
+                if self._clickable:
+                    self._bind_room_click(color, handle)
             self._room_meshes[color] = (handle, members)
+
+    def _bind_room_click(self, color: tuple[int, int, int], handle: Any) -> None:
+        # A click on a room shows its full label, even one hidden to keep the view
+        # legible (viser reports clicks on scene nodes and has no hover event; clickable
+        # nodes get viser's hover outline).
+        handle.on_click(lambda ev: self._room_clicked(color, ev))
 
     def _room_clicked(self, color: tuple[int, int, int], event: Any) -> None:
         with self._lock:
@@ -1291,7 +1307,11 @@ class SceneView:
                     material=SURFACE_MATERIAL,
                     cast_shadow=False,
                 )
-                handle.on_click(self._object_clicked)
+                if self._clickable:
+                    handle.on_click(self._object_clicked)
+                self._object_mesh = handle
+            else:
+                self._object_mesh = None
             self.relayout()
 
     # --- mission state ----------------------------------------------------------------

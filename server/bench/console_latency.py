@@ -175,6 +175,10 @@ def markdown_table(report: dict[str, Any]) -> str:
     row(
         "frames the page drew per second during the mission", [f"{r['page_fps']:.1f}" for r in runs]
     )
+    row(
+        "draw calls per frame during the mission (median of 2 samples a second)",
+        [str(r.get("page_draw_calls_median", "–")) for r in runs],
+    )
     row("load average (1 min) at the end of the run", [f"{r['load_average_1m']:.1f}" for r in runs])
     meta = (
         f"`{report['command']}` at {report.get('git', '?')}, {report['when']}, "
@@ -309,8 +313,13 @@ def run_viewport(
         busy0 = page.evaluate("() => window.__seekProbe.longTaskMs")
         wall0 = time.monotonic()
         status = "?"
+        calls: list[int] = []
         deadline = time.monotonic() + 900
         while time.monotonic() < deadline:
+            # Draw calls of the page's last frame: what software WebGL pays for per frame.
+            calls.append(
+                int(page.evaluate("() => window.__viserTestpoints.rendererInfo.render.calls"))
+            )
             status = httpx.get(f"{base}/api/missions/{mid}", headers=headers, timeout=30).json()[
                 "status"
             ]
@@ -343,6 +352,7 @@ def run_viewport(
                 "page": summary_ms(pose_latencies(events, seen)),
             },
             "page_fps": round(fps, 2),
+            "page_draw_calls_median": int(statistics.median(calls)) if calls else None,
             "page_long_tasks_ms_per_s": round(busy, 1),
             "stream_tap_error": tap.error,
             "load_average_1m": round(os.getloadavg()[0], 2),
