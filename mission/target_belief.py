@@ -102,7 +102,8 @@ class BeliefParams:
       something else (a confusable class) is reported as the target at close range.
     - `score_gain` 8, `score_neutral` 0.6: the confidence term k (s - s0).
     - `gate_m` 1.0: a detection farther than max(gate, 3 sigma) from every candidate starts
-      a new one.
+      a new one; so does one more than `gate_m` above or below it (an object on another
+      storey: floors are 2.8 m high by default, the camera's z noise is under 0.2 m).
     - `confirm_p` 0.9, `max_std_m` 0.3, `min_hits` 3: B^inspect (never on one frame);
       `reject_p` 0.1: rejected; a rejected
       candidate reopens when its probability climbs back above `reopen_p` 0.5.
@@ -255,7 +256,7 @@ class TargetBelief:
             for i, c in enumerate(cands):
                 dist = math.dist(d.position[:2], c.mean[:2])
                 gate = max(bp.gate_m, 3.0 * math.sqrt(c.var[0] + c.var[1]))
-                if dist <= gate:
+                if dist <= gate and abs(d.position[2] - c.mean[2]) <= bp.gate_m:
                     pairs.append((dist, i, j))
         pairs.sort()
         used_d: set[int] = set()

@@ -125,3 +125,32 @@ def test_frames_from_another_storey_are_no_evidence_of_absence(setup) -> None:
     assert out.status == "completed", out.reason
     c = belief.get("cand-1")
     assert c.status == "candidate" and c.misses == 0 and c.p == pytest.approx(0.2)
+
+
+def test_a_detection_on_another_storey_starts_its_own_candidate() -> None:
+    """Two extinguishers stacked at the same (x, y): seen upstairs, the upper one must not be
+    fused into the candidate of the lower one (in the 500-room office a fire alarm pull
+    station on floor 4 was fused into the floor-3 extinguisher's candidate, 3 m below, and
+    dragged its z). Before the fix the upper detections landed in cand-1 (one candidate)."""
+    d = two_storeys()
+    upper = (EXTINGUISHER[0], EXTINGUISHER[1], 3.0 + EXTINGUISHER[2])
+    d["objects"].append(
+        {"id": "fe-up", "label": TARGET, "room": "r-upper", "position": list(upper),
+         "size": [0.2, 0.2, 0.6]}
+    )  # fmt: skip
+    site = site_from_dict(d)
+    graph = SceneGraph.from_site(site)
+    world = SimWorld.from_site(site, WorldParams(robot_model="box"))
+    try:
+        sensor = sensor_model_of(CameraParams(confusions=()), WorldParams())
+        ctl = LocalController(graph, world.passages, TARGET, sensor=sensor)
+        robot = SimRobot(world, start_pose(graph, "r-upper"), camera=CameraParams(confusions=()))
+        out, belief = ctl.execute(Move("r-upper"), robot, _belief_with_a_candidate_below(0.2))
+        assert out.status == "found", out.reason
+        below = belief.get("cand-1")
+        assert below.hits == 1 and below.mean[2] == pytest.approx(EXTINGUISHER[2])
+        assert out.confirmed is not None and out.confirmed.id != "cand-1"
+        assert abs(out.confirmed.mean[2] - upper[2]) < 0.3
+        assert robot.pose().z == pytest.approx(3.0)
+    finally:
+        world.close()
