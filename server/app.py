@@ -118,6 +118,7 @@ def create_app(
         queue_depth=bus.queue_depth,
         running=lambda: store.count_status("running"),
         published_total=lambda: bus.published_total + in_process_published(),
+        workers=lambda: store.list_workers(seen_within_s=600.0),
     )
     static: dict[str, Role] = {}
     if settings.admin_token is not None and settings.admin_token.get_secret_value():
@@ -258,11 +259,11 @@ def create_app(
             )
         return await http_exception_handler(request, exc)
 
-    from server.routes import events, health, missions, rsn, site_import, sites
+    from server.routes import events, health, missions, rsn, site_import, sites, workers
     from server.routes import metrics as metrics_routes
 
     # site_import before sites: its /api/sites/import must not match /api/sites/{site_id}
-    for module in (health, metrics_routes, site_import, sites, rsn, missions, events):
+    for module in (health, metrics_routes, site_import, sites, rsn, missions, events, workers):
         app.include_router(module.router)
         gate_routes.extend(module.router.routes)
     return app

@@ -1,5 +1,5 @@
 """Prometheus metrics of one server: missions by status, planning time, event queue depth,
-request latency.
+request latency, and each mission worker's figures (from its heartbeat row).
 
 Each app gets its own `CollectorRegistry` (no process globals), so several apps in one test
 process do not clash. Mission counts are read from storage at scrape time, so they are right
@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Iterable
+from typing import Any
 
 from prometheus_client import CollectorRegistry, Gauge, Histogram, generate_latest
 from prometheus_client.core import CounterMetricFamily, GaugeMetricFamily
@@ -57,6 +58,58 @@ class _PublishedCollector(Collector):
         yield fam
 
 
+class _WorkerCollector(Collector):
+    """`seek_worker_*{worker=id}` from the `worker_status` rows (every worker of the
+    database, whichever process runs it), read at scrape time."""
+
+    def __init__(self, workers: Callable[[], list[Any]]) -> None:
+        self._workers = workers
+
+    def collect(self) -> Iterable[GaugeMetricFamily | CounterMetricFamily]:
+        from datetime import UTC, datetime
+
+        try:
+            rows = self._workers()
+        except Exception:  # a scrape must not fail because the database is busy
+            rows = []
+        labels = ["worker"]
+        running = GaugeMetricFamily(
+            "seek_worker_missions_running", "Missions the worker runs now.", labels=labels
+        )
+        slots = GaugeMetricFamily(
+            "seek_worker_slots", "Missions the worker runs at once at most.", labels=labels
+        )
+        rate = GaugeMetricFamily(
+            "seek_worker_steps_per_second",
+            "Global steps the worker's missions wrote per second (last interval).",
+            labels=labels,
+        )
+        steps = CounterMetricFamily(
+            "seek_worker_steps", "Global steps the worker's missions wrote.", labels=labels
+        )
+        rtf = GaugeMetricFamily(
+            "seek_worker_real_time_factor_mean",
+            "Mean mission time / wall time of the worker's running missions (1 = real time).",
+            labels=labels,
+        )
+        age = GaugeMetricFamily(
+            "seek_worker_heartbeat_age_seconds",
+            "Seconds since the worker's last report.",
+            labels=labels,
+        )
+        now = datetime.now(UTC)
+        for w in rows:
+            key = [str(w.id)]
+            running.add_metric(key, float(w.missions_running))
+            slots.add_metric(key, float(w.slots))
+            rate.add_metric(key, float(w.steps_per_s))
+            steps.add_metric(key, float(w.steps_total))
+            if w.real_time_factor_mean is not None:
+                rtf.add_metric(key, float(w.real_time_factor_mean))
+            age.add_metric(key, max(0.0, (now - w.heartbeat_at).total_seconds()))
+        yield from (running, slots, rate, steps, rtf, age)
+
+
 class ServerMetrics:
     """The metric objects of one app and the text exposition."""
 
@@ -66,9 +119,12 @@ class ServerMetrics:
         queue_depth: Callable[[], int],
         running: Callable[[], int],
         published_total: Callable[[], int] = lambda: 0,
+        workers: Callable[[], list[Any]] = lambda: [],
     ) -> None:
+        """`workers()`: the `worker_status` rows to expose (`MissionRepo.list_workers`)."""
         self.registry = CollectorRegistry(auto_describe=True)
         self.registry.register(_MissionStatusCollector(count_by_status))
+        self.registry.register(_WorkerCollector(workers))
         self.planning_seconds = Histogram(
             "seek_planning_seconds",
             "Time to compute one global plan (value iteration and policy).",

@@ -109,6 +109,10 @@ class _Slot:
     future: Future[None] | None = None
     current_action: dict[str, Any] | None = None
     claimed: bool = False
+    first_pose: tuple[float, float] | None = None
+    """(mission time, wall clock) of its first `pose` event; with `last_pose`, its
+    real-time factor so far (`MissionRunner.real_time_factors`)."""
+    last_pose: tuple[float, float] | None = None
 
 
 class MissionRunner:
@@ -221,6 +225,22 @@ class MissionRunner:
         with self._lock:
             return len(self._slots)
 
+    def real_time_factors(self, min_wall_s: float = 1.0) -> list[float]:
+        """Of each running mission that moved for at least `min_wall_s` of wall time: its
+        mission time / wall time between its first and its latest `pose` event (1.0 keeps
+        real time at pace 1)."""
+        with self._lock:
+            slots = list(self._slots.values())
+        out = []
+        for slot in slots:
+            first, last = slot.first_pose, slot.last_pose
+            if first is None or last is None or slot.state != "running":
+                continue
+            wall = last[1] - first[1]
+            if wall >= min_wall_s:
+                out.append((last[0] - first[0]) / wall)
+        return out
+
     def recover(self) -> list[str]:
         """Mark missions a previous server left queued or running as `interrupted`.
 
@@ -278,6 +298,11 @@ class MissionRunner:
                 raise ValueError("the runner owns state events")
             if type_ == "controller":
                 slot.current_action = payload
+            if type_ == "pose" and isinstance(payload.get("t"), int | float):
+                mark = (float(payload["t"]), time.monotonic())
+                if slot.first_pose is None:
+                    slot.first_pose = mark
+                slot.last_pose = mark
             if type_ == "policy" and self._on_plan_seconds is not None:
                 plan_ms = payload.get("plan_ms")
                 if isinstance(plan_ms, int | float):

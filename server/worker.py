@@ -23,6 +23,9 @@ database, which is the queue:
   its `PlannerContext.should_stop`), and renews their leases (one UPDATE) once a third of
   the lease has passed. It also ends missions of workers that are gone
   (`MissionRepo.expire_leases`: lease run out, or a dead process of this host).
+- report: every `REPORT_S` the heartbeat also writes the worker's figures (missions
+  running, steps written per second, the mean real-time factor of its running missions)
+  to its `worker_status` row, which `GET /api/workers` and `/metrics` read.
 - stop: `stop()` (SIGTERM/SIGINT in `seek worker`) stops claiming, stops the running
   missions and records them `interrupted` within `shutdown_seconds`. A worker that dies
   without stopping leaves its missions `running` until its lease runs out; then any other
@@ -163,6 +166,9 @@ def new_worker_id() -> str:
 class Worker:
     """Claims and runs missions until stopped; see the module docstring."""
 
+    REPORT_S = 1.0
+    """How often the heartbeat writes the worker's figures (`MissionRepo.report_worker`)."""
+
     def __init__(
         self,
         store: Any,
@@ -233,6 +239,10 @@ class Worker:
         self.writer.close()
         for t in self._threads:
             t.join(timeout=2.0)
+        try:
+            self.store.remove_worker(self.id)
+        except Exception:
+            log.exception("worker %s: could not remove its figures", self.id)
         self.live.close()
         log.info("worker %s stopped", self.id)
 
@@ -259,12 +269,45 @@ class Worker:
             self._wake.wait(poll)
             self._wake.clear()
 
+    def figures(self, steps_per_s: float = 0.0) -> dict[str, Any]:
+        """What `report_worker` stores for this worker now."""
+        factors = self.runner.real_time_factors()
+        host, pid = self.id.split(":")[:-2], self.id.split(":")[-2]
+        return {
+            "host": ":".join(host),
+            "pid": int(pid) if pid.isdigit() else 0,
+            "slots": self.slots,
+            "missions_running": self.runner.executing(),
+            "steps_total": self.writer.steps,
+            "steps_per_s": round(steps_per_s, 3),
+            "real_time_factor_mean": round(sum(factors) / len(factors), 4) if factors else None,
+        }
+
+    def _report(self, last: tuple[float, int] | None) -> tuple[float, int]:
+        now, steps = time.monotonic(), self.writer.steps
+        rate = 0.0
+        if last is not None and now > last[0]:
+            rate = (steps - last[1]) / (now - last[0])
+        self.store.report_worker(self.id, **self.figures(rate))
+        return now, steps
+
     def _heartbeat_loop(self) -> None:
         beat = self.settings.heartbeat_seconds
         lease = self.settings.lease_seconds
         renewed = time.monotonic()
         expired_check = 0.0
+        reported: tuple[float, int] | None = None
+        try:
+            reported = self._report(None)
+        except Exception:
+            log.exception("worker %s: could not report its figures", self.id)
         while not self._stop.wait(beat):
+            if reported is None or time.monotonic() - reported[0] >= self.REPORT_S:
+                try:
+                    reported = self._report(reported)
+                except Exception:
+                    log.exception("worker %s: could not report its figures", self.id)
+                    reported = (time.monotonic(), self.writer.steps)
             try:
                 ids = self.runner.running_ids()
                 if ids:

@@ -13,6 +13,8 @@ write_batch([MissionWrite]) -> [MissionWritten | Exception]  (many missions' app
     steps in ONE transaction: a worker's writes)
 list_steps(id);  list_detections(*, mission_id, site_id)
 mark_interrupted(*, reason=...)  (missions left `running`)
+report_worker(id, **figures);  remove_worker(id);  list_workers(*, seen_within_s=3600)
+    (each worker's heartbeat row: missions running, steps/s, mean real-time factor)
 """
 
 from __future__ import annotations
@@ -56,6 +58,8 @@ from storage.models import (
     Robot,
     Site,
     SiteRevision,
+    WorkerStatus,
+    WorkerStatusPublic,
     utcnow,
 )
 from storage.site_repo import _revision
@@ -466,6 +470,48 @@ class MissionRepo(Database):
             return [
                 DetectionPublic.model_validate(d) for d in s.exec(q.order_by(col(Detection.id)))
             ]
+
+    # -- workers: their figures -----------------------------------------------------------
+    def report_worker(self, worker_id: str, **figures: Any) -> None:
+        """A worker's heartbeat: insert or update its `worker_status` row (figures are the
+        `WorkerStatusBase` fields) with `heartbeat_at` = now."""
+        now = utcnow()
+
+        def tx(s: Session) -> None:
+            row = s.get(WorkerStatus, worker_id)
+            if row is None:
+                row = WorkerStatus(id=worker_id, started_at=now, heartbeat_at=now, **figures)
+            else:
+                for k, v in figures.items():
+                    setattr(row, k, v)
+                row.heartbeat_at = now
+            s.add(row)
+
+        self._write(tx)
+
+    def remove_worker(self, worker_id: str) -> None:
+        """A worker that stops deletes its row (a crashed one's row stays, its heartbeat
+        getting older)."""
+
+        def tx(s: Session) -> None:
+            row = s.get(WorkerStatus, worker_id)
+            if row is not None:
+                s.delete(row)
+
+        self._write(tx)
+
+    def list_workers(self, *, seen_within_s: float = 3600.0) -> list[WorkerStatusPublic]:
+        """Workers whose last heartbeat is at most `seen_within_s` old, by id."""
+        from datetime import timedelta
+
+        since = utcnow() - timedelta(seconds=seen_within_s)
+        with self._read() as s:
+            rows = s.exec(
+                select(WorkerStatus)
+                .where(col(WorkerStatus.heartbeat_at) >= since)
+                .order_by(col(WorkerStatus.id))
+            )
+            return [WorkerStatusPublic.model_validate(r) for r in rows]
 
     # -- workers: claim, lease, cancel ------------------------------------------------
     def has_queued(self) -> bool:

@@ -496,6 +496,38 @@ class DetectionPublic(DetectionBase):
 # --------------------------------------------------------------------------- tokens
 
 
+class WorkerStatusBase(SQLModel):
+    host: str = Field(max_length=255)
+    pid: int
+    slots: int = 0
+    """Missions the worker runs at once (`max_concurrent_missions`)."""
+    missions_running: int = 0
+    steps_total: int = 0
+    """Global steps its missions wrote since it started."""
+    steps_per_s: float = 0.0
+    """Steps written per second over the last report interval."""
+    real_time_factor_mean: float | None = None
+    """Mean over its running missions of mission time / wall time since each started
+    moving (None: none has yet)."""
+
+
+class WorkerStatus(WorkerStatusBase, table=True):
+    """A `seek worker`'s figures, written by its heartbeat (one row per worker process)."""
+
+    __tablename__ = "worker_status"
+
+    id: str = Field(primary_key=True, max_length=64)
+    """The worker's id (`host:pid:nonce`, as in `mission.worker_id`)."""
+    started_at: datetime = _ts()
+    heartbeat_at: datetime = _ts()
+
+
+class WorkerStatusPublic(WorkerStatusBase):
+    id: str
+    started_at: datetime
+    heartbeat_at: datetime
+
+
 class ApiTokenBase(SQLModel):
     name: str = Field(min_length=1, max_length=200)
     role: str = Field(max_length=20)

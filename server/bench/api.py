@@ -291,6 +291,8 @@ def sustained(
             ids.append(r.json()["id"])
         lat: list[float] = []
         most = 0
+        worker_rtf: list[float] = []  # the workers' own mean real-time factor, per sample
+        steps_per_s: list[float] = []  # all workers' steps written per second, per sample
         t0 = time.perf_counter()
         while True:
             t = time.perf_counter()
@@ -301,6 +303,12 @@ def sustained(
             lat.append((time.perf_counter() - t) / len(ids))
             if all(m["status"] not in ("queued", "running") for m in rows):
                 break
+            workers = c.get("/api/workers").json()  # not timed: what the workers report
+            rtfs = [w["real_time_factor_mean"] for w in workers if w["missions_running"]]
+            if rtfs and all(isinstance(x, int | float) for x in rtfs):
+                worker_rtf.append(statistics.fmean(rtfs))
+            if workers:
+                steps_per_s.append(sum(float(w["steps_per_s"]) for w in workers))
             time.sleep(0.1)
         wall = time.perf_counter() - t0
     factors = sorted(float(m["result"].get("real_time_factor") or 0.0) for m in rows)
@@ -312,6 +320,13 @@ def sustained(
         "real_time_factor_median": round(statistics.median(factors), 3),
         "wall_s": round(wall, 1),
         "api_while_running": _summary(lat),
+        # GET /api/workers while missions ran: the lowest and the median of the workers' mean
+        # real-time factor of their running missions, and the most steps/s they wrote
+        "worker_real_time_factor_mean_min": round(min(worker_rtf), 3) if worker_rtf else None,
+        "worker_real_time_factor_mean_median": (
+            round(statistics.median(worker_rtf), 3) if worker_rtf else None
+        ),
+        "worker_steps_per_s_max": round(max(steps_per_s), 2) if steps_per_s else None,
         "errors": {},
     }
 

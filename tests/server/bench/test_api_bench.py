@@ -50,3 +50,17 @@ def test_open_loop_run_keeps_its_schedule_and_says_so() -> None:
     assert out["mode"] == "open-loop" and out["rate_per_s"] == 20.0
     assert out["post_missions"]["n"] == out["get_mission"]["n"] == 6
     assert out["wall_s"] >= 0.5  # the last round is due 5 x 0.1 s after the first
+
+
+@pytest.mark.slow
+def test_sustained_run_reports_the_workers_figures() -> None:
+    res = CliRunner().invoke(app, ["bench", "api", "--sustained", "2", "--pace", "2", "--json"])
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout.strip().splitlines()[-1])
+    assert out["statuses"] == {"succeeded": 2}
+    assert 0 < out["real_time_factor_min"] <= out["real_time_factor_median"]
+    # read from GET /api/workers while the missions ran (pace 2: about 2x real time)
+    assert out["worker_steps_per_s_max"] is not None and out["worker_steps_per_s_max"] > 0
+    assert (
+        0.5 < out["worker_real_time_factor_mean_min"] <= out["worker_real_time_factor_mean_median"]
+    )
