@@ -144,6 +144,80 @@ async def _until_a_mission_runs(
     raise RuntimeError("no worker ran a mission within 900 s")
 
 
+class RawHttp:
+    """A minimal HTTP/1.1 keep-alive client for the load generator (`--client raw`): one
+    connection per concurrent request slot, requests written as bytes, responses read by
+    their Content-Length. httpx spends about 4-5 ms of CPU per request on this host, more
+    than the API process; on 2 shared cores the load generator then takes the CPU the
+    server would use. This one exists to tell the two costs apart, not to replace httpx
+    (the headline runs keep httpx)."""
+
+    def __init__(self, base: str, token: str, connections: int) -> None:
+        host_port = base.split("://", 1)[1].rstrip("/")
+        self.host, _, port = host_port.partition(":")
+        self.port = int(port or 80)
+        self._auth = f"Authorization: Bearer {token}\r\n".encode()
+        self._free: asyncio.Queue[tuple[asyncio.StreamReader, asyncio.StreamWriter] | None] = (
+            asyncio.Queue()
+        )
+        for _ in range(connections):
+            self._free.put_nowait(None)  # opened on first use
+        self.reconnects = 0
+
+    async def _open(self) -> tuple[asyncio.StreamReader, asyncio.StreamWriter]:
+        return await asyncio.open_connection(self.host, self.port)
+
+    async def request(self, method: str, path: str, body: Any = None) -> tuple[int, bytes]:
+        """`(status, body)`; a connection the server closed while idle is reopened once."""
+        conn = await self._free.get()
+        try:
+            for attempt in (0, 1):
+                if conn is None:
+                    conn = await self._open()
+                try:
+                    status, data = await self._exchange(conn, method, path, body)
+                    return status, data
+                except (asyncio.IncompleteReadError, ConnectionError):
+                    conn[1].close()
+                    conn = None
+                    if attempt:
+                        raise
+                    self.reconnects += 1
+            raise AssertionError("unreachable")
+        finally:
+            self._free.put_nowait(conn)
+
+    async def _exchange(
+        self, conn: tuple[asyncio.StreamReader, asyncio.StreamWriter], method: str, path: str,
+        body: Any,
+    ) -> tuple[int, bytes]:  # fmt: skip
+        reader, writer = conn
+        payload = b"" if body is None else json.dumps(body).encode()
+        head = f"{method} {path} HTTP/1.1\r\nHost: {self.host}\r\n".encode() + self._auth
+        if body is not None:
+            head += b"Content-Type: application/json\r\n"
+        head += b"Content-Length: %d\r\n\r\n" % len(payload)
+        writer.write(head + payload)
+        raw = await reader.readuntil(b"\r\n\r\n")
+        lines = raw.split(b"\r\n")
+        status = int(lines[0].split(b" ", 2)[1])
+        length = None
+        for line in lines[1:]:
+            name, _, value = line.partition(b":")
+            name = name.strip().lower()
+            if name == b"content-length":
+                length = int(value)
+            elif name == b"transfer-encoding":
+                raise RuntimeError("chunked responses are not supported by --client raw")
+        return status, await reader.readexactly(length or 0)
+
+    async def close(self) -> None:
+        while not self._free.empty():
+            conn = self._free.get_nowait()
+            if conn is not None:
+                conn[1].close()
+
+
 async def load(
     base: str,
     token: str,
@@ -154,6 +228,7 @@ async def load(
     *,
     rate: float | None = None,
     server_pid: int | None = None,
+    raw_client: bool = False,
 ) -> dict[str, Any]:
     """The latency run. Closed loop (default): `clients` clients each do `rounds` POST+GET
     rounds back to back. Open loop (`rate` requests/s): the same `clients * rounds` rounds
@@ -162,7 +237,8 @@ async def load(
     scheduled start, so waiting for a free connection counts (no coordinated omission).
 
     With `server_pid`, CPU seconds over the timed phase only: the API process, its worker
-    processes, and this process (the load generator, which shares the host's cores)."""
+    processes, and this process (the load generator, which shares the host's cores).
+    `raw_client`: the timed requests go through `RawHttp` instead of httpx."""
     post_lat: list[float] = []
     get_lat: list[float] = []
     errors: dict[str, int] = {}
@@ -182,32 +258,41 @@ async def load(
         )
 
         await _until_a_mission_runs(client, site_id, start)
+        raw = RawHttp(base, token, clients) if raw_client else None
+
+        async def send(method: str, path: str, body: Any = None) -> tuple[int, Any]:
+            """`(status, parsed JSON body or None)` through httpx or `RawHttp`."""
+            if raw is not None:
+                status, data = await raw.request(method, path, body)
+                return status, (json.loads(data) if status == 201 else None)
+            r = await client.request(method, path, json=body)
+            return r.status_code, (r.json() if r.status_code == 201 else None)
 
         async def one_round(k: int, i: int, t: float) -> None:
             """POST a mission then GET it; the POST's latency counts from `t`."""
             body = {"site_id": site_id, "target": "fire extinguisher",
                     "seed": k * rounds + i, **start}  # fmt: skip
             try:
-                r = await client.post("/api/missions", json=body)
-            except httpx.HTTPError as exc:
+                status, made = await send("POST", "/api/missions", body)
+            except (httpx.HTTPError, OSError, asyncio.IncompleteReadError) as exc:
                 key = f"POST {type(exc).__name__}"
                 errors[key] = errors.get(key, 0) + 1
                 return
             post_lat.append(time.perf_counter() - t)
-            if r.status_code != 201:
-                errors[f"POST {r.status_code}"] = errors.get(f"POST {r.status_code}", 0) + 1
+            if status != 201:
+                errors[f"POST {status}"] = errors.get(f"POST {status}", 0) + 1
                 return
-            mid = r.json()["id"]
+            mid = made["id"]
             t = time.perf_counter()
             try:
-                g = await client.get(f"/api/missions/{mid}")
-            except httpx.HTTPError as exc:
+                status, _ = await send("GET", f"/api/missions/{mid}")
+            except (httpx.HTTPError, OSError, asyncio.IncompleteReadError) as exc:
                 key = f"GET {type(exc).__name__}"
                 errors[key] = errors.get(key, 0) + 1
                 return
             get_lat.append(time.perf_counter() - t)
-            if g.status_code != 200:
-                errors[f"GET {g.status_code}"] = errors.get(f"GET {g.status_code}", 0) + 1
+            if status != 200:
+                errors[f"GET {status}"] = errors.get(f"GET {status}", 0) + 1
 
         async def worker(k: int) -> None:  # closed loop: the next round when one ends
             for i in range(rounds):
@@ -246,12 +331,16 @@ async def load(
         cpu1 = _cpu_tree(server_pid) if server_pid else (None, None)
         stop.set()
         await watcher
+        if raw is not None:
+            await raw.close()
     n = len(post_lat) + len(get_lat)
     api_cpu = _delta(cpu0[0], cpu1[0])
     return {
         "clients": clients,
         "rounds_per_client": rounds,
         "mode": "open-loop" if rate else "closed-loop",
+        "load_generator": "raw" if raw_client else "httpx",
+        "reconnects": None if raw is None else raw.reconnects,
         "rate_per_s": rate,
         "wall_s": round(wall, 2),
         "requests_per_s": round(n / wall, 1),
@@ -350,6 +439,13 @@ def main(argv: list[str] | None = None) -> int:
         help="Open loop instead of closed: R requests/s (POST+GET rounds on a fixed schedule) "
         "over at most --clients connections; latency counts from each scheduled start.",
     )
+    ap.add_argument(
+        "--client",
+        choices=("httpx", "raw"),
+        default="httpx",
+        help="Load generator for the timed requests: httpx (default, the headline runs) or "
+        "raw (a minimal HTTP/1.1 client using far less CPU; to separate server from client).",
+    )
     ap.add_argument("--db", default=None, help="Database URL (default: a fresh SQLite file).")
     ap.add_argument("--json", action="store_true", help="Print the result as JSON only.")
     ap.add_argument(
@@ -413,7 +509,7 @@ def main(argv: list[str] | None = None) -> int:
             result = asyncio.run(
                 load(
                     base, token, site_id, args.clients, args.requests, start,
-                    rate=args.rate, server_pid=proc.pid,
+                    rate=args.rate, server_pid=proc.pid, raw_client=args.client == "raw",
                 )
             )  # fmt: skip
         cpu1, wcpu1 = _cpu_tree(proc.pid)

@@ -4,8 +4,8 @@
     python -m server.bench.api_report --readme docs/results/api/*.json   (README's two rows)
 
 One table for the latency runs (clients, POST / GET median and p99, CPU per request of
-the API process and of the load generator; open-loop `--rate` runs are labelled as such and
-never count for the goals) and one for the
+the API process and of the load generator; open-loop `--rate` runs and `--client raw` runs
+are labelled as such and never count for the goals) and one for the
 sustained runs (missions, real-time factors, API latency meanwhile); every row carries the
 load average the run saw and the command that made it, so no figure is typed in by hand.
 """
@@ -34,7 +34,7 @@ def tables(results: list[dict[str, Any]]) -> str:
             "| command |",
             "|---|---|---|---|---|---|---|---|---|",
         ]
-        for r in sorted(lat, key=lambda r: (r["database"], r["clients"], _rate(r))):
+        for r in sorted(lat, key=lambda r: (r["database"], r["clients"], _rate(r), _raw(r))):
             p, g = r["post_missions"], r["get_mission"]
             out.append(
                 f"| {r['database']} | {_clients(r)} | {r['load_average_1m']} | "
@@ -67,10 +67,23 @@ def _rate(r: dict[str, Any]) -> float:
     return float(r.get("rate_per_s") or 0.0)
 
 
+def _raw(r: dict[str, Any]) -> bool:
+    """A run whose load generator was `--client raw`, not the headline's httpx."""
+    return r.get("load_generator", "httpx") == "raw"
+
+
+def _headline(r: dict[str, Any]) -> bool:
+    """The goals' runs: closed loop, httpx load generator."""
+    return not _rate(r) and not _raw(r)
+
+
 def _clients(r: dict[str, Any]) -> str:
+    notes = []
     if _rate(r):
-        return f"{r['clients']} (open loop, {_rate(r):g} req/s offered)"
-    return str(r["clients"])
+        notes.append(f"open loop, {_rate(r):g} req/s offered")
+    if _raw(r):
+        notes.append("raw HTTP client")
+    return f"{r['clients']} ({', '.join(notes)})" if notes else str(r["clients"])
 
 
 def _cpu(r: dict[str, Any]) -> str:
@@ -87,8 +100,10 @@ def readme_rows(results: list[dict[str, Any]]) -> str:
     """README's two result rows (latency runs, sustained runs), figures from the results."""
     names = {"sqlite": "SQLite", "postgresql": "PostgreSQL"}
     every = [r for r in results if "post_missions" in r]
-    lat = sorted((r for r in every if not _rate(r)), key=lambda r: (r["clients"], r["database"]))
-    open_loop = sorted((r for r in every if _rate(r)), key=lambda r: (r["database"], _rate(r)))
+    lat = sorted((r for r in every if _headline(r)), key=lambda r: (r["clients"], r["database"]))
+    others = sorted(
+        (r for r in every if not _headline(r)), key=lambda r: (r["database"], _raw(r), _rate(r))
+    )
     parts: list[str] = []
     for clients in sorted({r["clients"] for r in lat}):
         runs = []
@@ -109,12 +124,11 @@ def readme_rows(results: list[dict[str, Any]]) -> str:
     goal = f"Goals at 50 clients (p99 {GOAL_POST_P99_MS:.0f} / {GOAL_GET_P99_MS:.0f} ms) "
     goal += "met" if met else "not met"
     extra = [
-        f"Open loop (not the goal's closed loop), {r['clients']} connections at "
-        f"{_rate(r):g} req/s offered: {names.get(r['database'], r['database'])} "
+        f"Not the goals' runs: {_other(r)}: {names.get(r['database'], r['database'])} "
         f"{r['post_missions']['median_ms']:.0f} / {r['get_mission']['median_ms']:.0f} ms "
         f"median (p99 {r['post_missions']['p99_ms']:.0f} / {r['get_mission']['p99_ms']:.0f}), "
         f"load {r['load_average_1m']}"
-        for r in open_loop
+        for r in others
     ]
     row1 = (
         "| `POST /api/missions` / `GET /api/missions/{id}` (missions running in a worker) | "
@@ -138,6 +152,18 @@ def readme_rows(results: list[dict[str, Any]]) -> str:
         + " | `seek bench api --sustained 64 [--db URL]` |"
     )
     return row1 + "\n" + row2
+
+
+def _other(r: dict[str, Any]) -> str:
+    """How a run that does not decide the goals differs from the headline runs."""
+    how = []
+    if _rate(r):
+        how.append(f"open loop, {r['clients']} connections at {_rate(r):g} req/s offered")
+    else:
+        how.append(f"{r['clients']} clients")
+    if _raw(r):
+        how.append("raw HTTP client instead of httpx")
+    return ", ".join(how)
 
 
 def _site_of(result: dict[str, Any]) -> str:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from typing import Any
 
 import pytest
 from typer.testing import CliRunner
@@ -64,3 +65,74 @@ def test_sustained_run_reports_the_workers_figures() -> None:
     assert (
         0.5 < out["worker_real_time_factor_mean_min"] <= out["worker_real_time_factor_mean_median"]
     )
+
+
+@pytest.mark.slow
+def test_raw_client_run_times_every_request_and_names_its_load_generator() -> None:
+    res = CliRunner().invoke(
+        app,
+        ["bench", "api", "--clients", "3", "--requests", "2", "--pace", "0", "--client", "raw",
+         "--json"],
+    )  # fmt: skip
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout.strip().splitlines()[-1])
+    assert not out["errors"] and out["load_generator"] == "raw"
+    assert out["post_missions"]["n"] == out["get_mission"]["n"] == 6
+    assert out["mode"] == "closed-loop"
+
+
+def test_raw_client_speaks_http_to_a_real_server(tmp_path: Any) -> None:
+    """`RawHttp` against uvicorn: status and body of a 200 and a 401, a reused connection,
+    and a connection the server closed while idle reopened once (counted)."""
+    import asyncio
+    import socket
+    import threading
+    import time
+
+    import uvicorn
+    from starlette.applications import Starlette
+    from starlette.responses import JSONResponse
+    from starlette.routing import Route
+
+    from server.bench.api import RawHttp
+
+    async def echo(request: Any) -> JSONResponse:
+        if request.headers.get("authorization") != "Bearer t0k":
+            return JSONResponse({"detail": "no"}, status_code=401)
+        body = await request.body()
+        return JSONResponse({"method": request.method, "len": len(body)}, status_code=201)
+
+    sock = socket.socket()
+    sock.bind(("127.0.0.1", 0))
+    port = sock.getsockname()[1]
+    config = uvicorn.Config(
+        Starlette(routes=[Route("/x", echo, methods=["GET", "POST"])]),
+        log_level="warning", timeout_keep_alive=1,
+    )  # fmt: skip
+    server = uvicorn.Server(config)
+    th = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
+    th.start()
+    while not server.started:
+        time.sleep(0.02)
+
+    async def go() -> tuple[list[tuple[int, bytes]], int]:
+        raw = RawHttp(f"http://127.0.0.1:{port}", "t0k", connections=1)
+        bad = RawHttp(f"http://127.0.0.1:{port}", "wrong", connections=1)
+        got = [await raw.request("POST", "/x", {"a": 1}), await raw.request("GET", "/x")]
+        await asyncio.sleep(1.6)  # past the server's keep-alive: it closes the connection
+        got.append(await raw.request("GET", "/x"))
+        got.append(await bad.request("GET", "/x"))
+        await raw.close()
+        await bad.close()
+        return got, raw.reconnects
+
+    try:
+        got, reconnects = asyncio.run(go())
+    finally:
+        server.should_exit = True
+        th.join(timeout=10)
+    assert got[0] == (201, b'{"method":"POST","len":8}')
+    assert got[1] == (201, b'{"method":"GET","len":0}')
+    assert got[2] == (201, b'{"method":"GET","len":0}')
+    assert got[3] == (401, b'{"detail":"no"}')
+    assert reconnects == 1

@@ -89,5 +89,26 @@ def test_open_loop_runs_are_labelled_and_do_not_decide_the_goals() -> None:
     assert "| sqlite | 50 (open loop, 100 req/s offered) | 2.0 |" in md
     first = readme_rows([open_, closed]).splitlines()[0]
     assert "not met" in first  # the closed loop decides, however good the open loop looks
-    assert "Open loop (not the goal's closed loop), 50 connections at 100 req/s" in first
+    assert "Not the goals' runs: open loop, 50 connections at 100 req/s offered: SQLite" in first
     assert "50 clients: SQLite 5 / 2 ms median (p99 900 / 10)" in first
+
+
+def test_raw_client_runs_are_labelled_and_do_not_decide_the_goals() -> None:
+    from server.bench.api_report import readme_rows
+
+    def lat(p99: float, gen: str | None) -> dict:
+        r = {
+            "database": "postgresql", "clients": 50, "load_average_1m": 2.0,
+            "requests_per_s": 99.0, "errors": {},
+            "post_missions": {"median_ms": 5.0, "p99_ms": p99},
+            "get_mission": {"median_ms": 2.0, "p99_ms": 10.0},
+        }  # fmt: skip
+        if gen is not None:
+            r["load_generator"] = gen
+        return r
+
+    runs = [lat(20.0, "raw"), lat(900.0, None)]  # older results name no load generator
+    assert "| postgresql | 50 (raw HTTP client) | 2.0 |" in tables(runs)
+    first = readme_rows(runs).splitlines()[0]
+    assert "not met" in first
+    assert "Not the goals' runs: 50 clients, raw HTTP client instead of httpx: PostgreSQL" in first
