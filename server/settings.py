@@ -110,6 +110,13 @@ class Settings(BaseSettings):
         description="`seek serve`: worker processes it starts itself (0: missions run only "
         "on `seek worker` processes elsewhere).",
     )
+    api_processes: int = Field(
+        default=1,
+        ge=1,
+        le=64,
+        description="`seek serve`: API processes serving the one port (SO_REUSEPORT: the "
+        "kernel spreads connections over them); each is a full replica on the same database.",
+    )
     lease_seconds: float = Field(
         default=30.0,
         ge=1.0,

@@ -90,11 +90,37 @@ def _children(pid: int) -> list[int]:
         return []
 
 
+def _is_api_replica(pid: int) -> bool:
+    """A child of `seek serve` that is one of its `--api-processes` replicas (not a worker)."""
+    try:
+        return b"--replica" in Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+    except OSError:
+        return False
+
+
 def _cpu_tree(pid: int) -> tuple[float | None, float | None]:
-    """`(API process CPU s, its worker processes' CPU s)`."""
+    """`(API processes' CPU s, worker processes' CPU s)`: `seek serve` and its API
+    replicas, and its worker processes."""
     own = _cpu_seconds(pid)
-    kids = [c for c in (_cpu_seconds(k) for k in _children(pid)) if c is not None]
-    return own, (sum(kids) if kids else None)
+    kids = _children(pid)
+    api = [c for c in (_cpu_seconds(k) for k in kids if _is_api_replica(k)) if c is not None]
+    work = [c for c in (_cpu_seconds(k) for k in kids if not _is_api_replica(k)) if c is not None]
+    return (None if own is None else own + sum(api)), (sum(work) if work else None)
+
+
+def _listeners(port: int) -> int:
+    """Sockets listening on `port` (Linux /proc/net/tcp and tcp6; 0 elsewhere)."""
+    n = 0
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        try:
+            rows = Path(table).read_text().splitlines()[1:]
+        except OSError:
+            continue
+        for row in rows:
+            f = row.split()
+            if len(f) > 3 and f[3] == "0A" and int(f[1].rsplit(":", 1)[1], 16) == port:
+                n += 1
+    return n
 
 
 def start_server(
@@ -106,12 +132,14 @@ def start_server(
     pace: float,
     max_missions: int,
     workers: int = 1,
+    api_processes: int = 1,
 ) -> subprocess.Popen[bytes]:
     env = {**os.environ, "SEEK_ADMIN_TOKEN": token, "SEEK_DATA_DIR": str(data),
            "HF_HUB_OFFLINE": "1"}  # fmt: skip
     cmd = [sys.executable, "-m", "server.cli.main", "serve", "--db", db, "--port", str(port),
            "--site", str(site), "--pace", str(pace),
-           "--max-missions", str(max_missions), "--workers", str(workers)]  # fmt: skip
+           "--max-missions", str(max_missions), "--workers", str(workers),
+           "--api-processes", str(api_processes)]  # fmt: skip
     log_file = open(data / "server.log", "wb")  # noqa: SIM115 - the child keeps it
     proc = subprocess.Popen(cmd, env=env, stdout=log_file, stderr=subprocess.STDOUT)
     deadline = time.monotonic() + 300  # a loaded machine takes long to import torch
@@ -119,7 +147,9 @@ def start_server(
         if proc.poll() is not None:
             raise RuntimeError("seek serve exited during start-up")
         try:
-            if httpx.get(f"http://127.0.0.1:{port}/health", timeout=1).status_code == 200:
+            up = httpx.get(f"http://127.0.0.1:{port}/health", timeout=1).status_code == 200
+            # every API process listening, or the first connections would all go to one
+            if up and (api_processes == 1 or _listeners(port) >= api_processes):
                 return proc
         except httpx.HTTPError:
             pass
@@ -440,6 +470,12 @@ def main(argv: list[str] | None = None) -> int:
         "over at most --clients connections; latency counts from each scheduled start.",
     )
     ap.add_argument(
+        "--api-processes",
+        type=int,
+        default=1,
+        help="API processes seek serve runs on the port (default 1; see seek serve).",
+    )
+    ap.add_argument(
         "--client",
         choices=("httpx", "raw"),
         default="httpx",
@@ -497,7 +533,9 @@ def main(argv: list[str] | None = None) -> int:
     max_missions = args.max_missions
     if args.sustained > 0:  # every mission runs at once, spread over the workers
         max_missions = -(-args.sustained // max(1, args.workers))
-    proc = start_server(db, port, site, token, tmp, args.pace, max_missions, args.workers)
+    proc = start_server(
+        db, port, site, token, tmp, args.pace, max_missions, args.workers, args.api_processes
+    )
     try:
         base = f"http://127.0.0.1:{port}"
         sites = httpx.get(f"{base}/api/sites", headers={"Authorization": f"Bearer {token}"})
@@ -520,6 +558,7 @@ def main(argv: list[str] | None = None) -> int:
                 "cpus": os.cpu_count(),
                 "load_average_1m": round(os.getloadavg()[0], 2),
                 "workers": args.workers,
+                "api_processes": args.api_processes,
                 "max_missions_per_worker": max_missions,
                 # CPU from /health answering to the end: the API process (with its start-up:
                 # the RSN and resolver loading in the background) and its worker processes;

@@ -67,10 +67,33 @@ def load_sites(store: Any, sites: list[str], limits: Any = None) -> list[Any]:
         raise typer.Exit(2) from None
 
 
-def run_uvicorn(app: Any, settings: Any, on_started: Any = None, access_log: bool = True) -> None:
+def reuse_port_socket(host: str, port: int) -> Any:
+    """A listening TCP socket on host:port with SO_REUSEPORT: every API process of one
+    `seek serve --api-processes N` binds its own, and the kernel spreads new connections
+    over them (by a hash of the connection)."""
+    import socket
+
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
+    sock.bind((host, port))
+    sock.listen(2048)
+    sock.set_inheritable(False)
+    return sock
+
+
+def run_uvicorn(
+    app: Any,
+    settings: Any,
+    on_started: Any = None,
+    access_log: bool = True,
+    reuse_port: bool = False,
+) -> None:
     """Serve `app` on settings.host:port until Ctrl-C / SIGTERM; `on_started()` once up.
 
     `access_log=False` keeps the terminal readable when a console polls the API (seek demo).
+    `reuse_port`: listen on a SO_REUSEPORT socket (one of several API processes on the port).
     """
     import threading
     import time
@@ -100,7 +123,10 @@ def run_uvicorn(app: Any, settings: Any, on_started: Any = None, access_log: boo
                 on_started()
 
         threading.Thread(target=watch, name="seek-started", daemon=True).start()
-    server.run()
+    if reuse_port:
+        server.run(sockets=[reuse_port_socket(settings.host, settings.port)])
+    else:
+        server.run()
 
 
 def serve(
@@ -136,6 +162,15 @@ def serve(
         help="Worker processes to start (default 1); 0 = API only, missions run on "
         "`seek worker` processes elsewhere.",
     ),
+    api_processes: int = typer.Option(
+        None,
+        "--api-processes",
+        help="API processes on the one port (default 1): this one and N-1 replicas, each "
+        "with its own event loop and GIL; the kernel spreads connections over them.",
+    ),
+    replica: bool = typer.Option(
+        False, "--replica", hidden=True, help="Internal: an API replica of --api-processes."
+    ),
 ) -> None:
     """Run the mission server: REST API under /api, OpenAPI at /docs, event streams; and
     (unless --workers 0) the worker processes that run the missions."""
@@ -150,8 +185,14 @@ def serve(
         max_concurrent_missions=max_missions,
         cors_origins=cors,
         workers=workers,
+        api_processes=api_processes,
         preload_rsn=True,
     )
+    if replica:  # started by another `seek serve`, which owns the workers and the sites
+        from server.app import create_app
+
+        run_uvicorn(create_app(settings), settings, reuse_port=True)
+        return
     start_server(settings, with_console=console)
 
 
@@ -163,10 +204,11 @@ class WorkerProcesses:
     them to record their missions `interrupted`, then kills what is left.
     """
 
-    def __init__(self, settings: Any) -> None:
+    def __init__(self, settings: Any, count: int | None = None) -> None:
         import threading
 
         self.settings = settings
+        self.count = settings.workers if count is None else count
         self.procs: list[Any] = []
         self.restarts = 0
         self._spawn: Any = None
@@ -196,7 +238,7 @@ class WorkerProcesses:
 
         self._spawn = spawn
         with self._lock:
-            for _ in range(self.settings.workers):
+            for _ in range(self.count):
                 self.procs.append(spawn())
         import threading
 
@@ -258,10 +300,17 @@ def start_server(
             _err.print(f"site {rec.id}: {rec.name}")
     settings = settings.model_copy(update={"site_files": []})
     workers = WorkerProcesses(settings) if settings.workers > 0 else None
+    replicas = (
+        WorkerProcesses(settings, count=settings.api_processes - 1)
+        if settings.api_processes > 1
+        else None
+    )
 
     def stop_workers() -> None:
         # In the app's shutdown: uvicorn re-raises SIGTERM once it has stopped, so code after
         # `run_uvicorn` would never run.
+        if replicas is not None:
+            replicas.stop()  # first: nothing can queue a mission once the workers stop
         if workers is None:
             return
         import time
@@ -300,12 +349,28 @@ def start_server(
 
     if workers is not None:
         workers.start()
+    if replicas is not None:
+        import sys
+
+        cors = [arg for origin in settings.cors_origins for arg in ("--cors", origin)]
+        replicas.start(
+            [sys.executable, "-m", "server.cli.main", "serve", "--replica", "--workers", "0",
+             "--host", str(settings.host), "--port", str(settings.port), *cors]
+        )  # fmt: skip
     try:
         # With the console in the same process its polling would drown the terminal.
-        run_uvicorn(app, settings, on_started=started, access_log=not with_console)
+        run_uvicorn(
+            app,
+            settings,
+            on_started=started,
+            access_log=not with_console,
+            reuse_port=replicas is not None,
+        )
     finally:
         if "console" in handle:
             handle["console"].stop()
+        if replicas is not None:
+            replicas.stop()
         if workers is not None:
             workers.stop()  # normally done already, in the app's shutdown
         store.close()
