@@ -100,18 +100,18 @@ class BatchWriter:
         """The event bus's persist function (as `MissionService.persist_events`)."""
         rows = [MissionEventCreate(type=e["type"], t=e["t"], payload=e["payload"]) for e in events]
         try:
-            stored = self.write(MissionWrite(mission_id, rows)).events
+            stored = self.write(MissionWrite(mission_id, rows)).event_seqs
         except ConflictError as exc:
             # Finished elsewhere (its lease expired and it was marked interrupted, or it was
             # cancelled and finished): the stream is closed, so these events are dropped.
             log.warning("mission %s: %d events dropped: %s", mission_id, len(rows), exc)
             return
         for want, got in zip(events, stored, strict=True):
-            if want["seq"] != got.seq:
+            if want["seq"] != got:
                 log.error(
                     "mission %s: event stored as seq %s, published as %s",
                     mission_id,
-                    got.seq,
+                    got,
                     want["seq"],
                 )
 
@@ -154,7 +154,7 @@ class BatchWriter:
             for (_, fut), r in zip(batch, results, strict=True):
                 if not isinstance(r, Exception):
                     self.steps += r.step is not None
-                    self.events += len(r.events)
+                    self.events += len(r.event_seqs)
                 fut.set_result(r)
 
 

@@ -111,8 +111,8 @@ class MissionWrite:
 @dataclass(frozen=True)
 class MissionWritten:
     mission_id: str
-    events: tuple[MissionEventPublic, ...]
-    """The stored events of the write, in seq order."""
+    event_seqs: tuple[int, ...]
+    """The seqs the write's events were stored as, in order."""
     step: StepWritten | None
 
 
@@ -378,7 +378,14 @@ class MissionRepo(Database):
         order mission, then site, of every other writer). A write that `append_events` /
         `record_step` would refuse (unknown mission, a mission already final, a step number
         written before) is decided before it adds anything and does not undo the others; its
-        place in the answer holds the exception. Any other failure fails the whole call."""
+        place in the answer holds the exception. Any other failure fails the whole call.
+
+        The missions' counters and the events are written with SQLAlchemy Core (one UPDATE
+        executemany, one multi-row INSERT): the ORM's objects and flush for ~1,000 events a
+        second were half of a worker's CPU with 64 missions (py-spy); steps, evidence, objects
+        and detections go through the ORM as in `record_step`."""
+        from sqlalchemy import bindparam, update
+
         for w in writes:
             if w.step is not None:
                 if w.step.step < 0:
@@ -390,15 +397,16 @@ class MissionRepo(Database):
 
         def tx(s: Session) -> list[MissionWritten | Exception]:
             ids = sorted({w.mission_id for w in writes})
-            missions = {
-                m.id: m
-                for m in s.exec(
-                    select(Mission)
-                    .where(col(Mission.id).in_(ids))
-                    .order_by(col(Mission.id))
-                    .with_for_update()
-                ).all()
-            }
+            t = MISSION_TABLE
+            rows = s.execute(
+                sa_select(t.c.id, t.c.status, t.c.site_id, t.c.revision_id, t.c.last_seq)
+                .where(t.c.id.in_(ids))
+                .order_by(t.c.id)
+                .with_for_update()
+            ).all()
+            missions = {str(r.id): r for r in rows}
+            last_seq = {str(r.id): int(r.last_seq) for r in rows}
+            stepped_now: dict[str, int] = {}
             sites = sorted(
                 {missions[w.mission_id].site_id for w in writes if w.step is not None
                  and w.mission_id in missions}
@@ -418,6 +426,7 @@ class MissionRepo(Database):
                         )
                     ).all()
                 }
+            event_rows: list[dict[str, Any]] = []
             out: list[MissionWritten | Exception] = []
             for w in writes:
                 m = missions.get(w.mission_id)
@@ -428,23 +437,53 @@ class MissionRepo(Database):
                     what = "steps" if w.step is not None else "events"
                     out.append(ConflictError(f"mission {m.id!r} is {m.status}; no more {what}"))
                     continue
-                if w.step is None:
-                    evs = tuple(_add_event(s, m, e.type, e.payload, e.t) for e in w.events)
-                    out.append(MissionWritten(w.mission_id, evs, None))
-                    continue
-                key = (w.mission_id, w.step.step)
-                if key in done:
-                    out.append(
-                        ConflictError(f"mission {m.id!r} step {w.step.step} is recorded already")
-                    )
-                    continue
-                done.add(key)
-                evs_out: list[MissionEventPublic] = []
-                written = _add_step(s, m, w.step, w.events, evs_out)
-                out.append(MissionWritten(w.mission_id, tuple(evs_out), written))
-            for m in missions.values():
-                s.add(m)
-            s.flush()
+                written: StepWritten | None = None
+                if w.step is not None:
+                    key = (w.mission_id, w.step.step)
+                    if key in done:
+                        out.append(
+                            ConflictError(
+                                f"mission {m.id!r} step {w.step.step} is recorded already"
+                            )
+                        )
+                        continue
+                    done.add(key)
+                    post = _add_step_rows(s, m, w.step)
+                    stepped_now[w.mission_id] = stepped_now.get(w.mission_id, 0) + 1
+                seqs = []
+                now = time.time()
+                for e in w.events:
+                    last_seq[w.mission_id] += 1
+                    seq = last_seq[w.mission_id]
+                    seqs.append(seq)
+                    event_rows.append(
+                        {"mission_id": w.mission_id, "seq": seq, "type": e.type,
+                         "t": now if e.t is None else e.t, "payload": e.payload}
+                    )  # fmt: skip
+                if w.events:
+                    _notify(s, EVENTS_CHANNEL, w.mission_id)
+                if w.step is not None:
+                    written = StepWritten(step=w.step.step, event_seqs=tuple(seqs), posterior=post)
+                out.append(MissionWritten(w.mission_id, tuple(seqs), written))
+            s.flush()  # the ORM's rows (steps, evidence, objects, detections)
+            if event_rows:
+                s.execute(sa_insert(EVENT_TABLE), event_rows)
+            changed = [
+                {"b_id": mid, "b_seq": last_seq[mid], "b_steps": stepped_now.get(mid, 0)}
+                for mid in ids
+                if mid in missions
+                and (last_seq[mid] != int(missions[mid].last_seq) or stepped_now.get(mid))
+            ]
+            if changed:
+                s.connection().execute(
+                    update(t)
+                    .where(t.c.id == bindparam("b_id"))
+                    .values(
+                        last_seq=bindparam("b_seq"),
+                        steps_completed=t.c.steps_completed + bindparam("b_steps"),
+                    ),
+                    changed,
+                )
             return out
 
         return self._write(tx)
@@ -787,15 +826,10 @@ def _same_request(existing: Any, data: MissionCreate) -> bool:
     )
 
 
-def _add_step(
-    s: Session,
-    m: Mission,
-    record: StepRecord,
-    events: Sequence[MissionEventCreate],
-    events_out: list[MissionEventPublic] | None = None,
-) -> StepWritten:
-    """A global step on a locked mission whose site the caller holds locked: the step row,
-    posterior evidence, object nodes, detections, then `events`; counts the step."""
+def _add_step_rows(s: Session, m: Any, record: StepRecord) -> dict[str, dict[str, float]]:
+    """A global step's rows (step, posterior evidence, object nodes, detections) for a
+    locked mission `m` (anything with `id`, `site_id`, `revision_id`) whose site the caller
+    holds locked; returns the posterior after the step. Events and counters: the caller."""
     s.add(
         MissionStep(
             mission_id=m.id, step=record.step, action=dict(record.action), room_id=record.room_id
@@ -807,9 +841,16 @@ def _add_step(
         _upsert_object(s, m.site_id, m.revision_id, o, m.id, now)
     for d in record.detections:
         s.add(Detection(mission_id=m.id, site_id=m.site_id, step=record.step, **d.model_dump()))
+    return post
+
+
+def _add_step(
+    s: Session, m: Mission, record: StepRecord, events: Sequence[MissionEventCreate]
+) -> StepWritten:
+    """A global step on a locked mission whose site the caller holds locked: the step row,
+    posterior evidence, object nodes, detections, then `events`; counts the step."""
+    post = _add_step_rows(s, m, record)
     evs = [_add_event(s, m, e.type, e.payload, e.t) for e in events]
-    if events_out is not None:
-        events_out.extend(evs)
     m.steps_completed += 1
     s.add(m)
     return StepWritten(step=record.step, event_seqs=tuple(e.seq for e in evs), posterior=post)

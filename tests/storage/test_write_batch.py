@@ -69,7 +69,7 @@ def test_one_transaction_for_many_missions_and_refusals_stay_local(
     assert isinstance(first, MissionWritten) and isinstance(third, MissionWritten)
     assert isinstance(fifth, MissionWritten)
     # a's events: its `running` state event (1), then 2, 3 and the step's 4
-    assert [e.seq for e in first.events] == [2, 3] and [e.seq for e in third.events] == [4]
+    assert first.event_seqs == (2, 3) and third.event_seqs == (4,)
     assert third.step is not None and third.step.event_seqs == (4,)
     assert [e.payload.get("x") for e in store.events_after(a, 1)] == [1.0, 2.0, 3.0]
     assert [s.step for s in store.list_steps(a)] == [0]
