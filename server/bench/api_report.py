@@ -34,7 +34,8 @@ def tables(results: list[dict[str, Any]]) -> str:
             "| command |",
             "|---|---|---|---|---|---|---|---|---|",
         ]
-        for r in sorted(lat, key=lambda r: (r["database"], r["clients"], _rate(r), _raw(r))):
+        order = sorted(lat, key=lambda r: (r["database"], r["clients"], _rate(r), _raw(r), _procs(r)))
+        for r in order:
             p, g = r["post_missions"], r["get_mission"]
             out.append(
                 f"| {r['database']} | {_clients(r)} | {r['load_average_1m']} | "
@@ -72,6 +73,11 @@ def _raw(r: dict[str, Any]) -> bool:
     return r.get("load_generator", "httpx") == "raw"
 
 
+def _procs(r: dict[str, Any]) -> int:
+    """API processes of the run's `seek serve` (`--api-processes`; 1 in older results)."""
+    return int(r.get("api_processes") or 1)
+
+
 def _headline(r: dict[str, Any]) -> bool:
     """The goals' runs: closed loop, httpx load generator."""
     return not _rate(r) and not _raw(r)
@@ -83,6 +89,8 @@ def _clients(r: dict[str, Any]) -> str:
         notes.append(f"open loop, {_rate(r):g} req/s offered")
     if _raw(r):
         notes.append("raw HTTP client")
+    if int(r.get("api_processes") or 1) > 1:
+        notes.append(f"{r['api_processes']} API processes")
     return f"{r['clients']} ({', '.join(notes)})" if notes else str(r["clients"])
 
 
@@ -100,7 +108,9 @@ def readme_rows(results: list[dict[str, Any]]) -> str:
     """README's two result rows (latency runs, sustained runs), figures from the results."""
     names = {"sqlite": "SQLite", "postgresql": "PostgreSQL"}
     every = [r for r in results if "post_missions" in r]
-    lat = sorted((r for r in every if _headline(r)), key=lambda r: (r["clients"], r["database"]))
+    lat = sorted(
+        (r for r in every if _headline(r)), key=lambda r: (r["clients"], r["database"], _procs(r))
+    )
     others = sorted(
         (r for r in every if not _headline(r)), key=lambda r: (r["database"], _raw(r), _rate(r))
     )
@@ -109,8 +119,9 @@ def readme_rows(results: list[dict[str, Any]]) -> str:
         runs = []
         for r in (r for r in lat if r["clients"] == clients):
             p, g = r["post_missions"], r["get_mission"]
+            procs = f" ({_procs(r)} API processes)" if _procs(r) > 1 else ""
             runs.append(
-                f"{names.get(r['database'], r['database'])} {p['median_ms']:.0f} / "
+                f"{names.get(r['database'], r['database'])}{procs} {p['median_ms']:.0f} / "
                 f"{g['median_ms']:.0f} ms median (p99 {p['p99_ms']:.0f} / {g['p99_ms']:.0f}), "
                 f"load {r['load_average_1m']}"
             )

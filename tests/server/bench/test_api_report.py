@@ -112,3 +112,22 @@ def test_raw_client_runs_are_labelled_and_do_not_decide_the_goals() -> None:
     first = readme_rows(runs).splitlines()[0]
     assert "not met" in first
     assert "Not the goals' runs: 50 clients, raw HTTP client instead of httpx: PostgreSQL" in first
+
+
+def test_api_processes_are_named_and_every_closed_loop_run_decides() -> None:
+    from server.bench.api_report import readme_rows
+
+    def lat(p99: float, procs: int) -> dict:
+        return {
+            "database": "sqlite", "clients": 50, "load_average_1m": 2.0,
+            "requests_per_s": 99.0, "errors": {}, "api_processes": procs,
+            "post_missions": {"median_ms": 5.0, "p99_ms": p99},
+            "get_mission": {"median_ms": 2.0, "p99_ms": 10.0},
+        }  # fmt: skip
+
+    runs = [lat(30.0, 2), lat(900.0, 1)]
+    assert "| sqlite | 50 (2 API processes) | 2.0 |" in tables(runs)
+    first = readme_rows(runs).splitlines()[0]
+    assert "SQLite (2 API processes) 5 / 2 ms median (p99 30 / 10)" in first
+    assert "not met" in first  # the one-process run misses: not met
+    assert "not met" not in readme_rows([lat(30.0, 2)]).splitlines()[0]
