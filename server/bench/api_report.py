@@ -34,8 +34,7 @@ def tables(results: list[dict[str, Any]]) -> str:
             "| command |",
             "|---|---|---|---|---|---|---|---|---|",
         ]
-        order = sorted(lat, key=lambda r: (r["database"], r["clients"], _rate(r), _raw(r), _procs(r)))
-        for r in order:
+        for r in sorted(lat, key=_table_order):
             p, g = r["post_missions"], r["get_mission"]
             out.append(
                 f"| {r['database']} | {_clients(r)} | {r['load_average_1m']} | "
@@ -71,6 +70,10 @@ def _rate(r: dict[str, Any]) -> float:
 def _raw(r: dict[str, Any]) -> bool:
     """A run whose load generator was `--client raw`, not the headline's httpx."""
     return r.get("load_generator", "httpx") == "raw"
+
+
+def _table_order(r: dict[str, Any]) -> tuple[str, int, float, bool, int]:
+    return (r["database"], r["clients"], _rate(r), _raw(r), _procs(r))
 
 
 def _procs(r: dict[str, Any]) -> int:
