@@ -51,6 +51,13 @@ from mission.target_belief import (
 
 log = logging.getLogger(__name__)
 
+STOREY_LIFT_M = 0.2
+"""A candidate's storey is looked up this far above its estimate: an object's centre sits at
+least half its height above its floor, and the camera's z noise (std up to ~0.2 m) can put
+the estimate of a low one (a box on the floor, z 0.2 m) just under the slab; at the top,
+the gap between a storey's ceiling and the next floor (0.2 m in the generated buildings)
+takes the lift."""
+
 ControllerState = Literal["idle", "navigate", "search", "inspect"]
 OutcomeStatus = Literal["completed", "found", "rejected", "blocked", "stopped", "unreachable"]
 
@@ -482,8 +489,9 @@ class LocalController:
 
     def room_of_position(self, position: Sequence[float]) -> str:
         """The room of a 3D point such as a candidate's estimate: on the storey of its own
-        z (`SceneGraph.room_of`), not the robot's."""
-        return self.room_of_point(float(position[0]), float(position[1]), float(position[2]))
+        z (`SceneGraph.room_of`, `STOREY_LIFT_M` above it), not the robot's."""
+        z = float(position[2]) + STOREY_LIFT_M
+        return self.room_of_point(float(position[0]), float(position[1]), z)
 
     def floor_z(self, room: str) -> float:
         """The floor height of a room (its storey's elevation)."""

@@ -96,6 +96,10 @@ def test_a_candidate_is_in_the_room_of_its_own_storey(setup) -> None:
     assert ctl.room_of_position(EXTINGUISHER) == "r-lower"
     assert ctl.room_of_position((EXTINGUISHER[0], EXTINGUISHER[1], 3.0 + 1.2)) == "r-upper"
     assert ctl.floor_z("r-upper") == 3.0 and ctl.floor_z("r-lower") == 0.0
+    # A box on the upper floor (centre 0.2 m up) whose estimate the z noise put 0.1 m under
+    # the slab, and a smoke detector under the lower ceiling (2.6 m, estimated 2.7 m).
+    assert ctl.room_of_position((2.0, 2.0, 3.0 - 0.1)) == "r-upper"
+    assert ctl.room_of_position((2.0, 2.0, 2.7)) == "r-lower"
 
 
 def test_a_candidate_downstairs_is_searched_and_found_downstairs(setup) -> None:
