@@ -114,9 +114,7 @@ def readme_rows(results: list[dict[str, Any]]) -> str:
     lat = sorted(
         (r for r in every if _headline(r)), key=lambda r: (r["clients"], r["database"], _procs(r))
     )
-    others = sorted(
-        (r for r in every if not _headline(r)), key=lambda r: (r["database"], _raw(r), _rate(r))
-    )
+    others = sorted((r for r in every if not _headline(r)), key=_table_order)
     parts: list[str] = []
     for clients in sorted({r["clients"] for r in lat}):
         runs = []
@@ -138,15 +136,16 @@ def readme_rows(results: list[dict[str, Any]]) -> str:
     goal = f"Goals at 50 clients (p99 {GOAL_POST_P99_MS:.0f} / {GOAL_GET_P99_MS:.0f} ms) "
     goal += "met" if met else "not met"
     extra = [
-        f"Not the goals' runs: {_other(r)}: {names.get(r['database'], r['database'])} "
+        f"{_other(r)}: {names.get(r['database'], r['database'])} "
         f"{r['post_missions']['median_ms']:.0f} / {r['get_mission']['median_ms']:.0f} ms "
         f"median (p99 {r['post_missions']['p99_ms']:.0f} / {r['get_mission']['p99_ms']:.0f}), "
         f"load {r['load_average_1m']}"
         for r in others
     ]
+    tail = ["Not the goals' runs: " + "; ".join(extra)] if extra else []
     row1 = (
         "| `POST /api/missions` / `GET /api/missions/{id}` (missions running in a worker) | "
-        + ". ".join(parts + [goal] + extra)
+        + ". ".join(parts + [goal] + tail)
         + " | `seek bench api --clients 1\\|50 [--db URL]`, tables in docs/server.md |"
     )
     sus = [r for r in results if r.get("missions", 0) > 1 and "post_missions" not in r]
@@ -177,6 +176,8 @@ def _other(r: dict[str, Any]) -> str:
         how.append(f"{r['clients']} clients")
     if _raw(r):
         how.append("raw HTTP client instead of httpx")
+    if _procs(r) > 1:
+        how.append(f"{_procs(r)} API processes")
     return ", ".join(how)
 
 

@@ -131,3 +131,25 @@ def test_api_processes_are_named_and_every_closed_loop_run_decides() -> None:
     assert "SQLite (2 API processes) 5 / 2 ms median (p99 30 / 10)" in first
     assert "not met" in first  # the one-process run misses: not met
     assert "not met" not in readme_rows([lat(30.0, 2)]).splitlines()[0]
+
+
+def test_readme_names_each_extra_run_apart() -> None:
+    from server.bench.api_report import readme_rows
+
+    def lat(raw: bool, procs: int, rate: float | None) -> dict:
+        return {
+            "database": "sqlite", "clients": 50, "load_average_1m": 2.0, "errors": {},
+            "load_generator": "raw" if raw else "httpx", "api_processes": procs,
+            "rate_per_s": rate, "requests_per_s": 99.0,
+            "post_missions": {"median_ms": 5.0, "p99_ms": 20.0},
+            "get_mission": {"median_ms": 2.0, "p99_ms": 10.0},
+        }  # fmt: skip
+
+    first = readme_rows(
+        [lat(True, 1, None), lat(True, 2, None), lat(False, 1, 50.0), lat(False, 1, None)]
+    ).splitlines()[0]
+    assert first.count("Not the goals' runs: ") == 1
+    assert "50 clients, raw HTTP client instead of httpx: SQLite" in first
+    assert "50 clients, raw HTTP client instead of httpx, 2 API processes: SQLite" in first
+    assert "open loop, 50 connections at 50 req/s offered: SQLite" in first
+    assert "met" in first and "not met" not in first  # the goals' run meets them
