@@ -14,7 +14,9 @@ between three controllers, following the SB2G pattern the paper uses:
   candidate and fuses a few frames, until the candidate is confirmed (B^inspect) or
   rejected.
 - rho_inspect ("inspect"): go to the free pose nearest the confirmed object within
-  `inspect_radius_m` (1.0 m), face it and signal finished.
+  `inspect_radius_m` (1.0 m), take a few frames facing it and signal finished only if the
+  candidate is still confirmed after them; rejected there, the action ends "rejected"; in
+  between, back to rho_search (issue 16: confirmation is not a latch).
 
 Every switch is a `Transition` (time, from, to, reason, candidate) handed to the hooks and
 kept in the outcome, so it shows in the mission trace and the event stream. A rejected
@@ -145,9 +147,9 @@ class ActionOutcome:
     """How one global action ended.
 
     completed: the action's path was walked to its end; found: a candidate was confirmed
-    and inspected (`confirmed`); rejected: a candidate was rejected after active search and
-    control returns to the global policy; blocked / unreachable: the robot could not get
-    there; stopped: cancelled.
+    and still confirmed after its inspection (`confirmed`); rejected: a candidate was
+    rejected after active search or on inspection and control returns to the global
+    policy; blocked / unreachable: the robot could not get there; stopped: cancelled.
     """
 
     status: OutcomeStatus
@@ -276,7 +278,20 @@ class LocalController:
         while True:
             c = self.belief.get(cid)
             if c.status == "confirmed":
-                return self._inspect(robot, c)
+                inspected = self._inspect(robot, c)
+                if inspected is not None:
+                    return inspected
+                # Back in B^search after the close look: more viewpoints, and the
+                # inspection counts as one of them, so the view budget bounds the loop.
+                views += 1
+                c = self.belief.get(cid)
+                self._switch(
+                    "search",
+                    robot.pose(),
+                    f"candidate {cid} unconfirmed by inspection (p={c.p:.2f})",
+                    cid,
+                )
+                continue
             if c.status == "rejected":
                 self._switch(
                     "navigate", robot.pose(), f"candidate {cid} rejected (p={c.p:.2f})", cid
@@ -322,8 +337,16 @@ class LocalController:
                     return ActionOutcome("stopped", reason="cancelled")
                 self._observe()
 
-    def _inspect(self, robot: Robot, c: Candidate) -> ActionOutcome:
-        """rho_inspect: the free pose nearest the object within the radius, facing it."""
+    def _inspect(self, robot: Robot, c: Candidate) -> ActionOutcome | None:
+        """rho_inspect: the free pose nearest the object within the radius, facing it.
+
+        Found is decided at the end, not at the confirmation that started it (issue 16):
+        frames are fused on the way and `frames_per_view` more at the inspection pose, and
+        the object is reported found only when the candidate is still confirmed after them.
+        One that falls to rejected (on the way or there) ends the action "rejected", as in
+        rho_search, so the global search continues; None means it is back in B^search
+        (confirmed no more, not rejected either) and rho_search goes on with it.
+        """
         self._switch(
             "inspect",
             robot.pose(),
@@ -341,20 +364,58 @@ class LocalController:
                     reason=f"no free pose within {self.params.inspect_radius_m} m of {c.id}",
                 )
             res = self._go_to(
-                robot, goal, face=c.mean, watch_cid=None, room=self.room_of_position(c.mean)
+                robot,
+                goal,
+                face=c.mean,
+                watch_cid=None,
+                room=self.room_of_position(c.mean),
+                until_rejected=c.id,
             )
             if res.status == "stopped":
                 return ActionOutcome("stopped", reason="cancelled")
+            c = self.belief.get(c.id)
+            if c.status == "rejected":
+                return self._rejected_on_inspection(robot, c)
             if res.status == "blocked":
                 return ActionOutcome("blocked", confirmed=c, reason=res.reason)
-            c = self.belief.get(c.id)
             p = robot.pose()
             if math.hypot(c.mean[0] - p.x, c.mean[1] - p.y) <= self.params.inspect_recheck_m:
                 break
+        # The inspection views: a small scan around the estimate, as at a viewpoint of
+        # rho_search, then face it.
+        for k in range(self.params.frames_per_view):
+            c = self.belief.get(c.id)
+            if c.status == "rejected":
+                break
+            yaw = math.atan2(c.mean[1] - robot.pose().y, c.mean[0] - robot.pose().x)
+            offset = self.params.scan_rad * (1 if k % 2 == 0 else -1) if k else 0.0
+            r = self._move([], yaw + offset, self._tick_fn(None))
+            if r.status == "stopped" or self.hooks.should_stop():
+                return ActionOutcome("stopped", reason="cancelled")
+            self._observe()
+        c = self.belief.get(c.id)
+        if c.status == "rejected":
+            return self._rejected_on_inspection(robot, c)
         yaw = math.atan2(c.mean[1] - robot.pose().y, c.mean[0] - robot.pose().x)
         if self._move([], yaw, self._tick_fn(None)).status == "stopped":
             return ActionOutcome("stopped", reason="cancelled")
-        return ActionOutcome("found", confirmed=c, reason=f"inspected {c.id}")
+        c = self.belief.get(c.id)
+        if c.status == "confirmed":
+            return ActionOutcome("found", confirmed=c, reason=f"inspected {c.id}")
+        if c.status == "rejected":
+            return self._rejected_on_inspection(robot, c)
+        return None
+
+    def _rejected_on_inspection(self, robot: Robot, c: Candidate) -> ActionOutcome:
+        self._switch(
+            "navigate",
+            robot.pose(),
+            f"candidate {c.id} rejected on inspection (p={c.p:.2f})",
+            c.id,
+        )
+        return ActionOutcome(
+            "rejected", rejected=[c], reason=f"false positive {c.id} rejected on inspection"
+        )
 
     # ------------------------------------------------------------------ motion helpers
     def _go_to(
@@ -364,10 +425,12 @@ class LocalController:
         face: Sequence[float],
         watch_cid: str | None,
         room: str | None = None,
+        until_rejected: str | None = None,
     ) -> MotionResult:
         """Walk to `goal` in `room` (default: the room at the goal on the robot's storey) and
         face `face`; a goal room on another storey is reached over the scene graph (stairs,
-        elevators) and the goal is on that room's floor."""
+        elevators) and the goal is on that room's floor. `until_rejected`: a candidate whose
+        rejection interrupts the walk (rho_inspect)."""
         pose = robot.pose()
         here = self.room_at(pose)
         goal_room = room if room is not None else self.room_of_point(goal[0], goal[1], pose.z)
@@ -380,7 +443,7 @@ class LocalController:
             nodes = self.graph.shortest_path(a, b)
             path = self.waypoints(nodes, pose) + [Waypoint(goal[0], goal[1], z)]
         yaw = math.atan2(face[1] - goal[1], face[0] - goal[0])
-        return self._follow(robot, path, yaw, watch=watch_cid)
+        return self._follow(robot, path, yaw, watch=watch_cid, until_rejected=until_rejected)
 
     def _straight_ok(self, room: str, a: tuple[float, float], b: tuple[float, float]) -> bool:
         return bool(self.graph.footprint(room).buffer(-0.2).covers(LineString([a, b])))
@@ -393,11 +456,17 @@ class LocalController:
         return res
 
     def _follow(
-        self, robot: Robot, path: list[Waypoint], final_yaw: float | None, watch: str | None
+        self,
+        robot: Robot,
+        path: list[Waypoint],
+        final_yaw: float | None,
+        watch: str | None,
+        until_rejected: str | None = None,
     ) -> MotionResult:
         """Follow a path; `watch` "any" interrupts on a new trigger, a candidate id when that
-        candidate leaves B^search, None never (only cancel)."""
-        tick = self._tick_fn(watch)
+        candidate leaves B^search, None never (only cancel); `until_rejected` a candidate id
+        whose rejection interrupts."""
+        tick = self._tick_fn(watch, until_rejected)
         res = self._move(path, final_yaw, tick)
         if res.status == "blocked" and not self.hooks.should_stop():
             # One recovery: back to the nearest location node, then the rest of the path.
@@ -419,7 +488,9 @@ class LocalController:
         k = min(range(len(path)), key=lambda i: math.hypot(path[i].x - pose.x, path[i].y - pose.y))
         return path[k + 1 :] if k + 1 < len(path) else path[-1:]
 
-    def _tick_fn(self, watch: str | None) -> Callable[[Pose2D], bool]:
+    def _tick_fn(
+        self, watch: str | None, until_rejected: str | None = None
+    ) -> Callable[[Pose2D], bool]:
         """The per-tick callback: pose hook, room tracking, frames, interrupts."""
 
         def tick(pose: Pose2D) -> bool:
@@ -437,6 +508,9 @@ class LocalController:
                 if watch is not None and watch != "any":
                     c = self.belief.get(watch)
                     if c.status != "candidate":
+                        return False
+                if until_rejected is not None:
+                    if self.belief.get(until_rejected).status == "rejected":
                         return False
             return True
 

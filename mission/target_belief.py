@@ -14,6 +14,10 @@ Belief sets of the paper: a candidate is in B^inspect (status "confirmed") when
 P(exists) >= `confirm_p`, its position standard deviation is below `max_std_m` and it was
 detected in at least `min_hits` frames; it is
 "rejected" when P(exists) <= `reject_p`; otherwise it is in B^search ("candidate").
+Membership follows the current belief: a confirmed candidate whose probability falls below
+`confirm_p` (misses while the robot inspects it) is a candidate again, below `reject_p`
+rejected; it is not confirmed for good (issue 16: a trash can confirmed from three far-away
+confusions stayed "found" after its P fell to 0.12 at close range).
 
 Per frame and candidate, with p_d the expected detection probability from the robot's pose,
 p_tp / p_fa the ratio of true to false detections of the target class at a given
@@ -212,6 +216,13 @@ class TargetBelief:
         prob = c.p
         status = c.status
         if status == "confirmed":
+            # B^inspect is a set of beliefs, not a latch (issue 16): a confirmed candidate
+            # that the robot keeps missing up close leaves it, to B^search below
+            # `confirm_p` and to rejected at `reject_p`, the thresholds that put it there.
+            if prob <= p.reject_p:
+                return replace(c, status="rejected")
+            if prob < p.confirm_p:
+                return replace(c, status="candidate")
             return c
         if status == "rejected":
             if prob >= p.reopen_p:

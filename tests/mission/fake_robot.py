@@ -24,6 +24,8 @@ class FakeObject:
     reported_as: str | None = None  # a look-alike reported as this class
     p: float = 0.9
     confidence: float = 0.85
+    min_range: float = 0.0
+    """Not reported closer than this (a look-alike confused with the target only from afar)."""
 
 
 class FakeRobot:
@@ -108,6 +110,8 @@ class FakeRobot:
         for o in self.objects:
             r = math.hypot(o.position[0] - p.x, o.position[1] - p.y)
             if r > self.max_range or abs(p.bearing_to(o.position[0], o.position[1])) > math.pi / 2:
+                continue
+            if r < o.min_range:
                 continue
             if self.room_of is not None and self.room_of(p.x, p.y) != self.room_of(*o.position[:2]):
                 continue

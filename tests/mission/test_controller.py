@@ -96,6 +96,9 @@ def test_detection_switches_nav_search_inspect(three_room_site, graph) -> None:
     assert abs(p.bearing_to(est[0], est[1])) < 0.01  # faces the estimate
     assert abs(p.bearing_to(5.6, 0.3)) < 0.15  # which is close to the truth
     assert belief.get(out.confirmed.id).status == "confirmed"
+    # Still confirmed after the inspection views (no regression of the issue 16 fix).
+    assert out.confirmed.p >= belief.params.confirm_p
+    assert out.confirmed == belief.get(out.confirmed.id)
 
 
 def test_false_positive_is_rejected_and_returns(three_room_site, graph) -> None:
@@ -114,6 +117,53 @@ def test_false_positive_is_rejected_and_returns(three_room_site, graph) -> None:
     assert "rejected" in log[2].reason
     # The robot went to look at it from a viewpoint before giving up.
     assert math.hypot(8.0 - robot.pose().x, 2.6 - robot.pose().y) < 3.5
+
+
+def _far_lookalike() -> FakeObject:
+    """A trash can in the hall reported as a fire extinguisher (9 frames in 10, a high score)
+    from more than 1.5 m away and never closer: confirmed from afar, not seen on inspection
+    (issue 16, where three confusions at 5.5-7.6 m confirmed a kitchen's trash can)."""
+    return FakeObject("bin", "trash can", (6.4, 2.6, 0.3), reported_as=TARGET, p=0.9, min_range=1.5)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_a_candidate_not_seen_on_inspection_is_rejected(three_room_site, graph, seed) -> None:
+    log: list[Transition] = []
+    statuses: list[tuple[str, str]] = []
+    ctl = _controller(
+        three_room_site,
+        graph,
+        log,
+        on_candidate=lambda ch: statuses.append((ch.candidate.id, ch.candidate.status)),
+    )
+    robot = FakeRobot(
+        _start(graph, "r-office"), [_far_lookalike()], room_of=_room_fn(graph), seed=seed
+    )
+    out, belief = ctl.execute(Move("r-kitchen"), robot, TargetBelief(TARGET))
+    assert out.status == "rejected" and out.confirmed is None
+    (c,) = out.rejected
+    assert belief.get(c.id).status == "rejected" and c.p <= belief.params.reject_p
+    # It was confirmed (B^inspect) and inspected up close before it was rejected.
+    assert (c.id, "confirmed") in statuses
+    states = [t.target for t in log]
+    assert "inspect" in states and states[-2:] == ["navigate", "idle"]
+    assert any("inspection" in t.reason for t in log)
+    assert math.hypot(6.4 - robot.pose().x, 2.6 - robot.pose().y) < 1.5  # up close
+
+
+def test_after_a_rejected_inspection_the_real_object_is_found(three_room_site, graph) -> None:
+    ctl = _controller(three_room_site, graph)
+    fe = FakeObject("fe-1", TARGET, (5.6, 0.3, 0.4))
+    robot = FakeRobot(
+        _start(graph, "r-office"), [_far_lookalike(), fe], room_of=_room_fn(graph), seed=0
+    )
+    out, belief = ctl.execute(Move("r-kitchen"), robot, TargetBelief(TARGET))
+    assert out.status == "rejected"
+    out2, belief = ctl.execute(Search("r-kitchen"), robot, belief)
+    assert out2.status == "found" and out2.confirmed is not None
+    assert math.dist(out2.confirmed.mean[:2], (5.6, 0.3)) < 0.3
+    assert out2.confirmed.p >= belief.params.confirm_p
+    assert math.hypot(robot.pose().x - 5.6, robot.pose().y - 0.3) <= 1.0
 
 
 def test_a_rejected_candidate_does_not_trigger_again(three_room_site, graph) -> None:

@@ -148,6 +148,25 @@ def test_false_positive_rejected_updates_room_belief(three_room_site) -> None:
     assert "rejected" in statuses and "confirmed" in statuses
 
 
+def test_a_lookalike_confirmed_from_afar_is_rejected_on_inspection(three_room_site) -> None:
+    """Issue 16: a trash can reported as the target from more than 1.5 m away only is
+    confirmed, then missed during its inspection: the mission rejects it and goes on to the
+    real extinguisher (before the fix: false_positive at the trash can, ~5 m)."""
+    bin_ = FakeObject("bin", "trash can", (6.4, 2.6, 0.3), reported_as=TARGET, p=0.9, min_range=1.5)
+    for seed in range(4):
+        ex, robot, events, steps = _setup(three_room_site, [bin_, FE], seed=seed)
+        r = ex.run().result
+        assert r is not None and r.outcome == "found" and r.success, seed
+        assert math.hypot(robot.pose().x - 5.6, robot.pose().y - 0.3) <= 1.0
+        assert steps[0].outcome == "rejected"
+        assert steps[0].evidence.get("r-hall") == "rejected"
+        assert "inspection" in steps[0].reason
+        bin_events = [
+            pl["status"] for t, pl in events if t == "detection" and pl["object_id"] == "cand-1"
+        ]
+        assert "confirmed" in bin_events and bin_events[-1] == "rejected", bin_events
+
+
 def test_cancel_is_cooperative(three_room_site) -> None:
     n = {"ticks": 0}
 

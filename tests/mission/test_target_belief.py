@@ -59,6 +59,39 @@ def test_misses_in_view_reject_a_weak_candidate() -> None:
     assert b.candidates[0].status == "rejected"
 
 
+def test_a_confirmed_candidate_missed_up_close_leaves_b_inspect() -> None:
+    """Issue 16: confirmation is no latch. Three detections 6 m away confirm a candidate;
+    misses at 0.8 m (p_d 0.93) take it back to B^search, then to rejected, each change
+    reported."""
+    far = Pose2D(-4.0, 0.0, 0.0)  # the candidate at (2, 0) is 6 m ahead
+    b = TargetBelief("fire extinguisher")
+    for _ in range(3):
+        b = _frame(b, [_det(2.0, 0.0, 0.85)], far)
+    assert b.candidates[0].status == "confirmed"
+    near = Pose2D(1.2, 0.0, 0.0)
+    seen: list[tuple[str | None, str]] = []
+    for _ in range(10):
+        if b.candidates[0].status == "rejected":
+            break
+        b, changes = b.update([], near, SENSOR.p_detect, SENSOR.sigma)
+        seen += [(ch.before, ch.candidate.status) for ch in changes]
+    c = b.candidates[0]
+    assert c.status == "rejected" and c.p <= BeliefParams().reject_p
+    assert seen[0] == ("confirmed", "candidate")
+    assert seen[-1][1] == "rejected"
+
+
+def test_a_confirmed_candidate_seen_again_stays_confirmed() -> None:
+    far = Pose2D(-4.0, 0.0, 0.0)
+    b = TargetBelief("fire extinguisher")
+    for _ in range(3):
+        b = _frame(b, [_det(2.0, 0.0, 0.85)], far)
+    near = Pose2D(1.2, 0.0, 0.0)
+    for _ in range(4):
+        b = _frame(b, [Detection("fire extinguisher", 0.9, (2.0, 0.0, 0.4), range_m=0.8)], near)
+    assert b.candidates[0].status == "confirmed" and b.candidates[0].p > 0.99
+
+
 def test_no_negative_evidence_out_of_view() -> None:
     b = _frame(TargetBelief("fire extinguisher"), [_det(2.0, 0.0, 0.7)])
     p0 = b.candidates[0].p
