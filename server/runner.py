@@ -113,6 +113,9 @@ class _Slot:
     """(mission time, wall clock) of its first `pose` event; with `last_pose`, its
     real-time factor so far (`MissionRunner.real_time_factors`)."""
     last_pose: tuple[float, float] | None = None
+    started: float | None = None
+    """`time.monotonic()` when its body started; `published` once it published an event."""
+    published: bool = False
 
 
 class MissionRunner:
@@ -225,6 +228,20 @@ class MissionRunner:
         with self._lock:
             return len(self._slots)
 
+    def starting(self, max_s: float) -> int:
+        """Missions whose body started less than `max_s` ago and has not published an event
+        yet (the simulated body: building its world and making its first plan)."""
+        now = time.monotonic()
+        with self._lock:
+            slots = list(self._slots.values())
+        return sum(
+            1
+            for s in slots
+            if s.state == "running"
+            and not s.published
+            and (s.started is None or now - s.started < max_s)
+        )
+
     def real_time_factors(self, min_wall_s: float = 1.0) -> list[float]:
         """Of each running mission that moved for at least `min_wall_s` of wall time: its
         mission time / wall time between its first and its latest `pose` event (1.0 keeps
@@ -292,6 +309,7 @@ class MissionRunner:
             return
 
         def publish(type_: str, payload: dict[str, Any]) -> None:
+            slot.published = True
             if type_ == "result":
                 raise ValueError("a mission body returns its result; it does not publish it")
             if type_ == "state":
@@ -330,6 +348,7 @@ class MissionRunner:
         ctx = MissionContext(
             mid, record, self._pace, publish, on_step, slot.stop, self._on_plan_seconds, watched
         )
+        slot.started = time.monotonic()
         try:
             result = self._body(ctx)
         except MissionCancelled:

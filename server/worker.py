@@ -168,6 +168,12 @@ class Worker:
 
     REPORT_S = 1.0
     """How often the heartbeat writes the worker's figures (`MissionRepo.report_worker`)."""
+    START_WAIT_S = 5.0
+    """The claim loop starts one mission at a time: it claims the next only once the last
+    one published its first event (world built, first plan made), or after this long.
+    Seen on `seek bench api --sustained 64 --site demo`: 64 missions claimed at once built
+    their pybullet worlds together (the GIL held in C), and the missions already planning
+    lost up to 6 s that their pacing never made up (it paces from the first tick)."""
 
     def __init__(
         self,
@@ -256,6 +262,9 @@ class Worker:
         poll = self.settings.worker_poll_seconds
         while not self._stop.is_set():
             try:
+                if self.runner.starting(self.START_WAIT_S) > 0:
+                    self._stop.wait(0.02)  # one mission starting at a time
+                    continue
                 if self.runner.active() < self.slots and self.store.has_queued():
                     got = self.store.claim_next(self.id, self.settings.lease_seconds)
                     if got is not None:

@@ -70,3 +70,32 @@ def test_workers_route_and_metrics_report_the_running_worker(live: Any, db_url: 
         assert store.list_workers() == []  # a worker that stops removes its row
     finally:
         store.close()
+
+
+def test_the_worker_starts_one_mission_at_a_time(live: Any, sqlite_url: str) -> None:
+    """A mission is claimed only after the previous one published its first event (its
+    start-up, e.g. building the pybullet world, never overlaps another's)."""
+
+    def slow_start(ctx: Any) -> dict[str, Any]:
+        time.sleep(0.4)  # the start-up: no event yet
+        ctx.publish("policy", {"started": time.time()})
+        ctx.sleep(0.2)
+        return {"success": True, "path_length": 0.0}
+
+    srv = live(db_url=sqlite_url, mission_body=slow_start, mission_pace=1.0)
+    site_id = srv.add_site()
+    with srv.client("operator") as c:
+        ids = [
+            c.post("/api/missions", json={"site_id": site_id, "target": "mug"}).json()["id"]
+            for _ in range(3)
+        ]
+        for mid in ids:
+            srv.wait_status(mid, {"succeeded"}, timeout=30)
+        evs = {mid: c.get(f"/api/missions/{mid}/events").json() for mid in ids}
+    running = sorted(
+        (next(e["t"] for e in evs[m] if e["payload"].get("status") == "running"), m) for m in ids
+    )
+    first = {m: next(e["payload"]["started"] for e in evs[m] if e["type"] == "policy") for m in ids}
+    # each claim comes after the previous mission's first event
+    for (_, prev), (t_next, _) in zip(running, running[1:], strict=False):
+        assert t_next >= first[prev], (t_next, first[prev])
