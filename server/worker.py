@@ -48,7 +48,7 @@ from server.events import Event, EventBus
 from server.runner import MissionBody, MissionRunner
 from server.service import MissionService, event_dict
 from server.settings import Settings
-from storage.database import ConflictError
+from storage.database import ConflictError, DatabaseBusyError
 from storage.mission_repo import MissionWrite, MissionWritten, StepRecord
 from storage.models import MissionEventCreate
 
@@ -142,20 +142,30 @@ class BatchWriter:
                 if not self._pending:
                     return  # closed and drained
                 batch, self._pending = self._pending, []
-            try:
-                results = self.store.write_batch([w for w, _ in batch])
-            except Exception as exc:  # the transaction failed: every write in it failed
-                log.warning("worker writer: %d writes failed: %s", len(batch), exc)
-                for _, fut in batch:
-                    fut.set_result(exc)
-                continue
-            self.transactions += 1
+            results = self._write_round([w for w, _ in batch])
             self.writes += len(batch)
             for (_, fut), r in zip(batch, results, strict=True):
                 if not isinstance(r, Exception):
                     self.steps += r.step is not None
                     self.events += len(r.event_seqs)
                 fut.set_result(r)
+
+    def _write_round(self, writes: list[MissionWrite]) -> list[MissionWritten | Exception]:
+        """One round in one transaction. When the transaction fails as a whole (a write that
+        `write_batch` cannot refuse up front, e.g. an object sighting it rejects while adding
+        rows), each write is tried again in its own, so one mission's bad write fails only
+        that mission, as with a transaction per mission. A busy database is not retried (it
+        already waited out the write deadline): every write of the round gets its error."""
+        try:
+            results = self.store.write_batch(writes)
+        except Exception as exc:
+            if len(writes) == 1 or isinstance(exc, DatabaseBusyError):
+                log.warning("worker writer: %d writes failed: %s", len(writes), exc)
+                return [exc] * len(writes)
+            log.warning("worker writer: a round of %d failed (%s); one by one", len(writes), exc)
+            return [r for w in writes for r in self._write_round([w])]
+        self.transactions += 1
+        return results
 
 
 def new_worker_id() -> str:

@@ -15,7 +15,8 @@ from typing import Any
 from sqlalchemy import event
 
 from server.worker import BatchWriter
-from storage.models import MissionCreate
+from storage.mission_repo import MissionWrite
+from storage.models import MissionCreate, MissionEventCreate
 from storage.repo import StepRecord, Store
 from tests.support import three_room_dict
 
@@ -114,3 +115,43 @@ def test_events_of_a_finished_mission_are_dropped_and_others_written(sqlite_url:
         assert [e.seq for e in store.events_after(b.id, 0)] == [1, 2]
     finally:
         store.close()
+
+
+def test_a_write_that_fails_its_round_does_not_fail_the_other_missions(sqlite_url: str) -> None:
+    """One mission's bad step (an object sighting with confidence 2, which `write_batch`
+    refuses with ValueError inside the transaction) rolls back its whole round; the other
+    missions' writes of that round are written again one by one, as they were written in
+    their own transactions before the batch writer."""
+    from storage.repo import ObjectSighting
+
+    store = Store.open(sqlite_url)
+    try:
+        site = store.create_site("hq", three_room_dict())
+        ids = []
+        for _ in range(2):
+            m, _ = store.create_mission(MissionCreate(site_id=site.id, query="mug", target="mug"))
+            store.set_status(m.id, "running")
+            ids.append(m.id)
+        good, bad = ids
+        bad_step = StepRecord(
+            step=0,
+            objects=[ObjectSighting(object_id="o1", label="mug", room_id="r-hall",
+                                    position=(0.0, 0.0, 0.0), confidence=2.0)],
+        )  # fmt: skip
+        writer = BatchWriter(store)
+        with writer._cv:  # both writes wait in one round (the condition's lock is an RLock)
+            f_good = writer.submit(MissionWrite(good, [_pose(2)]))
+            f_bad = writer.submit(MissionWrite(bad, [], bad_step))
+        got_good, got_bad = f_good.result(timeout=30), f_bad.result(timeout=30)
+        writer.close()
+        assert isinstance(got_bad, ValueError)
+        assert not isinstance(got_good, Exception), got_good
+        assert got_good.event_seqs == (2,)
+        assert [e.seq for e in store.events_after(good, 0)] == [1, 2]
+        assert store.list_steps(bad) == []
+    finally:
+        store.close()
+
+
+def _pose(seq: int) -> MissionEventCreate:
+    return MissionEventCreate(type="pose", t=float(seq), payload={"seq": seq})
