@@ -22,7 +22,7 @@ from __future__ import annotations
 import logging
 import time
 import uuid
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -456,10 +456,7 @@ class MissionRepo(Database):
                     last_seq[w.mission_id] += 1
                     seq = last_seq[w.mission_id]
                     seqs.append(seq)
-                    event_rows.append(
-                        {"mission_id": w.mission_id, "seq": seq, "type": e.type,
-                         "t": now if e.t is None else e.t, "payload": e.payload}
-                    )  # fmt: skip
+                    event_rows.append(_event_row(w.mission_id, seq, e, now))
                 if w.events:
                     _notify(s, EVENTS_CHANNEL, w.mission_id)
                 if w.step is not None:
@@ -816,6 +813,35 @@ class _CreateBatch:
             s.execute(sa_insert(EVENT_TABLE), self.events)
 
 
+def _model_defaults(model: Any) -> Callable[[], dict[str, Any]]:
+    """A function returning the defaults a table model's constructor fills in, by field
+    (factories called anew each time): a Core INSERT of the model's rows then writes what
+    an ORM insert writes, e.g. `result` as JSON null, not SQL NULL, without a second copy
+    of the model's column list."""
+    static: dict[str, Any] = {}
+    factories: dict[str, Callable[[], Any]] = {}
+    for name, info in model.model_fields.items():
+        if info.default_factory is not None:
+            factories[name] = info.default_factory
+        elif not info.is_required():
+            static[name] = info.default
+    return lambda: {**static, **{name: make() for name, make in factories.items()}}
+
+
+_mission_defaults = _model_defaults(Mission)
+
+
+def _event_row(mission_id: str, seq: int, event: MissionEventCreate, now: float) -> dict[str, Any]:
+    """A `mission_event` row for a Core INSERT, as `_add_event` adds it (no `t`: `now`)."""
+    return {
+        "mission_id": mission_id,
+        "seq": seq,
+        "type": event.type,
+        "t": now if event.t is None else event.t,
+        "payload": event.payload,
+    }
+
+
 def _same_request(existing: Any, data: MissionCreate) -> bool:
     """Whether a stored mission (or one of this batch) answers `data` under its key."""
     if data.request_sha256 is not None or existing.request_sha256 is not None:
@@ -884,36 +910,15 @@ def _create_one(
     if rev_id is None:
         raise NotFoundError(f"site {data.site_id} not found")
     row: dict[str, Any] = {
+        **_mission_defaults(),  # every column, as `Mission(...)` fills them in
         "id": uuid.uuid4().hex,
         "revision_id": rev_id,
         **data.model_dump(),
-        # the column defaults of `Mission`, as its constructor would fill them in
-        "status": "queued",
-        "reason": None,
-        "result": None,  # stored as JSON null, as the ORM stores it
-        "success": None,
-        "spl": None,
-        "path_length": None,
         "last_seq": 1 if first_event is not None else 0,
-        "steps_completed": 0,
-        "created_at": utcnow(),
-        "started_at": None,
-        "finished_at": None,
-        "cancel_requested": False,
-        "worker_id": None,
-        "lease_expires_at": None,
     }
     batch.missions.append(row)
     if first_event is not None:  # seq 1, inserted in the same statement as the batch's others
-        batch.events.append(
-            {
-                "mission_id": row["id"],
-                "seq": 1,
-                "type": first_event.type,
-                "t": time.time() if first_event.t is None else first_event.t,
-                "payload": first_event.payload,
-            }
-        )
+        batch.events.append(_event_row(row["id"], 1, first_event, time.time()))
         _notify(s, EVENTS_CHANNEL, row["id"])
     _notify(s, QUEUE_CHANNEL, "")
     mission = MissionPublic.model_validate(row)
