@@ -14,6 +14,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from server.events import Event
@@ -257,22 +258,12 @@ class MissionService:
         return rec
 
     def persist_events(self, mission_id: str, events: list[Event]) -> None:
-        rows = [MissionEventCreate(type=e["type"], t=e["t"], payload=e["payload"]) for e in events]
-        try:
-            stored = self.store.append_events(mission_id, rows)
-        except ConflictError as exc:
-            # Finished elsewhere (its lease expired and it was marked interrupted, or it was
-            # cancelled and finished): the stream is closed, so these events are dropped.
-            log.warning("mission %s: %d events dropped: %s", mission_id, len(rows), exc)
-            return
-        for want, got in zip(events, stored, strict=True):
-            if want["seq"] != got.seq:
-                log.error(
-                    "mission %s: event stored as seq %s, published as %s",
-                    mission_id,
-                    got.seq,
-                    want["seq"],
-                )
+        """The event bus's persist function: the events in one transaction (`append_events`)."""
+
+        def append(rows: list[MissionEventCreate]) -> list[int]:
+            return [e.seq for e in self.store.append_events(mission_id, rows)]
+
+        persist_with(mission_id, events, append)
 
     def _last_events(self, mission_id: str, m: MissionPublic, n: int) -> list[Event]:
         return self.events_after(mission_id, m.last_seq - n)
@@ -294,21 +285,53 @@ class MissionService:
         transaction (`Store.record_step`); `step` is a `storage.repo.StepRecord`."""
         from dataclasses import replace
 
-        from storage.repo import StepRecord
-
-        if not isinstance(step, StepRecord):
-            raise TypeError(f"on_step needs a storage.repo.StepRecord, got {type(step).__name__}")
-        if step.events:
-            raise ValueError("a step's events go through the event bus (publish), not the record")
-        rows = tuple(
-            MissionEventCreate(type=e["type"], t=e["t"], payload=e["payload"]) for e in events
-        )
+        rows = step_event_rows(step, events)
         self.store.record_step(mission_id, replace(step, events=rows))
 
     def recover_unfinished(self) -> list[str]:
         """Missions of workers that are gone become `interrupted`, each with a `result`
         event so its stream ends (`MissionRepo.expire_leases`); returns their ids."""
         return list(self.store.expire_leases())
+
+
+def event_rows(events: Sequence[Event]) -> list[MissionEventCreate]:
+    """Published events as the rows storage appends (storage numbers them again)."""
+    return [MissionEventCreate(type=e["type"], t=e["t"], payload=e["payload"]) for e in events]
+
+
+def persist_with(
+    mission_id: str,
+    events: list[Event],
+    append: Callable[[list[MissionEventCreate]], Sequence[int]],
+) -> None:
+    """An event bus's persist function around `append` (stores the rows, returns their
+    seqs): events of a mission finished elsewhere are dropped with a warning, a seq stored
+    other than published is logged (the bus numbered them from the stored last seq)."""
+    rows = event_rows(events)
+    try:
+        stored = append(rows)
+    except ConflictError as exc:
+        # Finished elsewhere (its lease expired and it was marked interrupted, or it was
+        # cancelled and finished): the stream is closed, so these events are dropped.
+        log.warning("mission %s: %d events dropped: %s", mission_id, len(rows), exc)
+        return
+    for want, got in zip(events, stored, strict=True):
+        if want["seq"] != got:
+            log.error(
+                "mission %s: event stored as seq %s, published as %s", mission_id, got, want["seq"]
+            )
+
+
+def step_event_rows(step: Any, events: Sequence[Event]) -> tuple[MissionEventCreate, ...]:
+    """A step sink's checks (`step` a `storage.repo.StepRecord` without events of its own)
+    and the rows of the events published since the last write."""
+    from storage.repo import StepRecord
+
+    if not isinstance(step, StepRecord):
+        raise TypeError(f"on_step needs a storage.repo.StepRecord, got {type(step).__name__}")
+    if step.events:
+        raise ValueError("a step's events go through the event bus (publish), not the record")
+    return tuple(event_rows(events))
 
 
 def _create_args(

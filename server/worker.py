@@ -46,11 +46,10 @@ from typing import Any
 from server.event_watch import WorkerSignal
 from server.events import Event, EventBus
 from server.runner import MissionBody, MissionRunner
-from server.service import MissionService, event_dict
+from server.service import MissionService, event_dict, persist_with, step_event_rows
 from server.settings import Settings
-from storage.database import ConflictError, DatabaseBusyError
-from storage.mission_repo import MissionWrite, MissionWritten, StepRecord
-from storage.models import MissionEventCreate
+from storage.database import DatabaseBusyError
+from storage.mission_repo import MissionWrite, MissionWritten
 
 log = logging.getLogger(__name__)
 
@@ -98,34 +97,14 @@ class BatchWriter:
 
     def persist_events(self, mission_id: str, events: list[Event]) -> None:
         """The event bus's persist function (as `MissionService.persist_events`)."""
-        rows = [MissionEventCreate(type=e["type"], t=e["t"], payload=e["payload"]) for e in events]
-        try:
-            stored = self.write(MissionWrite(mission_id, rows)).event_seqs
-        except ConflictError as exc:
-            # Finished elsewhere (its lease expired and it was marked interrupted, or it was
-            # cancelled and finished): the stream is closed, so these events are dropped.
-            log.warning("mission %s: %d events dropped: %s", mission_id, len(rows), exc)
-            return
-        for want, got in zip(events, stored, strict=True):
-            if want["seq"] != got:
-                log.error(
-                    "mission %s: event stored as seq %s, published as %s",
-                    mission_id,
-                    got,
-                    want["seq"],
-                )
+        persist_with(
+            mission_id, events, lambda rows: self.write(MissionWrite(mission_id, rows)).event_seqs
+        )
 
     def record_step(self, mission_id: str, step: Any, events: list[Event]) -> None:
         """The runner's step sink (as `MissionService.record_step`): the step, then the events
         published since the last write."""
-        if not isinstance(step, StepRecord):
-            raise TypeError(f"on_step needs a storage.repo.StepRecord, got {type(step).__name__}")
-        if step.events:
-            raise ValueError("a step's events go through the event bus (publish), not the record")
-        rows = tuple(
-            MissionEventCreate(type=e["type"], t=e["t"], payload=e["payload"]) for e in events
-        )
-        self.write(MissionWrite(mission_id, rows, step))
+        self.write(MissionWrite(mission_id, step_event_rows(step, events), step))
 
     def close(self, timeout_s: float = 5.0) -> None:
         """Write what is pending, then stop the thread."""
