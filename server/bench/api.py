@@ -298,31 +298,33 @@ async def load(
             r = await client.request(method, path, json=body)
             return r.status_code, (r.json() if r.status_code == 201 else None)
 
+        def count(key: str) -> None:
+            errors[key] = errors.get(key, 0) + 1
+
+        async def timed_request(
+            method: str, path: str, body: Any, t: float, lat: list[float], want: int
+        ) -> tuple[bool, Any]:
+            """One request whose latency counts from `t` into `lat`; `(False, None)` after
+            an error (counted in `errors` by method and exception or status)."""
+            try:
+                status, data = await send(method, path, body)
+            except (httpx.HTTPError, OSError, asyncio.IncompleteReadError) as exc:
+                count(f"{method} {type(exc).__name__}")
+                return False, None
+            lat.append(time.perf_counter() - t)
+            if status != want:
+                count(f"{method} {status}")
+                return False, None
+            return True, data
+
         async def one_round(k: int, i: int, t: float) -> None:
             """POST a mission then GET it; the POST's latency counts from `t`."""
             body = {"site_id": site_id, "target": "fire extinguisher",
                     "seed": k * rounds + i, **start}  # fmt: skip
-            try:
-                status, made = await send("POST", "/api/missions", body)
-            except (httpx.HTTPError, OSError, asyncio.IncompleteReadError) as exc:
-                key = f"POST {type(exc).__name__}"
-                errors[key] = errors.get(key, 0) + 1
-                return
-            post_lat.append(time.perf_counter() - t)
-            if status != 201:
-                errors[f"POST {status}"] = errors.get(f"POST {status}", 0) + 1
-                return
-            mid = made["id"]
-            t = time.perf_counter()
-            try:
-                status, _ = await send("GET", f"/api/missions/{mid}")
-            except (httpx.HTTPError, OSError, asyncio.IncompleteReadError) as exc:
-                key = f"GET {type(exc).__name__}"
-                errors[key] = errors.get(key, 0) + 1
-                return
-            get_lat.append(time.perf_counter() - t)
-            if status != 200:
-                errors[f"GET {status}"] = errors.get(f"GET {status}", 0) + 1
+            ok, made = await timed_request("POST", "/api/missions", body, t, post_lat, 201)
+            if ok:
+                path = f"/api/missions/{made['id']}"
+                await timed_request("GET", path, None, time.perf_counter(), get_lat, 200)
 
         async def worker(k: int) -> None:  # closed loop: the next round when one ends
             for i in range(rounds):

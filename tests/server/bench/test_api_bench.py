@@ -11,13 +11,17 @@ from typer.testing import CliRunner
 from server.cli.main import app
 
 
+def _bench_json(*args: str) -> dict[str, Any]:
+    """`seek bench api ARGS --json`, which must exit 0: its JSON line (the output's last)."""
+    res = CliRunner().invoke(app, ["bench", "api", *args, "--json"])
+    assert res.exit_code == 0, res.output
+    out: dict[str, Any] = json.loads(res.stdout.strip().splitlines()[-1])
+    return out
+
+
 @pytest.mark.slow
 def test_small_latency_run_reports_medians_and_no_errors() -> None:
-    res = CliRunner().invoke(
-        app, ["bench", "api", "--clients", "3", "--requests", "2", "--pace", "0", "--json"]
-    )
-    assert res.exit_code == 0, res.output
-    out = json.loads(res.stdout.strip().splitlines()[-1])
+    out = _bench_json("--clients", "3", "--requests", "2", "--pace", "0")
     assert not out["errors"]  # a dict of error kinds -> counts, empty when all went well
     assert out["database"] == "sqlite"
     # every request was timed: 3 clients x 2 rounds of one POST and one GET each
@@ -40,13 +44,7 @@ def test_small_latency_run_reports_medians_and_no_errors() -> None:
 def test_open_loop_run_keeps_its_schedule_and_says_so() -> None:
     """`--rate 20`: 3 x 2 rounds (12 requests) offered at 20 requests/s take about 0.6 s
     whatever the latency, not back to back; the result is labelled open-loop."""
-    res = CliRunner().invoke(
-        app,
-        ["bench", "api", "--clients", "3", "--requests", "2", "--pace", "0", "--rate", "20",
-         "--json"],
-    )  # fmt: skip
-    assert res.exit_code == 0, res.output
-    out = json.loads(res.stdout.strip().splitlines()[-1])
+    out = _bench_json("--clients", "3", "--requests", "2", "--pace", "0", "--rate", "20")
     assert not out["errors"]
     assert out["mode"] == "open-loop" and out["rate_per_s"] == 20.0
     assert out["post_missions"]["n"] == out["get_mission"]["n"] == 6
@@ -55,9 +53,7 @@ def test_open_loop_run_keeps_its_schedule_and_says_so() -> None:
 
 @pytest.mark.slow
 def test_sustained_run_reports_the_workers_figures() -> None:
-    res = CliRunner().invoke(app, ["bench", "api", "--sustained", "2", "--pace", "2", "--json"])
-    assert res.exit_code == 0, res.output
-    out = json.loads(res.stdout.strip().splitlines()[-1])
+    out = _bench_json("--sustained", "2", "--pace", "2")
     assert out["statuses"] == {"succeeded": 2}
     assert 0 < out["real_time_factor_min"] <= out["real_time_factor_median"]
     # read from GET /api/workers while the missions ran (pace 2: about 2x real time)
@@ -69,13 +65,7 @@ def test_sustained_run_reports_the_workers_figures() -> None:
 
 @pytest.mark.slow
 def test_raw_client_run_times_every_request_and_names_its_load_generator() -> None:
-    res = CliRunner().invoke(
-        app,
-        ["bench", "api", "--clients", "3", "--requests", "2", "--pace", "0", "--client", "raw",
-         "--json"],
-    )  # fmt: skip
-    assert res.exit_code == 0, res.output
-    out = json.loads(res.stdout.strip().splitlines()[-1])
+    out = _bench_json("--clients", "3", "--requests", "2", "--pace", "0", "--client", "raw")
     assert not out["errors"] and out["load_generator"] == "raw"
     assert out["post_missions"]["n"] == out["get_mission"]["n"] == 6
     assert out["mode"] == "closed-loop"
