@@ -270,10 +270,9 @@ class Worker:
     def figures(self, steps_per_s: float = 0.0) -> dict[str, Any]:
         """What `report_worker` stores for this worker now."""
         factors = self.runner.real_time_factors()
-        host, pid = self.id.split(":")[:-2], self.id.split(":")[-2]
         return {
-            "host": ":".join(host),
-            "pid": int(pid) if pid.isdigit() else 0,
+            "host": socket.gethostname(),  # this process's, whatever its id looks like
+            "pid": os.getpid(),
             "slots": self.slots,
             "missions_running": self.runner.executing(),
             "steps_total": self.writer.steps,

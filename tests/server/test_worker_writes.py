@@ -155,3 +155,28 @@ def test_a_write_that_fails_its_round_does_not_fail_the_other_missions(sqlite_ur
 
 def _pose(seq: int) -> MissionEventCreate:
     return MissionEventCreate(type="pose", t=float(seq), payload={"seq": seq})
+
+
+def test_figures_of_a_worker_with_its_own_id(sqlite_url: str, tmp_path: Any) -> None:
+    """`Worker(worker_id=...)` takes any id; its heartbeat figures name this host and
+    process whatever the id looks like (they were parsed from a `host:pid:nonce` id, and
+    an id without two colons made every report fail)."""
+    import os
+    import socket
+
+    from server.settings import Settings
+    from server.worker import Worker
+
+    store = Store.open(sqlite_url)
+    settings = Settings(database_url=sqlite_url, data_dir=tmp_path)
+    worker = Worker(store, settings, worker_id="worker-1")
+    try:
+        got = worker.figures()
+        assert (got["host"], got["pid"]) == (socket.gethostname(), os.getpid())
+        assert got["missions_running"] == 0 and got["real_time_factor_mean"] is None
+        store.report_worker(worker.id, **got)
+        [row] = store.list_workers()
+        assert (row.id, row.host, row.pid) == ("worker-1", socket.gethostname(), os.getpid())
+    finally:
+        worker.stop(timeout_s=1.0)
+        store.close()
