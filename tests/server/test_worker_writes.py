@@ -117,14 +117,14 @@ def test_events_of_a_finished_mission_are_dropped_and_others_written(sqlite_url:
         store.close()
 
 
-def test_a_write_that_fails_its_round_does_not_fail_the_other_missions(sqlite_url: str) -> None:
+def test_a_write_that_fails_its_round_does_not_fail_the_other_missions(db_url: str) -> None:
     """One mission's bad step (an object sighting with confidence 2, which `write_batch`
     refuses with ValueError inside the transaction) rolls back its whole round; the other
     missions' writes of that round are written again one by one, as they were written in
     their own transactions before the batch writer."""
     from storage.repo import ObjectSighting
 
-    store = Store.open(sqlite_url)
+    store = Store.open(db_url)
     try:
         site = store.create_site("hq", three_room_dict())
         ids = []
@@ -155,6 +155,35 @@ def test_a_write_that_fails_its_round_does_not_fail_the_other_missions(sqlite_ur
 
 def _pose(seq: int) -> MissionEventCreate:
     return MissionEventCreate(type="pose", t=float(seq), payload={"seq": seq})
+
+
+def test_a_nan_event_on_postgresql_fails_only_its_own_mission(db_url: str) -> None:
+    """PostgreSQL's JSON refuses NaN (DataError at the INSERT, the whole transaction): one
+    mission's NaN in an event payload fails that mission's write, not its round's others.
+    (SQLite stores the NaN, as it did before the batch writer.)"""
+    store = Store.open(db_url)
+    try:
+        site = store.create_site("hq", three_room_dict())
+        ids = []
+        for _ in range(2):
+            m, _ = store.create_mission(MissionCreate(site_id=site.id, query="mug", target="mug"))
+            store.set_status(m.id, "running")
+            ids.append(m.id)
+        good, bad = ids
+        nan = MissionEventCreate(type="pose", t=2.0, payload={"x": float("nan")})
+        writer = BatchWriter(store)
+        with writer._cv:  # one round
+            f_bad = writer.submit(MissionWrite(bad, [nan]))
+            f_good = writer.submit(MissionWrite(good, [_pose(2)]))
+        got_bad, got_good = f_bad.result(timeout=30), f_good.result(timeout=30)
+        writer.close()
+        assert not isinstance(got_good, Exception), got_good
+        assert [e.seq for e in store.events_after(good, 0)] == [1, 2]
+        if store.engine.dialect.name == "postgresql":
+            assert isinstance(got_bad, Exception)
+            assert [e.seq for e in store.events_after(bad, 0)] == [1]
+    finally:
+        store.close()
 
 
 def test_figures_of_a_worker_with_its_own_id(sqlite_url: str, tmp_path: Any) -> None:
