@@ -53,3 +53,12 @@ def three_room_dict() -> dict[str, Any]:
             },
         ],
     }
+
+
+def running_mission(store: Any, site_id: int, target: str = "coffee mug", query: str = "q") -> str:
+    """A new mission on `site_id` moved to `running` (as a worker's claim leaves it); its id."""
+    from storage.models import MissionCreate
+
+    m, _ = store.create_mission(MissionCreate(site_id=site_id, query=query, target=target))
+    store.set_status(m.id, "running")
+    return str(m.id)

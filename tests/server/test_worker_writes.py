@@ -18,7 +18,7 @@ from server.worker import BatchWriter
 from storage.mission_repo import MissionWrite
 from storage.models import MissionCreate, MissionEventCreate
 from storage.repo import StepRecord, Store
-from tests.support import three_room_dict
+from tests.support import running_mission, three_room_dict
 
 MISSIONS = 24  # more than the pool's 5 + 10 connections
 ROUNDS = 6
@@ -28,11 +28,7 @@ def test_many_missions_write_through_one_connection_in_order(db_url: str) -> Non
     store = Store.open(db_url)
     try:
         site = store.create_site("hq", three_room_dict())
-        ids = []
-        for _ in range(MISSIONS):
-            m, _ = store.create_mission(MissionCreate(site_id=site.id, query="mug", target="mug"))
-            store.set_status(m.id, "running")
-            ids.append(m.id)
+        ids = [running_mission(store, site.id, "mug", "mug") for _ in range(MISSIONS)]
         out = {"now": 0, "most": 0, "commits": 0}
         lock = threading.Lock()
 
@@ -109,10 +105,9 @@ def test_events_of_a_finished_mission_are_dropped_and_others_written(sqlite_url:
         writer.close()
         assert store.events_after(a.id, 0)[-1].type == "result"
         # after close, a write still lands (its own transaction)
-        b, _ = store.create_mission(MissionCreate(site_id=site.id, query="mug", target="mug"))
-        store.set_status(b.id, "running")
-        writer.persist_events(b.id, [{"type": "pose", "t": 1.0, "seq": 2, "payload": {}}])
-        assert [e.seq for e in store.events_after(b.id, 0)] == [1, 2]
+        b = running_mission(store, site.id, "mug", "mug")
+        writer.persist_events(b, [{"type": "pose", "t": 1.0, "seq": 2, "payload": {}}])
+        assert [e.seq for e in store.events_after(b, 0)] == [1, 2]
     finally:
         store.close()
 
@@ -127,12 +122,7 @@ def test_a_write_that_fails_its_round_does_not_fail_the_other_missions(db_url: s
     store = Store.open(db_url)
     try:
         site = store.create_site("hq", three_room_dict())
-        ids = []
-        for _ in range(2):
-            m, _ = store.create_mission(MissionCreate(site_id=site.id, query="mug", target="mug"))
-            store.set_status(m.id, "running")
-            ids.append(m.id)
-        good, bad = ids
+        good, bad = (running_mission(store, site.id, "mug", "mug") for _ in range(2))
         bad_step = StepRecord(
             step=0,
             objects=[ObjectSighting(object_id="o1", label="mug", room_id="r-hall",
@@ -164,12 +154,7 @@ def test_a_nan_event_on_postgresql_fails_only_its_own_mission(db_url: str) -> No
     store = Store.open(db_url)
     try:
         site = store.create_site("hq", three_room_dict())
-        ids = []
-        for _ in range(2):
-            m, _ = store.create_mission(MissionCreate(site_id=site.id, query="mug", target="mug"))
-            store.set_status(m.id, "running")
-            ids.append(m.id)
-        good, bad = ids
+        good, bad = (running_mission(store, site.id, "mug", "mug") for _ in range(2))
         nan = MissionEventCreate(type="pose", t=2.0, payload={"x": float("nan")})
         writer = BatchWriter(store)
         with writer._cv:  # one round

@@ -23,8 +23,8 @@ from storage.memory import (
     next_prior,
     step_evidence,
 )
-from storage.models import MissionCreate
 from storage.repo import ConflictError, ObjectSighting, StepRecord, Store
+from tests.support import running_mission
 
 ROOMS = ("r-kitchen", "r-hall", "r-office")
 LABELS = ("kitchen", "Corridor 2.01", "office")
@@ -33,12 +33,6 @@ TABLE = {"kitchen": (0.7, 0.3), "corridor 2.01": (0.1, 0.3), "office": (0.3, 0.3
 
 def table_prior(_obj: str, label: str) -> tuple[float, float]:
     return TABLE[label.lower()]
-
-
-def _running(store: Store, site_id: int, target: str = "coffee mug") -> str:
-    m, _ = store.create_mission(MissionCreate(site_id=site_id, query="q", target=target))
-    store.set_status(m.id, "running")
-    return m.id
 
 
 def _prior(store: Store, site_id: int, target: str = "coffee mug") -> RoomBelief:
@@ -56,7 +50,7 @@ def test_a_failed_search_lowers_and_a_sighting_raises_the_next_prior(
 ) -> None:
     site = store.create_site("hq", three_room_json)
     rsn = prior_belief("coffee mug", ROOMS, LABELS, table_prior)
-    mid = _running(store, site.id)
+    mid = running_mission(store, site.id)
     s0 = SearchState(room="r-kitchen", belief=rsn)
     # Step 0: search the kitchen, nothing there.
     s1 = advance_state(s0, Search("r-kitchen"), [], 0.9)
@@ -90,7 +84,7 @@ def test_an_object_seen_on_another_mission_is_remembered_until_newer_evidence(
     store: Store, three_room_json: dict
 ) -> None:
     site = store.create_site("hq", three_room_json)
-    mid = _running(store, site.id, target="fire extinguisher")
+    mid = running_mission(store, site.id, target="fire extinguisher")
     store.record_step(
         mid,
         StepRecord(
@@ -102,7 +96,7 @@ def test_an_object_seen_on_another_mission_is_remembered_until_newer_evidence(
     assert b.prob("r-kitchen") == 0.7
     # A later mug mission searches the hall without finding it: that newer evidence wins.
     rsn = prior_belief("coffee mug", ROOMS, LABELS, table_prior)
-    mid2 = _running(store, site.id)
+    mid2 = running_mission(store, site.id)
     s0 = SearchState(room="r-hall", belief=b)
     s1 = advance_state(s0, Search("r-hall"), [], 0.9)
     store.record_step(
@@ -122,7 +116,7 @@ def test_the_planner_goes_to_the_remembered_room_first(store: Store, three_room_
     site = store.create_site("hq", three_room_json)
     start = SearchState(room="r-hall", belief=_prior(store, site.id), node=graph.anchor("r-hall"))
     assert planner.plan(problem, start).action.room != "r-office"
-    mid = _running(store, site.id, target="sink")
+    mid = running_mission(store, site.id, target="sink")
     store.record_step(
         mid,
         StepRecord(
@@ -159,7 +153,7 @@ def test_step_evidence_reproduces_advance_state(
 
 def _remember_something(store: Store, site_id: int) -> None:
     rsn = prior_belief("coffee mug", ROOMS, LABELS, table_prior)
-    mid = _running(store, site_id)
+    mid = running_mission(store, site_id)
     s0 = SearchState(room="r-kitchen", belief=rsn)
     s1 = advance_state(s0, Search("r-kitchen"), [], 0.9)
     store.record_step(
@@ -210,7 +204,7 @@ def test_import_replace_keeps_missions_and_swaps_memory(
     _remember_something(store, site.id)
     doc = export_memory(store, site.id)
     other = store.create_site("robot-b", three_room_json)
-    mid = _running(store, other.id)
+    mid = running_mission(store, other.id)
     summary = import_memory(store, doc, name="robot-b", replace=True)
     assert not summary.created and summary.revisions_added == 0
     assert store.get_mission(mid) is not None

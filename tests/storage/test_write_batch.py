@@ -9,16 +9,9 @@ import pytest
 from sqlalchemy import event
 
 from storage.mission_repo import MissionWrite, MissionWritten
-from storage.models import MissionCreate, MissionEventCreate
+from storage.models import MissionEventCreate
 from storage.repo import ConflictError, NotFoundError, PosteriorEvidence, StepRecord, Store
-
-
-def _running(store: Store, site_id: int) -> str:
-    m, _ = store.create_mission(
-        MissionCreate(site_id=site_id, query="find a coffee mug", target="coffee mug")
-    )
-    store.set_status(m.id, "running")
-    return m.id
+from tests.support import running_mission
 
 
 def _ev(x: float) -> MissionEventCreate:
@@ -29,7 +22,7 @@ def test_one_transaction_for_many_missions_and_refusals_stay_local(
     store: Store, three_room_json: dict[str, Any]
 ) -> None:
     site = store.create_site("hq", three_room_json)
-    a, b, done = (_running(store, site.id) for _ in range(3))
+    a, b, done = (running_mission(store, site.id) for _ in range(3))
     store.finish(done, "succeeded", {"success": True, "path_length": 1.0})
     store.record_step(b, StepRecord(step=0))
     commits: list[int] = []
@@ -84,7 +77,7 @@ def test_a_failing_write_writes_nothing_of_the_batch(
     store: Store, three_room_json: dict[str, Any]
 ) -> None:
     site = store.create_site("hq", three_room_json)
-    a, b = _running(store, site.id), _running(store, site.id)
+    a, b = running_mission(store, site.id), running_mission(store, site.id)
     from storage.repo import ObjectSighting
 
     bad = StepRecord(step=0, objects=[ObjectSighting("x", "mug", "r-hall", (8.0, 2.0, 0.5), 1.5)])
