@@ -85,3 +85,43 @@ def test_a_failing_write_writes_nothing_of_the_batch(
         store.write_batch([MissionWrite(a, [_ev(1.0)]), MissionWrite(b, [], bad)])
     assert store.get_mission(a).last_seq == 1  # type: ignore[union-attr]
     assert store.list_steps(b) == []
+
+
+def test_batched_writes_store_the_rows_append_events_and_record_step_store(
+    store: Store, three_room_json: dict[str, Any]
+) -> None:
+    """`write_batch` writes events and the missions' counters with SQLAlchemy Core,
+    `append_events` / `record_step` through the ORM: the stored rows (every column, raw,
+    e.g. a payload's JSON) agree but for ids."""
+    from sqlalchemy import select
+
+    from storage.models import Mission, MissionEvent
+
+    site = store.create_site("hq", three_room_json)
+    orm, core = running_mission(store, site.id), running_mission(store, site.id)
+    payload = {"x": 1.5, "none": None, "list": [1, "a"], "nested": {"k": True}}
+    evs = [MissionEventCreate(type="pose", t=3.25, payload=payload), _ev(4.0)]
+    store.append_events(orm, evs)
+    store.record_step(orm, StepRecord(step=0, room_id="r-hall", events=evs[1:]))
+    out = store.write_batch(
+        [MissionWrite(core, evs), MissionWrite(core, evs[1:], StepRecord(step=0, room_id="r-hall"))]
+    )
+    assert not any(isinstance(r, Exception) for r in out), out
+    mt, et = Mission.__table__, MissionEvent.__table__  # type: ignore[attr-defined]
+    with store.engine.connect() as c:
+
+        def rows(table: Any, where: Any, order: Any) -> list[dict[str, Any]]:
+            got = c.execute(select(table).where(where).order_by(order)).mappings().all()
+            return [{k: v for k, v in r.items() if k not in ("id", "mission_id")} for r in got]
+
+        def ours(mid: str) -> Any:  # seq 1 is the `running` state event (wall-clock t)
+            return (et.c.mission_id == mid) & (et.c.seq > 1)
+
+        assert rows(et, ours(core), et.c.seq) == rows(et, ours(orm), et.c.seq)
+        assert len(rows(et, ours(core), et.c.seq)) == 3
+        skip = {"created_at", "started_at"}
+        m_core, m_orm = (
+            {k: v for k, v in r[0].items() if k not in skip}
+            for r in (rows(mt, mt.c.id == mid, mt.c.id) for mid in (core, orm))
+        )
+        assert m_core == m_orm and m_core["last_seq"] == 4 and m_core["steps_completed"] == 1
