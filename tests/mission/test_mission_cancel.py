@@ -150,11 +150,15 @@ def _cancel_once(site: Site, graph: SceneGraph, method: str) -> tuple[bool, floa
     assert "cpu" in set_at, "the flag was never set"
     assert answered, "the planner never answered"
     assert trace.result is not None and trace.result.status == "cancelled"
-    assert len(trace.actions) == 1  # one plan, then the cancel ended the mission
+    in_solve = set_at["wall"] <= answered[0]["wall"]
+    if in_solve:
+        # one plan, then the cancel ended the mission (when the flag came only after the
+        # first answer, the robot may have acted and replanned: the caller retries that)
+        assert len(trace.actions) == 1
     # CPU time of the mission thread from the flag to the planner's answer: load-independent
     # (the wall time under a loaded machine is `seek bench perf`'s cancel_* figure)
     cpu_ms = (answered[0]["cpu"] - set_at["cpu"]) * 1000.0
-    return set_at["wall"] <= answered[0]["wall"], cpu_ms
+    return in_solve, cpu_ms
 
 
 @pytest.mark.slow
