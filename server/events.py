@@ -307,7 +307,13 @@ class EventBus:
                     yield ev
                 return
             if not batch and await asyncio.to_thread(self._is_final, mission_id):
-                return  # finished without a result event (e.g. a crash while finishing)
+                # Final now, but the read above may have run just before the transaction
+                # that made it final (its state and result events) committed: read once
+                # more, so such a stream still ends with its result event.
+                for ev in await asyncio.to_thread(self._read, mission_id, cursor):
+                    cursor = int(ev["seq"])
+                    yield ev
+                return  # (no result event at all: e.g. a crash while finishing)
             if self._wait is not None:
                 await self._wait(mission_id, cursor, 5.0)
             else:

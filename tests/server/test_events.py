@@ -113,6 +113,30 @@ def test_from_storage_stops_for_a_final_mission_without_result() -> None:
     assert len(events) == 1
 
 
+def test_from_storage_reads_the_result_written_with_the_final_status() -> None:
+    """The worker's `finish` commits the final status and the result event together, just
+    after a subscriber's read found nothing new: the stream still ends with the result."""
+    store = _Log()
+    store.rows["m3"] = [{"type": "pose", "mission_id": "m3", "seq": 1, "t": 0.0, "payload": {}}]
+    plain_read = store.read
+    reads = {"n": 0}
+
+    def read(mission_id: str, after_seq: int) -> list[dict[str, Any]]:
+        out = plain_read(mission_id, after_seq)
+        reads["n"] += 1
+        if reads["n"] == 2:  # the read that finds nothing; finish commits right after it
+            store.rows["m3"] += [
+                {"type": "state", "mission_id": "m3", "seq": 2, "t": 1.0, "payload": {}},
+                {"type": "result", "mission_id": "m3", "seq": 3, "t": 1.0, "payload": {}},
+            ]
+            store.final.add("m3")
+        return out
+
+    bus = EventBus(read=read, persist=store.persist, is_final=store.is_final, poll_seconds=0.05)
+    events = asyncio.run(asyncio.wait_for(_collect(bus, "m3"), 5))
+    assert [e["type"] for e in events] == ["pose", "state", "result"]
+
+
 def test_many_subscribers_get_identical_streams_and_queue_drains() -> None:
     store = _Log()
     bus = _bus(store, flush=10.0)
