@@ -92,6 +92,16 @@ def panel_text(page: Any) -> str:
     return page.evaluate("() => document.body.innerText")
 
 
+def wait_panel(page: Any, needle: str, timeout_ms: int = 30_000) -> str:
+    """The page's text once it shows `needle`: a tab's GUI panel arrives on purpose after
+    its building (console.app.PANEL_AFTER_BUILDING_S), so a test that saw the building
+    waits for the panel rather than reading it at once."""
+    page.wait_for_function(
+        "(needle) => document.body.innerText.includes(needle)", arg=needle, timeout=timeout_ms
+    )
+    return panel_text(page)
+
+
 def screenshot(page: Any, path: Path) -> None:
     page.wait_for_timeout(400)  # let the demand-driven renderer settle a frame
     page.screenshot(path=str(path), timeout=120_000)
@@ -245,7 +255,7 @@ def test_console_page_renders_the_demo_office(
     names = scene_names(page)
     assert sum(n.startswith("/labels/") for n in names) == DEMO_ROOMS
     assert "/building/walls" in names and "/building/doors" in names
-    text = panel_text(page)
+    text = wait_panel(page, "Start mission")
     assert "SEEK console" in text and "demo-office" in text
     assert "Start mission" in text and "no stream" in text
     assert "P(target in room)" in text and "steps of 0.1" in text  # the legend

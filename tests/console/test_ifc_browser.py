@@ -12,9 +12,9 @@ import pytest
 from tests.console.test_browser import (
     choose,
     open_console,
-    panel_text,
     scene_names,
     screenshot,
+    wait_panel,
     wait_scene,
 )
 
@@ -67,6 +67,6 @@ def test_console_draws_an_imported_ifc_building(
     names = scene_names(page)
     assert sum(n.startswith("/labels/") for n in names) == 16
     assert "/building/walls" in names and "/building/doors" in names
-    assert "BIM office" in panel_text(page)
+    wait_panel(page, "BIM office")  # times out (fails) when the panel never names the site
     page.mouse.move(5, 5)  # no dropdown tooltip over the panel in the screenshot
     screenshot(page, artifacts / "ifc-building.png")
