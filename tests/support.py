@@ -5,6 +5,28 @@ from __future__ import annotations
 from typing import Any
 
 
+def two_room_dict(
+    objects: list[dict[str, Any]] | None = None,
+    *,
+    connection: dict[str, Any] | None = None,
+    name: str = "two rooms",
+) -> dict[str, Any]:
+    """Two 6 x 4 m rooms side by side (kitchen r-a, office r-b), by default with a door at
+    (6, 3.2); `connection` replaces that connection (a far door, a portal length, ...)."""
+    return {
+        "schema": "seek.site/v1",
+        "name": name,
+        "rooms": [
+            {"id": "r-a", "label": "kitchen", "polygon": [[0, 0], [6, 0], [6, 4], [0, 4]]},
+            {"id": "r-b", "label": "office", "polygon": [[6, 0], [12, 0], [12, 4], [6, 4]]},
+        ],
+        "connections": [
+            connection or {"rooms": ["r-a", "r-b"], "position": [6.0, 3.2], "width": 1.0}
+        ],
+        "objects": objects or [],
+    }
+
+
 def three_room_dict() -> dict[str, Any]:
     """Kitchen - hall (a box) - office in a row; a fire extinguisher and a mug."""
     return {

@@ -10,6 +10,7 @@ from mission.passages import passages
 from mission.scene_graph import SceneGraph
 from mission.shortest import goal_rooms, shortest_path_bound
 from mission.site import check_site, site_from_dict
+from tests.support import two_room_dict
 
 
 def _two_rooms(door: list[float] | None, length: float | None = None) -> dict:
@@ -18,16 +19,7 @@ def _two_rooms(door: list[float] | None, length: float | None = None) -> dict:
         conn["position"] = door
     if length is not None:
         conn["length"] = length
-    return {
-        "schema": "seek.site/v1",
-        "name": "two rooms",
-        "rooms": [
-            {"id": "r-a", "label": "kitchen", "polygon": [[0, 0], [6, 0], [6, 4], [0, 4]]},
-            {"id": "r-b", "label": "office", "polygon": [[6, 0], [12, 0], [12, 4], [6, 4]]},
-        ],
-        "connections": [conn],
-        "objects": [],
-    }
+    return two_room_dict(connection=conn)
 
 
 def _bound(d: dict, start: tuple, start_room: str, goal: tuple, radius: float = 1.0):

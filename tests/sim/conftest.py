@@ -9,20 +9,7 @@ import pytest
 
 from mission.site import Site, site_from_dict
 from sim.world import SimWorld, WorldParams
-
-
-def two_room_dict(objects: list[dict[str, Any]] | None = None) -> dict[str, Any]:
-    """Two 6 x 4 m rooms side by side with a door at (6, 3.2); objects as given."""
-    return {
-        "schema": "seek.site/v1",
-        "name": "two rooms",
-        "rooms": [
-            {"id": "r-a", "label": "kitchen", "polygon": [[0, 0], [6, 0], [6, 4], [0, 4]]},
-            {"id": "r-b", "label": "office", "polygon": [[6, 0], [12, 0], [12, 4], [6, 4]]},
-        ],
-        "connections": [{"rooms": ["r-a", "r-b"], "position": [6.0, 3.2], "width": 1.0}],
-        "objects": objects or [],
-    }
+from tests.support import two_room_dict
 
 
 @pytest.fixture

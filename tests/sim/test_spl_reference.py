@@ -21,6 +21,7 @@ from mission.site import Site, check_site, site_from_dict
 from server.bench.sets import dev_sites
 from sim.session import run_sim_mission
 from storage.files import load_site_named
+from tests.support import two_room_dict
 
 
 def _uniform(_obj: str, _room: str) -> tuple[float, float]:
@@ -28,15 +29,8 @@ def _uniform(_obj: str, _room: str) -> tuple[float, float]:
 
 
 def _far_door_site() -> dict[str, Any]:
-    return {
-        "schema": "seek.site/v1",
-        "name": "far door",
-        "rooms": [
-            {"id": "r-a", "label": "kitchen", "polygon": [[0, 0], [6, 0], [6, 4], [0, 4]]},
-            {"id": "r-b", "label": "office", "polygon": [[6, 0], [12, 0], [12, 4], [6, 4]]},
-        ],
-        "connections": [{"rooms": ["r-a", "r-b"], "position": [6.0, 24.0], "width": 1.0}],
-        "objects": [
+    return two_room_dict(
+        [
             {
                 "id": "fe-1",
                 "label": "fire extinguisher",
@@ -45,7 +39,9 @@ def _far_door_site() -> dict[str, Any]:
                 "size": [0.2, 0.2, 0.6],
             }
         ],
-    }
+        connection={"rooms": ["r-a", "r-b"], "position": [6.0, 24.0], "width": 1.0},
+        name="far door",
+    )
 
 
 def _check(r: Any, what: str) -> None:
