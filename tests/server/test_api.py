@@ -326,8 +326,8 @@ def test_exception_marks_failed_and_server_keeps_serving(live: Any) -> None:
     assert httpx.get(srv.url + "/health").status_code == 200
 
 
-def test_idempotency_key(live: Any) -> None:
-    srv = live(mission_body=scripted_body(steps=1))
+def test_idempotency_key(db_url: str, live: Any) -> None:
+    srv = live(db_url=db_url, mission_body=scripted_body(steps=1))
     site_id = srv.add_site()
     body = {"site_id": site_id, "target": "fire extinguisher"}
     with srv.client("operator") as c:
@@ -392,7 +392,7 @@ def test_metrics_report_missions_and_latency(live: Any) -> None:
     assert latency + 'status="201"} 1.0' in text
 
 
-def test_mission_cancel_and_restart_on_both_backends(live: Any, db_url: str) -> None:
+def test_mission_cancel_and_restart_on_both_backends(db_url: str, live: Any) -> None:
     """The same flow on SQLite and PostgreSQL: a full mission, a cancel, a restart."""
     srv = live(db_url=db_url, mission_body=scripted_body(steps=2, poses_per_step=5))
     site_id = srv.add_site()
@@ -457,7 +457,7 @@ def test_admin_token_from_settings_is_accepted(live: Any) -> None:
     assert httpx.get(srv.url + "/api/sites", headers=h).status_code == 401
 
 
-def test_mission_bodies_are_the_response_models_json(live: Any, db_url: str) -> None:
+def test_mission_bodies_are_the_response_models_json(db_url: str, live: Any) -> None:
     """POST and GET /api/missions/{id} encode their answer themselves (not through FastAPI's
     response model): each body is what the model gives, field for field, and the same as
     the list route's (which still goes through the model), queued, running and final."""
