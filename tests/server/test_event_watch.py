@@ -163,3 +163,57 @@ def test_postgresql_watch_hint_reaches_the_worker(postgres_url: str) -> None:
         watcher.close()
         worker.close()
         store.close()
+
+
+@pytest.mark.postgres
+def test_postgresql_stream_wakes_on_notify_not_on_its_poll(postgres_url: str) -> None:
+    """On PostgreSQL a waiting stream wakes on storage's `NOTIFY seek_events` when events
+    are appended: the safety poll is set to 30 s, so only the notification can wake it
+    within the 10 s allowed (a broken NOTIFY or LISTEN times the wait out at 25 s)."""
+    from mission.site import site_from_dict
+    from server.sites import put_site
+    from storage.models import MissionCreate, MissionEventCreate
+    from tests.support import three_room_dict
+
+    store = Store.open(postgres_url)
+    site_id = int(put_site(store, site_from_dict(three_room_dict()))[0].id)
+    mission, _ = store.create_mission(
+        MissionCreate(site_id=site_id, query="mug", target="mug", start_room="r-hall"),
+        first_event=MissionEventCreate(type="state", t=time.time(), payload={"status": "queued"}),
+    )
+    watcher = EventWatcher(store, poll_seconds=3.0)  # PostgreSQL polls every 10 x 3 s
+    assert watcher._poll == 30.0
+    stop = threading.Event()
+    appended: list[float] = []
+
+    def append_until_woken() -> None:
+        # The LISTEN connection comes up in the watcher's thread; until it does a NOTIFY is
+        # lost, so append one event every 0.5 s until the stream wakes (none after 10 s).
+        while not stop.wait(0.5) and len(appended) < 20:
+            store.append_events(
+                mission.id, [MissionEventCreate(type="pose", t=time.time(), payload={"x": 1.0})]
+            )
+            appended.append(time.monotonic())
+
+    try:
+
+        async def main() -> float:
+            t0 = time.monotonic()
+            task = asyncio.create_task(watcher.wait(mission.id, mission.last_seq, 25.0))
+            await asyncio.sleep(0.3)  # the first poll ran: nothing after seq 1 yet
+            assert not task.done() and watcher.polls == 1
+            thread = threading.Thread(target=append_until_woken, daemon=True)
+            thread.start()
+            await task
+            stop.set()
+            thread.join(timeout=5)
+            return time.monotonic() - t0
+
+        elapsed = asyncio.run(main())
+        assert appended, "the stream woke before any event was stored"
+        assert elapsed < 10.0, f"woke after {elapsed:.1f} s: not by NOTIFY"
+        assert watcher.polls == 2  # the notification's poll, not the 30 s one
+    finally:
+        stop.set()
+        watcher.close()
+        store.close()
