@@ -718,54 +718,49 @@ class MissionRepo(Database):
 
     def interrupt_queued(self, *, reason: str = "the server stopped before it ran") -> int:
         """Every queued mission becomes `interrupted`, with its `state` and `result` events:
-        one UPDATE for the missions and one multi-row INSERT for the events, whatever their
-        number (a shutdown with 1,000 queued takes milliseconds, not a transaction each)."""
+        ONE `UPDATE ... RETURNING` for the missions (no id list: whatever their number, and a
+        mission queued meanwhile is either in it, with its events, or stays queued) and one
+        multi-row INSERT for the events (a shutdown with 1,000 queued takes milliseconds, not
+        a transaction each)."""
 
-        from sqlalchemy import insert, text
+        from sqlalchemy import insert, text, update
 
         now = utcnow()
         t = time.time()
         result = {"success": False, "path_length": 0.0, "reason": reason}
 
         def tx(s: Session) -> int:
-            rows = s.exec(
-                select(Mission.id, Mission.last_seq)
-                .where(Mission.status == "queued")
-                .with_for_update()
+            rows = s.execute(
+                update(Mission)
+                .where(col(Mission.status) == "queued")
+                .values(
+                    status="interrupted",
+                    reason=reason,
+                    finished_at=now,
+                    last_seq=Mission.last_seq + 2,
+                    result=result,
+                    success=False,
+                    path_length=0.0,
+                )
+                .returning(col(Mission.id), col(Mission.last_seq))
+                .execution_options(synchronize_session=False)
             ).all()
             if not rows:
                 return 0
-            ids = [str(i) for i, _ in rows]
-            from sqlalchemy import update
-
-            for k in range(0, len(ids), 500):  # bound the statement's parameter count
-                s.execute(
-                    update(Mission)
-                    .where(col(Mission.id).in_(ids[k : k + 500]), col(Mission.status) == "queued")
-                    .values(
-                        status="interrupted",
-                        reason=reason,
-                        finished_at=now,
-                        last_seq=Mission.last_seq + 2,
-                        result=result,
-                        success=False,
-                        path_length=0.0,
-                    )
-                )
             events = []
-            for mid, last in rows:
+            for mid, last in rows:  # `last` is the new last_seq: the result event's
                 events.append(
-                    {"mission_id": mid, "seq": int(last) + 1, "type": "state", "t": t,
+                    {"mission_id": mid, "seq": int(last) - 1, "type": "state", "t": t,
                      "payload": {"status": "interrupted", "reason": reason}}
                 )  # fmt: skip
                 events.append(
-                    {"mission_id": mid, "seq": int(last) + 2, "type": "result", "t": t,
+                    {"mission_id": mid, "seq": int(last), "type": "result", "t": t,
                      "payload": dict(result)}
                 )  # fmt: skip
             s.execute(insert(MissionEvent), events)
             if s.get_bind().dialect.name == "postgresql":
                 s.execute(text("SELECT pg_notify(:c, '*')"), {"c": EVENTS_CHANNEL})
-            return len(ids)
+            return len(rows)
 
         n = self._write(tx)
         if n:
