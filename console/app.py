@@ -24,7 +24,7 @@ import threading
 import time
 import uuid
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from console.client import EventStream, ServerClient, ServerError, StreamState
@@ -54,6 +54,22 @@ RSN_RETRY_S = 10.0
 # and a page-load probe at load 6-11): the building's frame came 245-500 ms after the
 # first frame with the panel deferred, 400-1300 ms without.
 PANEL_AFTER_BUILDING_S = 0.35
+# How long a tab's set-up waits for the building its socket-open hook is still sending.
+EARLY_SCENE_WAIT_S = 5.0
+
+
+@dataclass
+class EarlyScene:
+    """A tab's scene, made when its WebSocket opens, before viser has a ClientHandle for
+    it (viser 1.1.1 makes that handle, and calls `on_client_connect`, only after the
+    page's first camera message: 100-350 ms later on software WebGL). The building is
+    sent through it at once; the tab's `Session` takes it over."""
+
+    handle: Any  # a viser ClientHandle of the tab's connection (scene and atomic only)
+    scene: SceneView | None = None
+    prebuilt: tuple[str, list[Any] | None] | None = None
+    sent_at: float | None = None  # time.monotonic() when the building was sent
+    ready: threading.Event = field(default_factory=threading.Event)
 
 
 class Console:
@@ -103,6 +119,12 @@ class Console:
         self._poller = threading.Thread(
             target=self._poll_loop, name="seek-console-poll", daemon=True
         )
+        self._early: dict[int, EarlyScene] = {}
+        # The tab's building as soon as its socket opens (see `EarlyScene`): viser's
+        # connection-level hooks run at socket open; its `on_client_connect` later.
+        ws = self.viser._websock_server
+        ws.on_client_connect(self._socket_opened)
+        ws.on_client_disconnect(self._socket_closed)
         self.viser.on_client_connect(self._connect)
         self.viser.on_client_disconnect(self._disconnect)
 
@@ -128,6 +150,51 @@ class Console:
             self.viser.stop()
         self.client.close()
 
+    async def _socket_opened(self, conn: Any) -> None:
+        """A page's WebSocket opened (on viser's event loop: hand the work to a thread)."""
+        import viser
+
+        try:
+            early = EarlyScene(viser.ClientHandle(conn, server=self.viser))
+            with self.lock:
+                self._early[int(conn.client_id)] = early
+            threading.Thread(
+                target=self._send_early_building,
+                args=(early,),
+                name="seek-console-early",
+                daemon=True,
+            ).start()
+        except Exception:  # noqa: BLE001 - raised here, it would close the tab's socket
+            log.exception("could not prepare a new tab's scene early")
+
+    def _send_early_building(self, early: EarlyScene) -> None:
+        try:
+            h = early.handle
+            scene = SceneView(h.scene, h.atomic, flush=h.flush)
+            site_id = self.preferred_site() if self.connected else None
+            layout = self.cached_layout(site_id) if site_id is not None else None
+            if site_id is not None and layout is not None:
+                objects = self.cached_objects(site_id)
+                scene.build(layout, objects or [])
+                early.prebuilt = (site_id, objects)
+                early.sent_at = time.monotonic()
+            early.scene = scene
+        except Exception:  # noqa: BLE001 - the tab's Session builds it again
+            log.exception("could not send a new tab its building early")
+        finally:
+            early.ready.set()
+
+    async def _socket_closed(self, conn: Any) -> None:
+        with self.lock:
+            self._early.pop(int(conn.client_id), None)
+
+    def _take_early(self, client_id: int) -> EarlyScene | None:
+        with self.lock:
+            early = self._early.pop(client_id, None)
+        if early is None or not early.ready.wait(EARLY_SCENE_WAIT_S) or early.scene is None:
+            return None
+        return early
+
     def _connect(self, client: Any) -> None:
         try:
             self.add_session(client)
@@ -147,7 +214,8 @@ class Console:
         with self.lock:
             if key in self.sessions:
                 return self.sessions[key]
-        s = Session(self, client)
+        early = self._take_early(key) if key is not None else None
+        s = Session(self, client, early)
         with self.lock:
             self.sessions[key] = s
         s.refresh_all()
@@ -306,7 +374,7 @@ class Console:
 class Session:
     """One browser tab: its GUI, scene, camera, watched mission, stream and replay."""
 
-    def __init__(self, console: Console, client: Any = None):
+    def __init__(self, console: Console, client: Any = None, early: EarlyScene | None = None):
         self.console = console
         self.client = client
         api = console.client
@@ -317,7 +385,13 @@ class Session:
         atomic = client.atomic if client is not None else console.viser.atomic
         flush = client.flush if client is not None else console.viser.flush
         self.view = MissionView()
-        self.scene = SceneView(scene_api, atomic, flush=flush)
+        # The scene made when the tab's socket opened (same connection, same client
+        # scope), with the building already sent; else a new one.
+        self.scene = (
+            early.scene
+            if early is not None and early.scene is not None
+            else SceneView(scene_api, atomic, flush=flush)
+        )
         self.gui = ConsoleGui(gui_api, console.server_url, api.token)
         self.site_id: str | None = None
         self.site_rooms: list[tuple[str, str]] = []
@@ -350,9 +424,16 @@ class Session:
         g.on_target = self._safe(self.preview_belief)
         g.on_show_where = self._safe(self.show_where)
         g.on_show_moves = self._safe(self.show_moves)
-        if self._prebuild() and client is not None:
+        self.building_at_socket_open = early is not None and early.sent_at is not None
+        """The tab's building was sent when its socket opened (`EarlyScene`)."""
+        if early is not None and early.sent_at is not None:
+            self._prebuilt = early.prebuilt
+            sent_at: float | None = early.sent_at
+        else:
+            sent_at = time.monotonic() if self._prebuild() else None
+        if sent_at is not None and client is not None:
             # The building before the panel: the page's first useful frame.
-            time.sleep(PANEL_AFTER_BUILDING_S)
+            time.sleep(max(0.0, PANEL_AFTER_BUILDING_S - (time.monotonic() - sent_at)))
         g.build()
         if client is not None:
             client.camera.on_update(lambda cam: self._camera_moved())

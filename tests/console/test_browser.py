@@ -316,6 +316,92 @@ def test_console_page_renders_the_demo_office(
     assert first_frame < 30.0, (first_frame, os.getloadavg())  # figure above; goal 1 s
 
 
+# Counts the building's messages as the page's WebSocket worker hands them over, and when
+# the page sent its first camera message (viser's `on_client_connect` waits for that one).
+SOCKET_OPEN_JS = """
+(() => {
+  const t = window.__seekSocket = {walls: 0, wallsAt: null, cameraAt: null};
+  const W = window.Worker;
+  window.Worker = function (url, opts) {
+    const w = new W(url, opts);
+    const post = w.postMessage.bind(w);
+    w.postMessage = (d, tr) => {
+      if (d && d.type === 'send' && d.message && d.message.type === 'ViewerCameraMessage'
+          && t.cameraAt === null) t.cameraAt = performance.now();
+      return post(d, tr);
+    };
+    w.addEventListener('message', (e) => {
+      if (!e.data || e.data.type !== 'message_batch') return;
+      for (const m of e.data.messages) {
+        if (m.type === 'MeshMessage' && m.name === '/building/walls') {
+          t.walls += 1;
+          if (t.wallsAt === null) t.wallsAt = performance.now();
+        }
+      }
+    });
+    return w;
+  };
+  window.Worker.prototype = W.prototype;
+})();
+"""
+
+
+def test_new_tab_gets_its_building_when_its_socket_opens(
+    api_server, console_app, browser_page, artifacts
+):
+    """viser 1.1.1 calls `on_client_connect` only after the page's first camera message;
+    the console sends a new tab its building when the tab's socket opens (a connection-
+    level hook), and the tab's session keeps that scene: the page gets the building once,
+    clicks on it still reach the console, and the panel follows."""
+    server = api_server(mission_body=_no_missions)
+    console = console_app(server.url, server.tokens["viewer"])
+    c = console.console
+    # The console has the first site's meshes before the page opens (as in a deployment).
+    assert wait_for(
+        lambda: c.connected and c.cached_layout(c.preferred_site() or "") is not None, 60
+    )
+    page = browser_page
+    page.set_viewport_size({"width": 1024, "height": 700})
+    page.add_init_script(PAGE_PROBE_JS)
+    page.add_init_script(SOCKET_OPEN_JS)
+    page.goto(console.url)
+    load = page_load_figures(page, timeout_ms=60_000)
+    tab = tab_session(console)
+    assert tab.building_at_socket_open
+    assert tab.site_id == c.preferred_site() and tab.scene.layout is not None
+    wait_panel(page, "Start mission")
+    page.wait_for_timeout(1000)  # anything the session sent after the panel has arrived
+    seen = page.evaluate("() => window.__seekSocket")
+    assert seen["walls"] == 1, seen  # sent once: the session did not build it again
+    # A click on a room still reaches the console (the click handlers are the early
+    # scene's): the room's full label is shown.
+    wait_for(lambda: tab._camera_size is not None, 30)
+    wait_camera_still(page)
+    rect = page.evaluate(
+        "() => { const r = (window.__viserMutable.canvas || document.querySelector('canvas'))"
+        ".getBoundingClientRect(); return [r.left, r.top]; }"
+    )
+    clicked = None
+    for rid, room in list(tab.scene.layout.rooms.items())[:6]:
+        (u, v), *_ = corners_on_screen(page, _Box([*room.centroid, room.z]))
+        page.mouse.click(rect[0] + u, rect[1] + v)
+        if wait_for(lambda rid=rid: tab.scene.tip_of == f"room:{rid}", 5):
+            clicked = rid
+            break
+    assert clicked is not None, "no click on a room reached the console"
+    record_timing(
+        artifacts,
+        "socket_open_1024x700",
+        {
+            **load,
+            "walls_arrived_s": round(seen["wallsAt"] / 1000.0, 3),
+            "first_camera_message_s": round((seen["cameraAt"] or 0) / 1000.0, 3),
+            "load_average_1min": round(os.getloadavg()[0], 2),
+        },
+        test="socket-open",
+    )
+
+
 @pytest.mark.parametrize("viewport", VIEWPORTS, ids=VIEWPORT_IDS)
 def test_mission_from_the_browser_finds_the_target_end_to_end(
     api_server, console_app, browser_page, artifacts, viewport
