@@ -426,14 +426,16 @@ class Session:
         g.on_show_moves = self._safe(self.show_moves)
         self.building_at_socket_open = early is not None and early.sent_at is not None
         """The tab's building was sent when its socket opened (`EarlyScene`)."""
-        if early is not None and early.sent_at is not None:
+        if self.building_at_socket_open:
+            assert early is not None
             self._prebuilt = early.prebuilt
-            sent_at: float | None = early.sent_at
-        else:
-            sent_at = time.monotonic() if self._prebuild() else None
-        if sent_at is not None and client is not None:
-            # The building before the panel: the page's first useful frame.
-            time.sleep(max(0.0, PANEL_AFTER_BUILDING_S - (time.monotonic() - sent_at)))
+        # The building before the panel: the page's first useful frame. The whole wait
+        # also when the building went out at socket open: the page then gets it during
+        # its own start-up (busy, 0.1-0.4 s tasks) and would take a panel that followed
+        # in the same task (traced at load 8.7: the labels and the panel together, then
+        # a 1 s task before the building's frame).
+        if (self.building_at_socket_open or self._prebuild()) and client is not None:
+            time.sleep(PANEL_AFTER_BUILDING_S)
         g.build()
         if client is not None:
             client.camera.on_update(lambda cam: self._camera_moved())
