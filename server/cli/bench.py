@@ -62,6 +62,24 @@ def console_latency(ctx: typer.Context) -> None:
     raise typer.Exit(main(list(ctx.args)))
 
 
+@app.command(
+    "shutdown",
+    context_settings={"allow_extra_args": True, "ignore_unknown_options": True},
+    add_help_option=False,
+)
+def shutdown(ctx: typer.Context) -> None:
+    """SIGTERM to `seek serve` with N queued missions: time to exit, all `interrupted`.
+
+    Starts `seek serve` (one worker, one mission at a time) on a fresh SQLite file (or
+    --db URL), queues --missions 1000 over HTTP, sends SIGTERM, times the exit and checks
+    the database. Options: --missions N --db URL --shutdown-seconds S --json --out FILE;
+    --report RESULT.json ... [--doc docs/server.md] (see `seek bench shutdown --help`).
+    """
+    from server.bench.shutdown import main
+
+    raise typer.Exit(main(list(ctx.args)))
+
+
 _err = Console(stderr=True, soft_wrap=True)
 
 
