@@ -50,3 +50,11 @@ def test_report_writes_the_docs_block(tmp_path: Path, capsys) -> None:
 def test_command_hides_a_database_password() -> None:
     cmd = _safe_command(["--db", "postgresql+psycopg://u:secret@h:5432/d", "--json"])
     assert cmd == "seek bench shutdown --db postgresql+psycopg://u:***@h:5432/d --json"
+
+
+def test_docs_table_is_the_report_of_the_committed_results() -> None:
+    root = Path(__file__).resolve().parents[3]
+    results = sorted((root / "docs" / "results" / "shutdown").glob("*.json"))
+    assert {p.name for p in results} >= {"sqlite-1000.json", "postgresql-1000.json"}
+    text = table([json.loads(p.read_text()) for p in results])
+    assert f"\n\n{text}\n\n{END}" in (root / "docs" / "server.md").read_text()
