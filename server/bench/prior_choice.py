@@ -2,7 +2,7 @@
 
     python -m server.bench.prior_choice dev --out docs/results/prior_choice_dev.json
     python -m server.bench.prior_choice table1 --out docs/results/prior_table1_old_vs_new.json
-    python -m server.bench.prior_choice report FILE.json [--doc docs/rsn.md]
+    python -m server.bench.prior_choice report FILE.json [--doc docs/rsn.md] [--paper P.json]
 
 `dev` decides which prior ships by what the product is for (short paths): `seek` on the
 generated development buildings (`server.bench.sets.dev_sites`, never the demo office,
@@ -288,6 +288,28 @@ def report_markdown(doc: Mapping[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def paper_check(doc: Mapping[str, Any], paper: Mapping[str, Any], prior: str = "knn") -> str:
+    """One sentence: how far `prior`'s SPL per (perception, set) is from Table I's SEEK
+    (ours, default) SPL in a `seek bench paper` report (`paper.json`), same episodes."""
+    tables = paper["parts"]["table1"]["tables"]
+    diffs: list[float] = []
+    for g, cell in doc["summary"].items():
+        perception, _, set_name = g.partition(" / ")
+        ours = cell["priors"].get(prior)
+        ref = tables.get(perception, {}).get(set_name, {}).get("methods", {}).get("seek")
+        if ours is not None and ref is not None:
+            diffs.append(abs(ours["spl"]["mean"] - ref["spl"]["mean"]))
+    if not diffs:
+        return "No Table I cell of the paper report matches these episodes."
+    prov = paper.get("provenance", {})
+    return (
+        f"Check: the {PRIOR_TITLES.get(prior, prior)} column reproduces Table I's SEEK (ours, "
+        f"default) SPL of `seek bench paper` at {prov.get('commit', '?')} (checkpoint sha256 "
+        f"{prov.get('rsn_sha256', '?')}) in {len(diffs)} cells, largest difference "
+        f"{max(diffs):.6f}."
+    )
+
+
 def replace_block(text: str, name: str, md: str) -> str:
     """`text` with the generated block `name` replaced by `md` (appended if absent)."""
     begin, end = BEGIN.format(name=name), END.format(name=name)
@@ -308,6 +330,16 @@ def _commit() -> str:
         ).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
+
+
+def _checkpoints(old: str | None) -> dict[str, str]:
+    """sha256 (first 12 hex digits) of the checkpoints the priors came from."""
+    from storage.rsn_store import file_sha256, shipped_checkpoint
+
+    out = {"knn and mean": file_sha256(shipped_checkpoint())[:12]}
+    if old:
+        out["old"] = file_sha256(old)[:12]
+    return out
 
 
 def run(kind: str, a: argparse.Namespace) -> dict[str, Any]:
@@ -359,6 +391,7 @@ def run(kind: str, a: argparse.Namespace) -> dict[str, Any]:
         "runs": len(rows),
         "seconds": round(time.perf_counter() - t0, 1),
         "load": [round(load0, 2), round(os.getloadavg()[0], 2)],
+        "checkpoints": _checkpoints(a.old_checkpoint if kind == "table1" else None),
         "rule": DEV_RULE if kind == "dev" else None,
         "summary": summarize(rows, priors, pairs),
         "rows": rows,
@@ -384,10 +417,13 @@ def main(argv: list[str] | None = None) -> int:
     r = sub.add_parser("report")
     r.add_argument("json", type=Path)
     r.add_argument("--doc", type=Path, default=None)
+    r.add_argument("--paper", type=Path, default=None, help="paper.json to check against")
     a = ap.parse_args(argv)
     if a.cmd == "report":
         doc = json.loads(a.json.read_text())
         md = report_markdown(doc)
+        if a.paper is not None:
+            md += "\n" + paper_check(doc, json.loads(a.paper.read_text())) + "\n"
         if a.doc is not None:
             a.doc.write_text(replace_block(a.doc.read_text(), a.json.name, md))
         else:
