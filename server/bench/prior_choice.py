@@ -323,6 +323,24 @@ def replace_block(text: str, name: str, md: str) -> str:
 # ---- command line ----------------------------------------------------------------------
 
 
+def dumps(doc: Mapping[str, Any]) -> str:
+    """The JSON of a run; its rows as `row_fields` and one compact list a line."""
+    rows = list(doc.get("rows", []))
+    fields = list(dict.fromkeys(k for r in rows for k in r))
+    head = json.dumps({k: v for k, v in doc.items() if k != "rows"}, indent=1)
+    body = ",\n".join("  " + json.dumps([r.get(f) for f in fields]) for r in rows)
+    return head[:-2] + f',\n "row_fields": {json.dumps(fields)},\n "rows": [\n' + body + "\n ]\n}\n"
+
+
+def loads(text: str) -> dict[str, Any]:
+    """`dumps`' inverse: rows back as dicts."""
+    doc = json.loads(text)
+    fields = doc.pop("row_fields", None)
+    if fields is not None:
+        doc["rows"] = [dict(zip(fields, r, strict=True)) for r in doc["rows"]]
+    return doc  # type: ignore[no-any-return]
+
+
 def _commit() -> str:
     try:
         return subprocess.run(
@@ -375,7 +393,14 @@ def run(kind: str, a: argparse.Namespace) -> dict[str, Any]:
     perceptions = tuple(a.perceptions.split(","))
     load0 = os.getloadavg()[0]
     t0 = time.perf_counter()
-    rows = run_priors(sets_for, seeds, a.episodes, perceptions, priors, a.method, a.old_checkpoint)
+    known = None
+    if kind == "dev":
+        from storage.rsn_store import load_rsn
+
+        known = load_rsn().is_known
+    rows = run_priors(
+        sets_for, seeds, a.episodes, perceptions, priors, a.method, a.old_checkpoint, known=known
+    )
     doc = {
         "command": f"python -m server.bench.prior_choice {kind} "
         f"--episodes {a.episodes} --perceptions {a.perceptions}"
@@ -420,7 +445,7 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--paper", type=Path, default=None, help="paper.json to check against")
     a = ap.parse_args(argv)
     if a.cmd == "report":
-        doc = json.loads(a.json.read_text())
+        doc = loads(a.json.read_text())
         md = report_markdown(doc)
         if a.paper is not None:
             md += "\n" + paper_check(doc, json.loads(a.paper.read_text())) + "\n"
@@ -431,7 +456,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     doc = run(a.cmd, a)
     a.out.parent.mkdir(parents=True, exist_ok=True)
-    a.out.write_text(json.dumps(doc, indent=1) + "\n")
+    a.out.write_text(dumps(doc))
     print(report_markdown(doc), end="")
     return 0
 

@@ -201,3 +201,12 @@ def test_every_prior_runs_the_same_episodes(monkeypatch: pytest.MonkeyPatch) -> 
     }
     assert keys["uniform"] == keys["table"] and len(keys["table"]) == 6
     assert all(r["target_known"] == (r["target"] == "chair") for r in rows)
+
+
+def test_dumps_round_trips() -> None:
+    import json
+
+    doc = {**_doc(), "rows": _rows("knn", [0.5, 1.0], [2.0, 3.0])}
+    text = pc.dumps(doc)
+    assert pc.loads(text) == doc
+    assert json.loads(text)["rows"][1][:4] == ["reveal-on-entry", "dev", 7, "e1"]
