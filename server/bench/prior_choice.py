@@ -288,6 +288,35 @@ def report_markdown(doc: Mapping[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def heldout_markdown(ev: Mapping[str, Any]) -> str:
+    """The held-out gate from a `seek rsn eval --json` output: MSE / Brier of the shipped
+    model, the training mean and the 1-NN, and what the letter of the rule says."""
+    ho = ev["heldout"]
+    rows = {r["model"]: r for r in ho["rows"]}
+    shipped = ho["rows"][0]
+    mean = rows["training mean"]
+    lines = [
+        f"`{ev.get('command', 'seek rsn eval --json')}` at {ev.get('commit', '?')} "
+        f"({ho['heldout_objects']} frozen held-out objects of new categories, "
+        f"{ho['train_objects']} training objects; 1-minute load average "
+        f"{ev.get('load', [float('nan')])[0]:.1f}):",
+        "",
+        "| held-out objects | MSE | Brier |",
+        "|---|---|---|",
+    ]
+    for r in ho["rows"][:3]:
+        lines.append(f"| {r['model']} | {r['mse']:.5f} | {r['brier']:.5f} |")
+    lower = mean["mse"] < shipped["mse"]
+    lines += [
+        "",
+        f"By the letter of the rule the {'training mean' if lower else 'shipped model'} "
+        f"ships: the training mean's held-out MSE is {'lower' if lower else 'not lower'} "
+        f"than the shipped model's ({mean['mse'] - shipped['mse']:+.5f}; Brier "
+        f"{mean['brier'] - shipped['brier']:+.5f}).",
+    ]
+    return "\n".join(lines) + "\n"
+
+
 def paper_check(doc: Mapping[str, Any], paper: Mapping[str, Any], prior: str = "knn") -> str:
     """One sentence: how far `prior`'s SPL per (perception, set) is from Table I's SEEK
     (ours, default) SPL in a `seek bench paper` report (`paper.json`), same episodes."""
@@ -316,7 +345,8 @@ def replace_block(text: str, name: str, md: str) -> str:
     block = f"{begin}\n{md}{end}\n"
     if begin in text and end in text:
         head, rest = text.split(begin, 1)
-        return head + block + rest.split(end, 1)[1].lstrip("\n")
+        tail = rest.split(end, 1)[1].lstrip("\n")
+        return head + block + ("\n" + tail if tail else "")
     return text.rstrip("\n") + "\n\n" + block
 
 
@@ -446,7 +476,7 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     if a.cmd == "report":
         doc = loads(a.json.read_text())
-        md = report_markdown(doc)
+        md = heldout_markdown(doc) if "heldout" in doc else report_markdown(doc)
         if a.paper is not None:
             md += "\n" + paper_check(doc, json.loads(a.paper.read_text())) + "\n"
         if a.doc is not None:

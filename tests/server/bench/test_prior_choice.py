@@ -210,3 +210,25 @@ def test_dumps_round_trips() -> None:
     text = pc.dumps(doc)
     assert pc.loads(text) == doc
     assert json.loads(text)["rows"][1][:4] == ["reveal-on-entry", "dev", 7, "e1"]
+
+
+def test_heldout_gate_from_an_eval_json() -> None:
+    def row(model: str, mse: float) -> dict[str, Any]:
+        return {"model": model, "mse": mse, "brier": mse + 0.006}
+
+    ev = {
+        "command": "seek rsn eval --json",
+        "commit": "abc1234",
+        "load": [3.0, 3.0],
+        "heldout": {
+            "heldout_objects": 79,
+            "train_objects": 967,
+            "rows": [row("shipped (knn)", 0.0045), row("training mean", 0.0043), row("nn", 0.07)],
+        },
+    }
+    md = pc.heldout_markdown(ev)
+    assert "| shipped (knn) | 0.00450 | 0.01050 |" in md.splitlines()
+    assert md.splitlines()[-1].startswith("By the letter of the rule the training mean ships")
+    assert "(-0.00020; Brier -0.00020)" in md
+    ev["heldout"]["rows"][1] = row("training mean", 0.005)
+    assert "the shipped model ships" in pc.heldout_markdown(ev)
