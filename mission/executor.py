@@ -69,7 +69,7 @@ from mission.planners import (
 )
 from mission.progress import coverage_tour_length, exhausted, reachable_rooms
 from mission.robot import Detection, Pose2D, Robot
-from mission.scene_graph import SceneGraph
+from mission.scene_graph import PlanningStopped, SceneGraph
 from mission.shortest import goal_rooms, shortest_path_bound
 from mission.target_belief import BeliefChange, BeliefParams, SensorModel, TargetBelief
 from mission.vocabulary import TargetResolution
@@ -423,7 +423,10 @@ class MissionExecutor:
         self.trace.start_room = start_room
         self._rooms_visited = [start_room]
         self._pose_room = start_room
-        shortest = self._shortest(pose0, start_room)  # evaluation only: not in the wall time
+        try:  # evaluation only: not in the wall time
+            shortest = self._shortest(pose0, start_room)
+        except PlanningStopped:  # cancelled: the loop below ends the mission at once
+            shortest = None
         costs = self.graph.room_costs()
         rooms = reachable_rooms(costs, start_room)
         p = self.params
@@ -688,6 +691,7 @@ class MissionExecutor:
             start_room,
             goals,
             self.params.success_radius_m,
+            self._should_stop,
         )
 
     def _judge_success(self, pose: Pose2D) -> tuple[bool, str]:

@@ -25,9 +25,9 @@ the anchor: nearest neighbour, then 2-opt).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import asdict, dataclass
-from typing import Any, Literal
+from typing import Any, Literal, TypeVar
 
 import networkx as nx
 import numpy as np
@@ -99,18 +99,57 @@ class PlanningStopped(RuntimeError):
     """A long solve was stopped by its `should_stop` check (the mission was cancelled)."""
 
 
+StopFn = Callable[[], bool]
+"""A cancel check: True means stop now (the server passes the mission's stop flag)."""
+
+STOP_CHECK_ITEMS = 2000
+"""Nodes or edges inserted between two `should_stop` checks while a graph is built, restored
+or copied: 2,000 networkx insertions take a few ms (generated-office-500, a dev building of
+the generator: 12k nodes and 46k edges restored in 0.15 s, its navigation graph copied in
+0.4 s at load 10 on 2 cores), so a check every 2,000 costs nothing and keeps the gap small."""
+
+STOP_CHECK_SOURCES = 32
+"""Dijkstra sources (room anchors) solved per scipy call between two `should_stop` checks
+in `room_costs`: scipy holds the interpreter for the whole call (500 sources on
+generated-office-500: 0.95 s at load 10); 32 per call is ~60 ms there."""
+
+_T = TypeVar("_T")
+
+
+def checked(
+    items: Iterable[_T], should_stop: StopFn | None, what: str, every: int = STOP_CHECK_ITEMS
+) -> Iterator[_T]:
+    """`items`, calling `should_stop` before the first and every `every` items after it;
+    True raises `PlanningStopped` ("stopped while `what`")."""
+    if should_stop is None:
+        yield from items
+        return
+    for i, item in enumerate(items):
+        if i % every == 0 and should_stop():
+            raise PlanningStopped(f"stopped while {what}")
+        yield item
+
+
 class SceneGraph:
     """A DSG over a site: networkx graph plus the planning queries SEEK needs."""
 
-    def __init__(self, graph: nx.Graph, params: DsgParams = DsgParams()) -> None:
+    def __init__(
+        self, graph: nx.Graph, params: DsgParams = DsgParams(), should_stop: StopFn | None = None
+    ) -> None:
+        """`should_stop`: checked while the indexes are built (`PlanningStopped` when True)."""
         self.graph = graph
         self.params = params
-        self._rebuild_index()
+        self._rebuild_index(should_stop)
 
     # -- construction -------------------------------------------------------------
     @classmethod
-    def from_site(cls, site: Site, params: DsgParams = DsgParams()) -> SceneGraph:
-        """Build the DSG of a validated site (rooms, floors, connections; not its objects)."""
+    def from_site(
+        cls, site: Site, params: DsgParams = DsgParams(), should_stop: StopFn | None = None
+    ) -> SceneGraph:
+        """Build the DSG of a validated site (rooms, floors, connections; not its objects).
+
+        `should_stop`: checked before each room is sampled, every `STOP_CHECK_ITEMS`
+        connections and while the indexes are built; True raises `PlanningStopped`."""
         g = nx.Graph()
         g.add_node("building", layer="building", label=site.name, position=(0.0, 0.0, 0.0))
         floors: dict[str, float] = {}
@@ -128,7 +167,7 @@ class SceneGraph:
                 g.add_edge("building", floor_node(f.id), kind="parent")
         footprints: dict[str, Polygon] = {}
         elevation: dict[str, float] = {}
-        for room in site.rooms:
+        for room in checked(site.rooms, should_stop, "sampling the rooms", every=1):
             f = site.floor_of(room)
             fp = room.footprint()
             footprints[room.id] = fp
@@ -146,7 +185,7 @@ class SceneGraph:
             )
             g.add_edge(floor_node(f.id), rn, kind="parent")
             _add_locations(g, room.id, fp, f.elevation, params)
-        for conn in site.connections:
+        for conn in checked(site.connections, should_stop, "joining the rooms", every=50):
             a, b = conn.rooms
             g.add_edge(room_node(a), room_node(b), kind="adjacent")
             anchors = {r: _anchor_of(g, r, footprints[r]) for r in (a, b)}
@@ -175,9 +214,14 @@ class SceneGraph:
                 g.add_edge(na, nb, kind="traverse", weight=w, door=[float(door[0]), float(door[1])])
         for rid, fp in footprints.items():
             g.nodes[room_node(rid)]["anchor"] = _anchor_of(g, rid, fp)
-        return cls(g, params)
+        return cls(g, params, should_stop)
 
-    def _rebuild_index(self) -> None:
+    def _rebuild_index(self, should_stop: StopFn | None = None) -> None:
+        def stop_here() -> None:
+            if should_stop is not None and should_stop():
+                raise PlanningStopped("stopped while indexing the scene graph")
+
+        stop_here()
         g = self.graph
         self._rooms: list[str] = [n[5:] for n, d in g.nodes(data=True) if d.get("layer") == "room"]
         self._room_locs: dict[str, list[str]] = {r: [] for r in self._rooms}
@@ -192,15 +236,32 @@ class SceneGraph:
         self._footprints = {r: Polygon(g.nodes[room_node(r)]["footprint"]) for r in self._rooms}
         self._prepared = {r: prep(p) for r, p in self._footprints.items()}
         self._heuristic_ok = True
-        for u, v, d in g.edges(data=True):
+        what = "indexing the scene graph"
+        for u, v, d in checked(g.edges(data=True), should_stop, what):
             if d.get("kind") == "traverse" and d.get("fixed"):
                 if d["weight"] + 1e-9 < float(
                     np.linalg.norm(np.subtract(g.nodes[u]["position"], g.nodes[v]["position"]))
                 ):
                     self._heuristic_ok = False
-        self._nav = g.edge_subgraph(
+        # `edge_subgraph(...).copy()` as networkx's `Graph.copy` does it (same node and
+        # adjacency order), with cancel checks: the copy is the long part on a big site
+        sub = g.edge_subgraph(
             [(u, v) for u, v, d in g.edges(data=True) if d.get("kind") == "traverse"]
-        ).copy()
+        )
+        nav = nx.Graph()
+        nav.graph.update(sub.graph)
+        nav.add_nodes_from(
+            checked(((n, d.copy()) for n, d in sub._node.items()), should_stop, what)
+        )
+        nav.add_edges_from(
+            checked(
+                ((u, v, d.copy()) for u, nbrs in sub._adj.items() for v, d in nbrs.items()),
+                should_stop,
+                what,
+            )
+        )
+        self._nav = nav
+        stop_here()
         for n in self._loc_ids:
             self._nav.add_node(n)
         for n, d in g.nodes(data=True):
@@ -327,14 +388,16 @@ class SceneGraph:
     def room_costs(self, should_stop: Callable[[], bool] | None = None) -> RoomCosts:
         """Travel (anchor to anchor) and search (coverage tour) costs for every room.
 
-        `should_stop`: checked before each room's coverage tour (the long part on a big
-        site); True raises `PlanningStopped` and nothing is cached.
+        `should_stop`: checked between Dijkstra calls of `STOP_CHECK_SOURCES` anchors and
+        before each room's coverage tour; True raises `PlanningStopped` and nothing is
+        cached.
         """
         if self._costs is not None:
             return self._costs
         idx = self._loc_index
         rows, cols, vals = [], [], []
-        for u, v, d in self._nav.edges(data=True):
+        what = "computing room costs"
+        for u, v, d in checked(self._nav.edges(data=True), should_stop, what):
             if u in idx and v in idx:
                 rows += [idx[u], idx[v]]
                 cols += [idx[v], idx[u]]
@@ -344,8 +407,15 @@ class SceneGraph:
         vals_arr = np.maximum(np.asarray(vals, dtype=float), 1e-9)
         mat = csr_matrix((vals_arr, (rows, cols)), shape=(n, n))
         anchors = [idx[self.anchor(r)] for r in self._rooms]
-        dist = dijkstra(mat, directed=False, indices=anchors)
-        travel = dist[:, anchors]
+        # one scipy call per chunk of sources (each source's row does not depend on the
+        # others, so the table is the one a single call gives)
+        parts = []
+        for k in range(0, len(anchors), STOP_CHECK_SOURCES):
+            if should_stop is not None and should_stop():
+                raise PlanningStopped("stopped while computing room costs")
+            chunk = anchors[k : k + STOP_CHECK_SOURCES]
+            parts.append(dijkstra(mat, directed=False, indices=chunk)[:, anchors])
+        travel = np.vstack(parts) if parts else np.zeros((0, 0))
         tours = []
         for r in self._rooms:
             if should_stop is not None and should_stop():
@@ -456,18 +526,22 @@ class SceneGraph:
         return {"schema": DSG_SCHEMA, "params": asdict(self.params), "nodes": nodes, "edges": edges}
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> SceneGraph:
+    def from_dict(cls, data: dict[str, Any], should_stop: StopFn | None = None) -> SceneGraph:
+        """The graph of a `to_dict` document. `should_stop`: checked every
+        `STOP_CHECK_ITEMS` nodes and edges and while the indexes are built; True raises
+        `PlanningStopped`."""
         if data.get("schema") != DSG_SCHEMA:
             raise ValueError(f"not a {DSG_SCHEMA} document (schema={data.get('schema')!r})")
         g = nx.Graph()
-        for item in data["nodes"]:
+        what = "restoring the scene graph"
+        for item in checked(data["nodes"], should_stop, what):
             attrs = {k: v for k, v in item.items() if k != "id"}
             if "position" in attrs:
                 attrs["position"] = tuple(attrs["position"])
             g.add_node(item["id"], **attrs)
-        for e in data["edges"]:
+        for e in checked(data["edges"], should_stop, what):
             g.add_edge(e["u"], e["v"], **{k: v for k, v in e.items() if k not in ("u", "v")})
-        return cls(g, DsgParams(**data.get("params", {})))
+        return cls(g, DsgParams(**data.get("params", {})), should_stop)
 
     def check_layers(self) -> list[str]:
         """Violations of the DSG layer rules (empty when the graph is well formed)."""

@@ -34,7 +34,14 @@ from collections.abc import Sequence
 from shapely.geometry import Point
 
 from mission.passages import Passage, passage_between
-from mission.scene_graph import SceneGraph, room_node
+from mission.scene_graph import (
+    STOP_CHECK_ITEMS,
+    PlanningStopped,
+    SceneGraph,
+    StopFn,
+    checked,
+    room_node,
+)
 
 ROOM_SLACK_M = 0.3
 """A final pose may be this far outside its room's outline (`passages.TOUCH_TOLERANCE`)."""
@@ -67,10 +74,14 @@ def shortest_path_bound(
     start_room: str,
     goals: Sequence[Sequence[float]],
     radius: float,
+    should_stop: StopFn | None = None,
 ) -> float | None:
     """A lower bound of any drive from `start` (x, y, z in `start_room`) to within
     `radius` (in the plane, as success is judged) of one of `goals` (x, y, z positions);
-    None when no goal is reachable (or none is given). See the module docstring."""
+    None when no goal is reachable (or none is given). See the module docstring.
+
+    `should_stop`: checked every `STOP_CHECK_ITEMS` edges, rooms and settled points; True
+    raises `PlanningStopped`."""
     if not goals:
         return None
     items = list(passages)
@@ -90,7 +101,8 @@ def shortest_path_bound(
             members.setdefault(r, []).append(k)
         return k
 
-    for u, v, data in graph.graph.edges(data=True):
+    what = "computing the shortest path"
+    for u, v, data in checked(graph.graph.edges(data=True), should_stop, what):
         if data.get("kind") != "traverse":
             continue
         if graph.layer(u) != "location" or graph.layer(v) != "location":
@@ -112,7 +124,7 @@ def shortest_path_bound(
         fixed.append((ends[0], ends[1], float(data.get("weight", 0.0))))
 
     adj: list[list[tuple[int, float]]] = [[] for _ in points]
-    for ids in members.values():
+    for ids in checked(members.values(), should_stop, what, every=STOP_CHECK_ITEMS // 100):
         for i, a in enumerate(ids):
             for b in ids[i + 1 :]:
                 d = math.dist(points[a], points[b])
@@ -124,7 +136,11 @@ def shortest_path_bound(
     dist = [math.inf] * len(points)
     dist[0] = 0.0
     heap = [(0.0, 0)]
+    popped = 0
     while heap:
+        popped += 1
+        if should_stop is not None and popped % STOP_CHECK_ITEMS == 0 and should_stop():
+            raise PlanningStopped(f"stopped while {what}")
         d, a = heapq.heappop(heap)
         if d > dist[a]:
             continue

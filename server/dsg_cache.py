@@ -64,11 +64,12 @@ class DsgCache:
                 self._snapshots.popitem(last=False)
         return graph
 
-    def graph(self, site_id: int, revision: int) -> Any:
-        """A `SceneGraph` of the revision that the caller owns."""
+    def graph(self, site_id: int, revision: int, should_stop: Any = None) -> Any:
+        """A `SceneGraph` of the revision that the caller owns. `should_stop`: a mission's
+        cancel check, polled while the graph is restored (`PlanningStopped` when True)."""
         from mission.scene_graph import SceneGraph
 
-        return SceneGraph.from_dict(self.snapshot(site_id, revision))
+        return SceneGraph.from_dict(self.snapshot(site_id, revision), should_stop)
 
     def remembered_json(self, site_id: int) -> bytes:
         """The current revision's DSG with every remembered object node, as JSON bytes."""

@@ -116,6 +116,12 @@ def make_sim_mission_body(  # noqa: ANN201
     def body(ctx: MissionContext) -> dict[str, Any]:
         from dataclasses import replace
 
+        from server.runner import MissionCancelled
+
+        def stop_check() -> None:
+            if ctx.should_stop():
+                raise MissionCancelled()
+
         from mission.scene_graph import DsgParams, SceneGraph
         from mission.site import site_from_dict
         from sim.robot import MotionParams
@@ -124,10 +130,12 @@ def make_sim_mission_body(  # noqa: ANN201
         m = ctx.mission
         req = m.get("request") or {}
         rev_no = req.get("revision")
+        stop_check()
         rev = store.get_revision(m["site_id"], rev_no)
         if rev is None:
             raise RuntimeError(f"site {m['site_id']} revision {rev_no} is gone")
         site = site_from_dict(rev.site_json)
+        stop_check()
         from mission.vocabulary import TargetResolution
 
         stored = req.get("target_resolved")
@@ -157,10 +165,15 @@ def make_sim_mission_body(  # noqa: ANN201
         start = req.get("start") or {}
         start_room = m.get("start_room")
         s = SimSettings()
+        # Every long phase of the start polls the stop flag (restoring or building the graph,
+        # the room costs, the world build, the first solve), so a cancel lands within a
+        # heartbeat and a few ms on the largest site allowed.
+        stop_check()
         if dsg is not None and s.dsg == DsgParams():  # snapshots use the default params
-            graph = dsg.graph(int(m["site_id"]), int(rev.number))
+            graph = dsg.graph(int(m["site_id"]), int(rev.number), ctx.should_stop)
         else:
-            graph = SceneGraph.from_site(site, s.dsg)
+            graph = SceneGraph.from_site(site, s.dsg, ctx.should_stop)
+        stop_check()
         if start_room is None and "pose" in start:
             pose = start["pose"]
             start_room = graph.room_of((float(pose["x"]), float(pose["y"]), 0.0))
@@ -168,15 +181,21 @@ def make_sim_mission_body(  # noqa: ANN201
         s = replace(s, motion=replace(s.motion or MotionParams(), pace=pace))
         from mission.belief import prior_belief
 
-        prior = prior_belief(target, graph.room_ids(), graph.room_labels(), prior_fn)
+        def start_prior_fn(obj: str, room_label: str) -> tuple[float, float]:
+            stop_check()  # the first call per label asks the RSN: ~1 ms each
+            return prior_fn(obj, room_label)
+
+        prior = prior_belief(target, graph.room_ids(), graph.room_labels(), start_prior_fn)
+        stop_check()
         # The mission starts from what the site remembers (the belief route shows the same);
         # evidence rows take their RSN prior from `prior` for rooms never seen before.
         from storage.memory import next_prior
 
         start_belief = next_prior(
             store, int(m["site_id"]), target, graph.room_ids(), graph.room_labels(),
-            prior_fn,
+            start_prior_fn,
         )  # fmt: skip
+        stop_check()
         p_detect = s.mission.p_detect_search
         p_reject = getattr(s.mission, "p_detect_rejection", None)
 

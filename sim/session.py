@@ -30,7 +30,7 @@ from mission.executor import (
 )
 from mission.planners import PlannerContext, PlanningProblem, make_planner, oracle_goal
 from mission.robot import Pose2D
-from mission.scene_graph import DsgParams, SceneGraph
+from mission.scene_graph import DsgParams, PlanningStopped, SceneGraph
 from mission.site import Site
 from mission.target_belief import SensorModel
 from mission.vocabulary import TargetResolution, TargetResolver
@@ -74,6 +74,11 @@ def start_pose(graph: SceneGraph, room: str) -> Pose2D:
     return Pose2D(float(p[0]), float(p[1]), 0.0, float(p[2]))
 
 
+def _stop_check(should_stop: Callable[[], bool] | None, what: str) -> None:
+    if should_stop is not None and should_stop():
+        raise PlanningStopped(f"stopped while {what}")
+
+
 def run_sim_mission(
     site: Site,
     target: str,
@@ -111,7 +116,7 @@ def run_sim_mission(
     with neither, the target is its own class (string match, as before resolvers).
     """
     s = settings or SimSettings()
-    graph = graph or SceneGraph.from_site(site, s.dsg)
+    graph = graph or SceneGraph.from_site(site, s.dsg, should_stop)
     rooms = graph.room_ids()
     room = start_room or rooms[0]
     if room not in rooms:
@@ -139,11 +144,14 @@ def run_sim_mission(
                 mdp=ctx.mdp,
             )
     planner = make_planner(method, ctx)
-    world = SimWorld.from_site(site, s.world, gui=gui)
+    world = SimWorld.from_site(site, s.world, gui=gui, should_stop=should_stop)
     try:
+        _stop_check(should_stop, "placing the robot")
         robot = SimRobot(world, start_pose(graph, room), s.motion, s.camera, seed=seed)
+        _stop_check(should_stop, "starting the camera")
         if on_world is not None:
             on_world(world, robot)
+        _stop_check(should_stop, "starting the executor")
         executor = MissionExecutor(
             graph,
             world.passages,

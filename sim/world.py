@@ -34,6 +34,7 @@ import numpy as np
 
 from mission.passages import Passage, passages
 from mission.robot import Pose2D
+from mission.scene_graph import StopFn, checked
 from mission.site import Site, SiteObject
 
 log = logging.getLogger(__name__)
@@ -42,6 +43,11 @@ RAY_GROUP = 1
 OBJECT_GROUP = 2
 ROBOT_GROUP = 4
 WALL_GROUP = 8
+
+STOP_CHECK_WALLS = 64
+"""Room edges cut, or bodies created, between two cancel checks while a world is built: a
+body is ~0.3 ms of pybullet (generated-office-500, a dev building of the generator: 2,796
+walls and 1,925 objects in 1.2 s at load 10 on 2 cores), so ~20 ms between checks."""
 
 RobotModel = Literal["a1", "r2d2", "husky", "box"]
 
@@ -148,17 +154,23 @@ def door_segments(
     return out
 
 
-def wall_pieces(site: Site, items: list[Passage] | None = None) -> list[WallPiece]:
+def wall_pieces(
+    site: Site, items: list[Passage] | None = None, should_stop: StopFn | None = None
+) -> list[WallPiece]:
     """The walls of a site: every room's boundary edges with the door openings cut out.
 
     A door opening is cut from every wall collinear with the door (within 5 cm of its line)
     that it overlaps, whichever room the wall belongs to: a door drawn near the end of a
     corridor also opens the neighbouring corridor's wall it overlaps. Shared walls of
     neighbouring rooms are built twice (once per room), which is harmless.
+
+    `should_stop`: checked every `STOP_CHECK_WALLS` room edges; True raises
+    `mission.scene_graph.PlanningStopped`.
     """
     doors = door_segments(site, items)
     out: list[WallPiece] = []
-    for room, ax, ay, bx, by, z, height in _edges(site):
+    edges = checked(_edges(site), should_stop, "cutting the walls", every=STOP_CHECK_WALLS)
+    for room, ax, ay, bx, by, z, height in edges:
         length = math.hypot(bx - ax, by - ay)
         ux, uy = (bx - ax) / length, (by - ay) / length
         pieces = [(0.0, length)]
@@ -312,24 +324,40 @@ class SimWorld:
 
     @classmethod
     def from_site(
-        cls, site: Site, params: WorldParams | None = None, gui: bool = False
+        cls,
+        site: Site,
+        params: WorldParams | None = None,
+        gui: bool = False,
+        should_stop: StopFn | None = None,
     ) -> SimWorld:
-        """Build the world of `site` in a new pybullet client (DIRECT unless `gui`)."""
+        """Build the world of `site` in a new pybullet client (DIRECT unless `gui`).
+
+        `should_stop` (the mission's cancel check): checked while the walls are cut and
+        every `STOP_CHECK_WALLS` bodies while they are built; True closes the client and
+        raises `mission.scene_graph.PlanningStopped`."""
+        params = params or WorldParams()
+        items = passages(site)
+        walls = wall_pieces(site, items, should_stop)
         with quiet_stdout(), _quiet_first_import():
             import pybullet as pb
             from pybullet_utils import bullet_client
 
             client = bullet_client.BulletClient(connection_mode=pb.GUI if gui else pb.DIRECT)
-        params = params or WorldParams()
-        items = passages(site)
-        world = cls(site, params, client, gui, items, wall_pieces(site, items))
-        with quiet_stdout():
-            world._build()
+        world = cls(site, params, client, gui, items, walls)
+        try:
+            with quiet_stdout():
+                world._build(should_stop)
+        except BaseException:
+            world.close()
+            raise
         return world
 
     # ------------------------------------------------------------------ building
-    def _build(self) -> None:
+    def _build(self, should_stop: StopFn | None = None) -> None:
         import pybullet as pb
+
+        def stop_every(items: Any, what: str) -> Any:
+            return checked(items, should_stop, what, every=STOP_CHECK_WALLS)
 
         c = self.client
         if self.gui:
@@ -337,7 +365,7 @@ class SimWorld:
         c.setGravity(0, 0, 0)
         t = self.params.wall_thickness
         wall_colour = (0.82, 0.82, 0.78, 1.0)
-        for w in self.walls:
+        for w in stop_every(self.walls, "building the walls"):
             cx, cy = (w.x0 + w.x1) / 2, (w.y0 + w.y1) / 2
             yaw = math.atan2(w.y1 - w.y0, w.x1 - w.x0)
             half = (w.length / 2 + t / 2, t / 2, w.height / 2)
@@ -370,7 +398,7 @@ class SimWorld:
             )
             c.setCollisionFilterGroupMask(body, -1, WALL_GROUP, RAY_GROUP)
             self.floor_bodies.append(body)
-        for obj in self.site.objects:
+        for obj in stop_every(self.site.objects, "placing the objects"):
             half = tuple(max(s, 0.01) / 2 for s in obj.size)
             r, g, b = class_colour(obj.label)
             col = c.createCollisionShape(pb.GEOM_BOX, halfExtents=half)

@@ -84,3 +84,15 @@ def running_mission(store: Any, site_id: int, target: str = "coffee mug", query:
     m, _ = store.create_mission(MissionCreate(site_id=site_id, query=query, target=target))
     store.set_status(m.id, "running")
     return str(m.id)
+
+
+class StopAt:
+    """A `should_stop` that counts its calls and says stop from call `at` on (never: None)."""
+
+    def __init__(self, at: int | None = None) -> None:
+        self.at = at
+        self.calls = 0
+
+    def __call__(self) -> bool:
+        self.calls += 1
+        return self.at is not None and self.calls >= self.at
