@@ -3,7 +3,12 @@
 - AI2-THOR placement annotations (`placement-annotations.json` of the PyPI package
   `procthor==0.0.1.dev2`, Apache-2.0): people scored ~109 object types x 4 room types
   (kitchen, living room, bedroom, bathroom) 0/1/2. AUC of P(object in a home room of that
-  type) for "score >= 1" vs 0, and Spearman rank correlation with the score.
+  type) for "score >= 1" vs 0 pooled over all (object, room) pairs (the issue's goal,
+  >= 0.90), and Spearman rank correlation with the score. Beside it, a diagnostic that is
+  not the goal (`within_object_auc`): the annotations score *plausibility* (could the
+  object be put there) while the RSN predicts *prevalence* (the share of rooms of the type
+  that hold one), and the pooled AUC mixes "how common" with "where"; the within-object
+  AUC ranks each object's own rooms only.
 - The object types present in AI2-THOR's 120 artist-designed iTHOR rooms
   (`ai2thor-object-metadata.json`, same package; 30 rooms per type): AUC over (room,
   object type) pairs (present or not), Brier score, and Spearman correlation of the
@@ -113,7 +118,41 @@ def _score(p: np.ndarray, present: np.ndarray, share: np.ndarray | None) -> dict
     return out
 
 
-def placement_annotations(rsn: Any) -> dict[str, float]:
+def within_object_auc(p: np.ndarray, score: np.ndarray, threshold: float = 1.0) -> dict[str, Any]:
+    """Diagnostic, not the goal: how well each object's own rooms are ranked.
+
+    p: (n_objects, n_rooms) predictions; score: the same shape, the annotation per pair,
+    nan where the pair is not annotated. The pooled AUC (the issue's goal) ranks every
+    (object, room) pair against every other, so it also rewards knowing *how common* an
+    object is; these two take that out and keep *where*:
+
+    - `auc_within_object`: for each object with both classes among its annotated rooms
+      (score >= threshold and below), the AUC of its rooms; the mean over those objects
+      (`objects_with_both_classes` of them).
+    - `auc_normalised`: the pooled AUC of p / (the object's largest p over its annotated
+      rooms), which puts every object's best room at 1.
+    """
+    from mission.rsn.metrics import auc
+
+    p, score = np.asarray(p, dtype=np.float64), np.asarray(score, dtype=np.float64)
+    known = ~np.isnan(score)
+    per: list[float] = []
+    for i in range(p.shape[0]):
+        m = known[i]
+        pos = score[i, m] >= threshold
+        if pos.any() and not pos.all():
+            per.append(auc(p[i, m], pos))
+    top = np.where(known, p, -np.inf).max(axis=1, keepdims=True)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        norm = np.where(top > 0, p / top, 1.0)
+    return {
+        "auc_within_object": float(np.mean(per)) if per else float("nan"),
+        "objects_with_both_classes": len(per),
+        "auc_normalised": auc(norm[known], score[known] >= threshold),
+    }
+
+
+def placement_annotations(rsn: Any) -> dict[str, Any]:
     from mission.rsn.metrics import auc, spearman
 
     ann = _read_db("placement-annotations.json")
@@ -121,21 +160,23 @@ def placement_annotations(rsn: Any) -> dict[str, float]:
     names = [thor_name(o) for o in objs]
     labels = list(ANNOTATION_KEYS.values())
     p = _predict(rsn, names, labels)
-    ps, ss = [], []
+    score = np.full(p.shape, np.nan)
     for i, o in enumerate(objs):
         for j, key in enumerate(ANNOTATION_KEYS):
             v = ann[key].get(o)
-            if v is None:
-                continue
-            ps.append(p[i, j])
-            ss.append(float(v))
-    pa, sa = np.asarray(ps), np.asarray(ss)
+            if v is not None:
+                score[i, j] = float(v)
+    known = ~np.isnan(score)
+    pa, sa = p[known], score[known]  # row-major: the pairs in (object, room) order
     return {
+        # the issue's goal (AUC >= 0.90): pooled over every annotated (object, room) pair
         "auc": auc(pa, sa >= 1),
         "auc_likely": auc(pa, sa >= 2),
         "spearman": spearman(pa, sa),
         "pairs": int(len(pa)),
         "object_types": len(objs),
+        # diagnostic beside it, not the goal: each object's rooms ranked among themselves
+        "within_object": within_object_auc(p, score, 1.0),
     }
 
 

@@ -548,6 +548,15 @@ def _eval_v2(
                 )
     except RsnUnavailable as exc:
         _fail(str(exc), 2)
+    if "unavailable" in res["checks"]:
+        # issue 13 point 5: skip with a clear message offline only outside CI
+        why = res["checks"]["unavailable"]
+        if os.environ.get("CI") == "true":
+            _fail(f"CI=true: the AI2-THOR annotation checks must run, but {why}", 1)
+        _err.print(
+            "[yellow]AI2-THOR annotations and iTHOR rooms not checked (skipped: outside CI; "
+            f"with CI=true this is an error):[/yellow] {why}"
+        )
     if json_out:
         _out.print_json(json.dumps(res, default=float))
         return
@@ -577,8 +586,6 @@ def _eval_v2(
     for c in ("reference", "AUC", "rank correlation", "Brier", "Brier of a constant", "pairs"):
         ct.add_column(c)
     chk = res["checks"]
-    if "unavailable" in chk:
-        _out.print(f"[yellow]AI2-THOR annotations not checked:[/yellow] {chk['unavailable']}")
     for key, title, rho in (
         ("placement_annotations", "AI2-THOR placement annotations (0/1/2)", "spearman"),
         ("ithor_rooms", "iTHOR 120 rooms: objects present", "spearman_share"),
@@ -595,6 +602,14 @@ def _eval_v2(
                 str(r["pairs"]),
             )
     _out.print(ct)
+    wo = chk.get("placement_annotations", {}).get("within_object")
+    if wo:
+        _out.print(
+            "AI2-THOR placement annotations, diagnostic (not the goal; the goal is the pooled "
+            f"AUC above): within-object AUC {wo['auc_within_object']:.3f} (mean over the "
+            f"{wo['objects_with_both_classes']} object types with both classes), AUC of p / "
+            f"the object's largest p {wo['auc_normalised']:.3f}"
+        )
     for row in res.get("appendix_c", []):
         _out.print(
             f"Appendix C, {row['encoder']} ({row['encoder_params'] / 1e6:.1f} M): chosen "

@@ -12,8 +12,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+from mission.rsn import metrics
 from server.bench import rsn_checks
 from server.bench.paper import default_procthor_dir
 
@@ -54,6 +56,62 @@ def procthor_data() -> None:
         pytest.skip(msg + " (offline; CI runs this)")
 
 
+def test_within_object_auc_is_one_where_the_pooled_auc_is_not() -> None:
+    """Every object's rooms in the right order, but a rare object's best room below a common
+    object's worst: the pooled AUC mixes "how common" with "where"; the diagnostic does not."""
+    p = np.array([[0.5, 0.4], [0.1, 0.05]])
+    score = np.array([[1.0, 0.0], [2.0, 0.0]])
+    w = rsn_checks.within_object_auc(p, score)
+    assert w["auc_within_object"] == 1.0 and w["objects_with_both_classes"] == 2
+    assert w["auc_normalised"] == 1.0
+    assert metrics.auc(p.ravel(), score.ravel() >= 1) == 0.75
+
+
+def test_pooled_auc_high_where_the_within_object_auc_is_zero() -> None:
+    """The reverse: objects that belong in all their rooms (high p) or in none (low p) make
+    the pooled AUC high although the one object with both classes has its rooms in the wrong
+    order. (A pooled AUC of exactly 1 forces a within-object AUC of 1: every within-object
+    pair is also a pooled pair.) Unannotated pairs (nan) are left out of both."""
+    p = np.array([[0.5, 0.6, 0.99], [0.9, 0.9, 0.0], [0.01, 0.01, 0.5]])
+    score = np.array([[1.0, 0.0, np.nan], [2.0, 1.0, np.nan], [0.0, 0.0, np.nan]])
+    known = ~np.isnan(score)
+    pooled = metrics.auc(p[known], score[known] >= 1)
+    assert pooled == pytest.approx(8 / 9)
+    w = rsn_checks.within_object_auc(p, score)
+    assert w["auc_within_object"] == 0.0 and w["objects_with_both_classes"] == 1
+    # p / max over the annotated rooms: every object's best room at 1 (ties count 1/2)
+    assert w["auc_normalised"] == pytest.approx(3 / 9)
+
+
+def test_placement_annotations_reports_both(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The pooled AUC stays the figure under "auc"; the diagnostic sits beside it."""
+    ann = {
+        "inKitchens": {"Apple": 2, "Mug": 1, "Towel": 0},
+        "inLivingRooms": {"Apple": 1, "Mug": 0, "Towel": None},
+        "inBedrooms": {"Apple": 0, "Mug": 0, "Towel": 0},
+        "inBathrooms": {"Apple": 0, "Mug": 0, "Towel": 2},
+    }
+    table = {
+        "apple": [0.5, 0.4, 0.3, 0.2],
+        "mug": [0.1, 0.05, 0.02, 0.01],
+        "towel": [0.2, 0.9, 0.1, 0.6],
+    }
+
+    class Fake:
+        def predict_matrix(self, objects, labels, building_type):  # type: ignore[no-untyped-def]
+            assert building_type == "home" and len(labels) == 4
+            return np.array([table[o] for o in objects]), None
+
+    monkeypatch.setattr(rsn_checks, "_read_db", lambda name: ann)
+    res = rsn_checks.placement_annotations(Fake())
+    assert res["pairs"] == 11 and res["object_types"] == 3
+    # pooled: positives 0.5 0.4 0.1 0.6 vs negatives 0.3 0.2 0.05 0.02 0.01 0.2 0.1 (the
+    # mug's 0.1 ties the towel's bedroom: one half)
+    assert res["auc"] == pytest.approx((7 + 7 + 3.5 + 7) / 28)
+    w = res["within_object"]
+    assert w["auc_within_object"] == 1.0 and w["objects_with_both_classes"] == 3
+
+
 @pytest.fixture(scope="module")
 def rsn():  # type: ignore[no-untyped-def]
     from storage.rsn_store import load_rsn
@@ -66,6 +124,9 @@ def test_placement_annotations(procthor_data: None, rsn) -> None:  # type: ignor
     assert res["object_types"] >= 100 and res["pairs"] >= 400
     assert 0.8 < res["auc"] <= 1.0  # shipped v2: 0.865; v1 was 0.78
     assert res["spearman"] > 0.5
+    w = res["within_object"]
+    assert 0.0 <= w["auc_within_object"] <= 1.0 and 0.0 <= w["auc_normalised"] <= 1.0
+    assert 0 < w["objects_with_both_classes"] <= res["object_types"]
 
 
 def test_ithor_and_procthor_rooms(procthor_data: None, rsn) -> None:  # type: ignore[no-untyped-def]

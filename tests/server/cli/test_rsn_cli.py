@@ -328,3 +328,58 @@ def test_train_refuses_unknown_kinds(tmp_path: Path) -> None:
 def test_parse_distill_used_by_cli_is_strict() -> None:
     with pytest.raises(ValueError):
         parse_distill_answer("[]", ["x"])
+
+
+@pytest.fixture
+def eval_without_procthor(monkeypatch: pytest.MonkeyPatch):  # type: ignore[no-untyped-def]
+    """`seek rsn eval` on a machine without the procthor package or its wheel (the held-out
+    table, the model and the room labels stubbed: only the checks' path is under test)."""
+    import server.bench.rsn_checks as checks
+    import server.bench.rsn_v2 as v2
+    import storage.rsn_labels as labels
+    import storage.rsn_store as store
+
+    def missing(name: str) -> Any:
+        raise checks.ChecksUnavailable(
+            f"the AI2-THOR annotations come from the PyPI package {checks.PROCTHOR_REQUIREMENT}"
+        )
+
+    class Labels:
+        def rows(self) -> list[dict[str, Any]]:
+            return [{"split": "test", "mapper": "m", "n": 1, "top1": 1.0, "top3": 1.0}]
+
+    row = {"model": "m", "mse": 0.1, "mse_presence": 0.1, "mse_visible": 0.1, "brier": 0.2}
+    monkeypatch.setattr(checks, "_read_db", missing)
+    monkeypatch.setattr(
+        v2, "heldout_table", lambda *a, **k: {"heldout_objects": 1, "kind": "knn", "rows": [row]}
+    )
+    monkeypatch.setattr(store, "load_rsn", lambda *a, **k: object())
+    monkeypatch.setattr(store, "load_encoder", lambda *a, **k: object())
+    monkeypatch.setattr(labels, "room_label_table", lambda enc: Labels())
+    return ["rsn", "eval", "--procthor-dir", "/nonexistent-procthor-houses"]
+
+
+def test_eval_skips_the_annotation_checks_outside_ci(
+    eval_without_procthor: list[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.delenv("CI", raising=False)
+    for extra in ([], ["--json"]):
+        r = runner.invoke(app, eval_without_procthor + extra)
+        assert r.exit_code == 0, r.output
+        assert "not checked (skipped: outside CI" in r.stderr
+        assert "procthor==0.0.1.dev2" in r.stderr
+    res = json.loads(r.stdout)
+    assert "placement_annotations" not in res["checks"]
+    assert "procthor==0.0.1.dev2" in res["checks"]["unavailable"]
+
+
+def test_eval_fails_without_the_annotations_in_ci(
+    eval_without_procthor: list[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("CI", "true")
+    for extra in ([], ["--json"]):
+        r = runner.invoke(app, eval_without_procthor + extra)
+        assert r.exit_code == 1
+        assert "CI=true: the AI2-THOR annotation checks must run" in r.stderr
+        assert "procthor==0.0.1.dev2" in r.stderr
+        assert r.stdout == ""
