@@ -1,7 +1,9 @@
-"""Markdown tables of `seek rsn bench --json` and `seek rsn eval --json` outputs (docs/rsn.md).
+"""Markdown tables of `seek rsn bench --json` and `seek rsn eval [--appendix] --json` outputs
+(docs/rsn.md).
 
     python -m server.bench.rsn_bench_report NAME=BENCH.json [NAME=BENCH.json ...]
     python -m server.bench.rsn_bench_report --eval NAME=EVAL.json [NAME=EVAL.json ...]
+    python -m server.bench.rsn_bench_report --appendix NAME=EVAL.json   # --appendix runs
 
 One column per run, named NAME; every cell is read from the JSON the command printed (the
 docs' figures are never typed in); bench tables end with the run's 1-minute load average.
@@ -112,6 +114,62 @@ def eval_rows(runs: Sequence[tuple[str, dict[str, Any]]]) -> list[str]:
             brier = f" / {c['brier']:.3f}" if "brier" in c else ""
             cells.append(f"{c['auc']:.3f} / {c[rho]:.3f}{brier}")
         out.append(f"| {title} | " + " | ".join(cells) + " |")
+    if any("within_object" in r["checks"].get("placement_annotations", {}) for _, r in runs):
+        cells = []
+        for _, r in runs:
+            w = r["checks"].get("placement_annotations", {}).get("within_object")
+            cells.append(
+                f"{w['auc_within_object']:.3f} ({w['objects_with_both_classes']} types) / "
+                f"{w['auc_normalised']:.3f}"
+                if w
+                else "not measured"
+            )
+        out.append(
+            "| diagnostic, not the goal: placement annotations, within-object AUC / AUC of "
+            "p / max room p | " + " | ".join(cells) + " |"
+        )
+    return out
+
+
+def appendix_rows(runs: Sequence[tuple[str, dict[str, Any]]]) -> list[str]:
+    """Appendix C per encoder (`seek rsn eval --appendix --json`): what validation chose,
+    its validation MSE per candidate, and held-out MSE / Brier; one block per run."""
+    out: list[str] = []
+    for name, r in runs:
+        if out:
+            out.append("")
+        out += [
+            f"| {name}: encoder | params | validation MSE: mean / k-NN / shrunk k-NN / MLP "
+            "| chosen on validation | held-out MSE / Brier, chosen | held-out MSE, k-NN "
+            "| held-out MSE, MLP |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for a in r["appendix_c"]:
+            v = a["validation"]
+            val = " / ".join(
+                f"{v[k]:.5f}" if k in v else "-" for k in ("mean", "knn", "shrink", "mlp")
+            )
+            ch = a["heldout_chosen"]
+            knn = a["heldout_knn"]
+            mlp = a.get("heldout_mlp")
+            mlp_cell = "not trained"
+            if mlp:
+                part = " (fit part of fold 1)" if "fit part" in mlp["model"] else ""
+                mlp_cell = f"{mlp['mse']:.5f}{part}"
+            out.append(
+                f"| {a['encoder']} | {a['encoder_params'] / 1e6:.1f} M | {val} | {a['chosen']} "
+                f"| {ch['mse']:.5f} / {ch['brier']:.5f} | {knn['mse']:.5f} ({knn['model']}) "
+                f"| {mlp_cell} |"
+            )
+        mean = next(
+            (h for h in r.get("heldout", {}).get("rows", []) if h["model"] == "training mean"),
+            None,
+        )
+        if mean:
+            out.append(f"| training mean | 0 | | | {mean['mse']:.5f} / {mean['brier']:.5f} | | |")
+        ons = sorted({a["chosen_on"] for a in r["appendix_c"] if "chosen_on" in a})
+        if ons:
+            out += ["", "Chosen on: " + "; ".join(ons) + "."]
     return out
 
 
@@ -119,6 +177,8 @@ def main(argv: Sequence[str]) -> int:
     table = rows
     if argv and argv[0] == "--eval":
         table, argv = eval_rows, argv[1:]
+    elif argv and argv[0] == "--appendix":
+        table, argv = appendix_rows, argv[1:]
     runs = []
     for arg in argv:
         name, sep, path = arg.partition("=")

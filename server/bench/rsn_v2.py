@@ -169,6 +169,7 @@ def appendix_c_v2(
             "encoder": name,
             "encoder_params": int(getattr(enc, "n_params", 0)),
             "chosen": c.kind,
+            "chosen_on": c.chosen_on,  # which validation split (category folds by default)
             "validation": {k: v for k, v in c.scores.items() if " " not in k},
             "heldout_chosen": heldout_row(c.kind, m, xh, yh).as_dict(),
         }
