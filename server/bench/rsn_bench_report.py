@@ -167,9 +167,9 @@ def appendix_rows(runs: Sequence[tuple[str, dict[str, Any]]]) -> list[str]:
         )
         if mean:
             out.append(f"| training mean | 0 | | | {mean['mse']:.5f} / {mean['brier']:.5f} | | |")
-        ons = sorted({a["chosen_on"] for a in r["appendix_c"] if "chosen_on" in a})
+        ons = [f"{a['encoder']}: {a['chosen_on']}" for a in r["appendix_c"] if "chosen_on" in a]
         if ons:
-            out += ["", "Chosen on: " + "; ".join(ons) + "."]
+            out += ["", "Chosen on " + "; ".join(ons) + "."]
     return out
 
 

@@ -103,7 +103,10 @@ def test_appendix_table_comes_from_the_json(tmp_path: Path, capsys) -> None:  # 
         "| 0.00450 (5-NN) | 0.00490 (fit part of fold 1) |"
     )
     assert out[4] == "| training mean | 0 | | | 0.00432 / 0.01032 | | |"
-    assert out[-1] == "Chosen on: validation by category: 5 folds."
+    assert out[-1] == (
+        "Chosen on all-MiniLM-L6-v2: validation by category: 5 folds; "
+        "char trigrams: validation by category: 5 folds."
+    )
 
 
 def test_eval_table_has_the_within_object_diagnostic(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
