@@ -45,6 +45,24 @@ def api(ctx: typer.Context) -> None:
 
 
 @app.command(
+    "cancel",
+    context_settings={"allow_extra_args": True, "ignore_unknown_options": True},
+    add_help_option=False,
+)
+def cancel(ctx: typer.Context) -> None:
+    """Cancel latency while missions start on a large site (issue 16: within 1 s).
+
+    Starts `seek serve` (one worker, fresh SQLite or --db URL) with generated-office-500,
+    cancels --trials missions at delays spread over the start phase, and reports the time
+    from each cancel to the final state. Options: --site generated-office-N --trials 10
+    --db URL --pace 1 --out FILE (see `seek bench cancel --help`).
+    """
+    from server.bench.cancel import main
+
+    raise typer.Exit(main(list(ctx.args)))
+
+
+@app.command(
     "console",
     context_settings={"allow_extra_args": True, "ignore_unknown_options": True},
     add_help_option=False,
