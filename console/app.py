@@ -175,7 +175,10 @@ class Console:
             layout = self.cached_layout(site_id) if site_id is not None else None
             if site_id is not None and layout is not None:
                 objects = self.cached_objects(site_id)
-                scene.build(layout, objects or [])
+                # In one batch: the page takes the building and its labels in one frame
+                # (its start-up tasks would otherwise split them over two).
+                with h.atomic():
+                    scene.build(layout, objects or [])
                 early.prebuilt = (site_id, objects)
                 early.sent_at = time.monotonic()
             early.scene = scene
