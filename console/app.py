@@ -56,6 +56,7 @@ RSN_RETRY_S = 10.0
 PANEL_AFTER_BUILDING_S = 0.35
 # How long a tab's set-up waits for the building its socket-open hook is still sending.
 EARLY_SCENE_WAIT_S = 5.0
+TAB_TIMES_KEPT = 100
 
 
 @dataclass
@@ -120,6 +121,10 @@ class Console:
             target=self._poll_loop, name="seek-console-poll", daemon=True
         )
         self._early: dict[int, EarlyScene] = {}
+        self.tab_times: dict[int, dict[str, float]] = {}
+        """Per tab (client id), epoch seconds of its set-up: `socket_open`,
+        `building_sent`, `connect` (viser's on_client_connect), `panel_sent` (for
+        `seek bench console`; the last TAB_TIMES_KEPT tabs)."""
         # The tab's building as soon as its socket opens (see `EarlyScene`): viser's
         # connection-level hooks run at socket open; its `on_client_connect` later.
         ws = self.viser._websock_server
@@ -155,6 +160,7 @@ class Console:
         import viser
 
         try:
+            self.tab_time(int(conn.client_id), "socket_open")
             early = EarlyScene(viser.ClientHandle(conn, server=self.viser))
             with self.lock:
                 self._early[int(conn.client_id)] = early
@@ -179,6 +185,7 @@ class Console:
                 # (its start-up tasks would otherwise split them over two).
                 with h.atomic():
                     scene.build(layout, objects or [])
+                self.tab_time(int(h.client_id), "building_sent")
                 early.prebuilt = (site_id, objects)
                 early.sent_at = time.monotonic()
             early.scene = scene
@@ -186,6 +193,15 @@ class Console:
             log.exception("could not send a new tab its building early")
         finally:
             early.ready.set()
+
+    def tab_time(self, client_id: int | None, what: str) -> None:
+        if client_id is None:
+            return
+        with self.lock:
+            times = self.tab_times.setdefault(client_id, {})
+            times.setdefault(what, time.time())
+            while len(self.tab_times) > TAB_TIMES_KEPT:
+                self.tab_times.pop(next(iter(self.tab_times)))
 
     async def _socket_closed(self, conn: Any) -> None:
         with self.lock:
@@ -199,6 +215,7 @@ class Console:
         return early
 
     def _connect(self, client: Any) -> None:
+        self.tab_time(int(client.client_id), "connect")
         try:
             self.add_session(client)
         except Exception:  # noqa: BLE001 - one tab failing must not take the console down
@@ -437,9 +454,16 @@ class Session:
         # its own start-up (busy, 0.1-0.4 s tasks) and would take a panel that followed
         # in the same task (traced at load 8.7: the labels and the panel together, then
         # a 1 s task before the building's frame).
-        if (self.building_at_socket_open or self._prebuild()) and client is not None:
-            time.sleep(PANEL_AFTER_BUILDING_S)
+        key = None if client is None else int(client.client_id)
+        if self.building_at_socket_open:
+            if client is not None:
+                time.sleep(PANEL_AFTER_BUILDING_S)
+        elif self._prebuild():
+            console.tab_time(key, "building_sent")
+            if client is not None:
+                time.sleep(PANEL_AFTER_BUILDING_S)
         g.build()
+        console.tab_time(key, "panel_sent")
         if client is not None:
             client.camera.on_update(lambda cam: self._camera_moved())
 

@@ -3,7 +3,8 @@
 Issue 17's goals: pose to page <= 150 ms median, first frame <= 1 s.
 
     seek bench console [--viewport 1024x700] [--viewport 1400x900] [--pace 2]
-                       [--out artifacts/console/latency.json] [--doc docs/console.md]
+                       [--page-loads 3] [--out artifacts/console/latency.json]
+                       [--doc docs/console.md]
 
 Starts `seek serve --workers 1` in a subprocess on a fresh SQLite file with the demo
 office (so events take the same way as in a deployment: the worker process writes them,
@@ -21,7 +22,11 @@ watches, and measures every pose on its way:
 
 and, on page load (all from navigation start, in the page's own clock): the first frame
 the renderer drew, the first frame with the whole building in the scene, and when the
-console's WebSocket connected. The figures are written as JSON (`--out`) and, with `--doc`,
+console's WebSocket connected; the breakdown: viser's WebSocket open and the building's
+walls received in the page, the page's first camera message, and from the console
+(`Console.tab_times`, epoch clocks of one machine) when it sent the tab its building and
+when viser called its `on_client_connect`. `--page-loads N` loads N fresh pages per
+viewport and reports the medians. The figures are written as JSON (`--out`) and, with `--doc`,
 as the generated table between `<!-- console-latency:begin -->` and `<!-- ...:end -->`.
 
 The pure helpers (`PAGE_PROBE_JS`, `pose_latencies`, `summary_ms`, `markdown_table`) are
@@ -69,7 +74,35 @@ CHROMIUM_ARGS = [
 PAGE_PROBE_JS = """
 (() => {
   const probe = window.__seekProbe = {poses: [], firstFrame: null, buildingFrame: null,
-                                      connected: null, rooms: 0, longTaskMs: 0};
+                                      connected: null, rooms: 0, longTaskMs: 0,
+                                      socketOpen: null, buildingArrived: null,
+                                      cameraSent: null, framesAtBuilding: null};
+  // viser's WebSocket lives in a worker: when it reports the socket open, when the
+  // building's walls arrive, when the page sends its first camera message (viser calls
+  // the server's on_client_connect only after that one).
+  const W = window.Worker;
+  if (W) {
+    window.Worker = function (url, opts) {
+      const w = new W(url, opts);
+      const post = w.postMessage.bind(w);
+      w.postMessage = (d, tr) => {
+        if (probe.cameraSent === null && d && d.type === 'send' && d.message
+            && d.message.type === 'ViewerCameraMessage') probe.cameraSent = performance.now();
+        return post(d, tr);
+      };
+      w.addEventListener('message', (e) => {
+        const d = e.data;
+        if (!d) return;
+        if (d.type === 'connected' && probe.socketOpen === null)
+          probe.socketOpen = performance.now();
+        if (d.type === 'message_batch' && probe.buildingArrived === null
+            && d.messages.some((m) => m.name === '/building/walls'))
+          probe.buildingArrived = performance.now();
+      });
+      return w;
+    };
+    window.Worker.prototype = W.prototype;
+  }
   try {  // main-thread tasks over 50 ms: how busy the page is besides rendering
     new PerformanceObserver((list) => {
       for (const e of list.getEntries()) probe.longTaskMs += e.duration;
@@ -89,8 +122,10 @@ PAGE_PROBE_JS = """
         // labels: all __ROOMS__ room labels in the tree means every slab is there too.
         probe.rooms = names.filter((n) => n.startsWith('/labels/')).length;
         if (probe.rooms >= __ROOMS__ && names.some((n) => n.startsWith('/rooms/'))
-            && names.includes('/building/walls'))
+            && names.includes('/building/walls')) {
           probe.buildingFrame = now;
+          probe.framesAtBuilding = tp.rendererInfo.render.frame;
+        }
       }
     }
     const m = window.__viserMutable;
@@ -156,9 +191,25 @@ def markdown_table(report: dict[str, Any]) -> str:
     def row(label: str, cells: list[str]) -> None:
         rows.append(f"| {label} | " + " | ".join(cells) + " |")
 
-    row("page: first frame drawn", [f"{r['page_load']['first_frame_s']:.2f} s" for r in runs])
+    n_loads = max(int(r["page_load"].get("loads", 1)) for r in runs)
+    of = f", median of {n_loads} loads" if n_loads > 1 else ""
+
+    def secs(r: dict[str, Any], *keys: str) -> str:
+        vals = [r["page_load"].get(k) for k in keys]
+        return " / ".join("–" if v is None else f"{v:.2f}" for v in vals) + " s"
+
     row(
-        f"page: **first frame with the building** (goal <= {GOAL_FIRST_FRAME_S:.0f} s)",
+        f"page: viser's WebSocket open / building received (from navigation{of})",
+        [secs(r, "socket_open_s", "building_received_s") for r in runs],
+    )
+    row(
+        "console: building sent / viser's on_client_connect (after the page's first camera "
+        "message)",
+        [secs(r, "console_building_sent_s", "console_connect_s") for r in runs],
+    )
+    row(f"page: first frame drawn{of}", [f"{r['page_load']['first_frame_s']:.2f} s" for r in runs])
+    row(
+        f"page: **first frame with the building**{of} (goal <= {GOAL_FIRST_FRAME_S:.0f} s)",
         [f"**{r['page_load']['building_frame_s']:.2f} s**" for r in runs],
     )
     stages = [
@@ -270,11 +321,46 @@ def page_load_figures(page: Any, timeout_ms: int = 120_000) -> dict[str, float]:
         timeout=timeout_ms,
     )
     p = page.evaluate("() => window.__seekProbe")
+
+    def s(v: float | None) -> float | None:
+        return None if v is None else round(v / 1000.0, 3)
+
     return {
         "first_frame_s": round(p["firstFrame"] / 1000.0, 3),
         "building_frame_s": round(p["buildingFrame"] / 1000.0, 3),
         "panel_s": round((p["connected"] or p["buildingFrame"]) / 1000.0, 3),
+        # the breakdown (None where the probe saw nothing)
+        "socket_open_s": s(p.get("socketOpen")),
+        "building_received_s": s(p.get("buildingArrived")),
+        "first_camera_message_s": s(p.get("cameraSent")),
+        "frames_at_building": p.get("framesAtBuilding"),
     }
+
+
+def console_tab_times(page: Any, console: Any) -> dict[str, float]:
+    """The newest tab's set-up on the console's side (`Console.tab_times`: socket open,
+    building sent, viser's on_client_connect, panel sent), in seconds from the page's
+    navigation start (epoch clocks of one machine)."""
+    c = getattr(console, "console", console)
+    keys = [k for k in getattr(c, "tab_times", {})]
+    if not keys:
+        return {}
+    origin = float(page.evaluate("() => performance.timeOrigin"))
+    return {
+        f"console_{k}_s": round((1000.0 * t - origin) / 1000.0, 3)
+        for k, t in c.tab_times[max(keys)].items()
+    }
+
+
+def median_load(loads: list[dict[str, Any]]) -> dict[str, Any]:
+    """Per figure, the median over page loads (figures a load lacks are left out)."""
+    out: dict[str, Any] = {}
+    for k in loads[0] if loads else []:
+        vals = [x[k] for x in loads if isinstance(x.get(k), (int, float))]
+        if vals:
+            out[k] = round(float(statistics.median(vals)), 3)
+    out["loads"] = len(loads)
+    return out
 
 
 def run_viewport(
@@ -287,13 +373,26 @@ def run_viewport(
     start_room: str,
     target: str,
     page_query: str = "",
+    page_loads: int = 1,
 ) -> dict[str, Any]:
-    """One page at `viewport`, one mission watched in it: the figures of that run."""
+    """One page at `viewport`, one mission watched in it: the figures of that run. With
+    `page_loads` > 1, as many fresh pages are loaded first (and closed) and the page-load
+    figures are the medians over them and the mission's page."""
     w, h = viewport
+    url = console.url + (f"/?{page_query}" if page_query else "")
+    loads: list[dict[str, Any]] = []
+    for _ in range(max(0, page_loads - 1)):
+        extra = browser.new_page(viewport={"width": w, "height": h})
+        try:
+            extra.add_init_script(PAGE_PROBE_JS)
+            one = measure_page_load(extra, url)
+            extra.wait_for_timeout(600)  # the console's side of the tab set-up is done
+            loads.append({**one, **console_tab_times(extra, console)})
+        finally:
+            extra.close()
     page = browser.new_page(viewport={"width": w, "height": h})
     try:
         page.add_init_script(PAGE_PROBE_JS)
-        url = console.url + (f"/?{page_query}" if page_query else "")
         load = measure_page_load(page, url)
         c = console.console
         deadline = time.monotonic() + 30
@@ -302,6 +401,8 @@ def run_viewport(
         tab = c.sessions[max(k for k in c.sessions if k is not None)]
         c.pose_trace.clear()
         page.wait_for_timeout(1500)  # viser fades new nodes in
+        load = {**load, **console_tab_times(page, console)}
+        loads.append(load)
         headers = {"Authorization": f"Bearer {token}"}
         body = {"site_id": site_id, "target": target, "start": {"room": start_room}}
         r = httpx.post(f"{base}/api/missions", json=body, headers=headers, timeout=30)
@@ -340,7 +441,8 @@ def run_viewport(
             "mission": mid,
             "status": status,
             "poses_published": len(poses),
-            "page_load": load,
+            "page_load": median_load(loads) if len(loads) > 1 else load,
+            "page_loads": loads,
             "pose_ms": {
                 "stream": summary_ms(
                     [tap.arrived[s] - t for s, t in poses.items() if s in tap.arrived]
@@ -394,6 +496,13 @@ def main(argv: list[str] | None = None) -> int:
         "--doc", type=Path, default=None, help="Rewrite the generated table in this file."
     )
     ap.add_argument("--json", action="store_true", help="Print the result as JSON only.")
+    ap.add_argument(
+        "--page-loads",
+        type=int,
+        default=1,
+        help="Fresh page loads per viewport (default 1); with more, the page-load rows are "
+        "their medians (one load swings by 0.2-0.5 s on a shared machine).",
+    )
     ap.add_argument(
         "--page-query",
         default="",
@@ -475,6 +584,7 @@ def main(argv: list[str] | None = None) -> int:
                             "r-office-116",
                             "fire extinguisher",
                             args.page_query,
+                            max(1, args.page_loads),
                         )  # fmt: skip
                     )
             finally:

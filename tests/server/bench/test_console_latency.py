@@ -75,3 +75,21 @@ def test_table_and_doc_block(tmp_path: Path) -> None:
     doc.write_text("no block here\n")
     with pytest.raises(ValueError, match="no generated latency block"):
         write_doc(doc, _report())
+
+
+def test_median_load_and_the_breakdown_rows() -> None:
+    from server.bench.console_latency import median_load
+
+    loads = [
+        {"first_frame_s": 0.9, "building_frame_s": 1.2, "socket_open_s": 0.7},
+        {"first_frame_s": 1.1, "building_frame_s": 1.0, "socket_open_s": None},
+        {"first_frame_s": 0.8, "building_frame_s": 1.4, "socket_open_s": 0.9},
+    ]
+    m = median_load(loads)
+    assert m == {"first_frame_s": 0.9, "building_frame_s": 1.2, "socket_open_s": 0.8, "loads": 3}
+    report = _report()
+    report["runs"][0]["page_load"] = {**m, "building_received_s": 0.75}
+    table = markdown_table(report)
+    assert "median of 3 loads" in table and "**1.20 s**" in table
+    assert "| 0.80 / 0.75 s |" in table  # socket open / building received
+    assert "| – / – s |" in table  # the console's times: not in this report
