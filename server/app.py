@@ -61,6 +61,8 @@ class ServerState:
     watcher: EventWatcher
     worker: Any = None
     """The in-process `server.worker.Worker` (tests), else None."""
+    hot_path_served: dict[str, int] = field(default_factory=lambda: {"GET": 0, "POST": 0})
+    """Requests `server.hot_path.HotPath` answered itself, by method."""
     started_at: float = field(default_factory=time.time)
     _rsn: Any = None
     _rsn_lock: threading.Lock = field(default_factory=threading.Lock)
@@ -203,9 +205,25 @@ def create_app(
         max_body_size=settings.max_body_bytes,
         docs_url=None,  # served below from local assets (no CDN: /docs works offline)
         redoc_url=None,
+        # Off unless asked for: with it on, FastAPI looks up the global OpenTelemetry
+        # providers on every request (about 4% of the API's CPU in a `seek bench api` profile)
+        telemetry=None
+        if settings.otel_telemetry
+        else {"tracing": False, "metrics": False, "logs": False},
     )
     app.state.seek = state
     gate_routes: list[Any] = []  # filled with the resource routers' routes below
+    from server.hot_path import HotPath
+    from server.routes import missions as missions_routes
+
+    if settings.hot_path:  # inside the gate: its requests are authenticated already
+        app.add_middleware(
+            HotPath,
+            state=state,
+            routes=lambda: missions_routes.router.routes,
+            exception_handlers=lambda: app.exception_handlers,
+            max_body_bytes=settings.max_body_bytes,
+        )
     app.add_middleware(AuthGate, verifier=verifier, routes=lambda: gate_routes)
     _local_docs(app)
     if settings.cors_origins:

@@ -29,7 +29,7 @@ class CreateBatcher:
 
     def __init__(self, store: Any) -> None:
         self._store = store
-        self._queue: queue.Queue[tuple[Any, Any, Any] | None] = queue.Queue()
+        self._queue: queue.SimpleQueue[tuple[Any, Any, Any] | None] = queue.SimpleQueue()
         self._thread = threading.Thread(target=self._run, name="seek-create-batch", daemon=True)
         self._thread.start()
         self.batches = 0
@@ -86,21 +86,30 @@ class CreateBatcher:
                 except Exception as exc:
                     results.append(exc)
         self.batches += 1
-        by_loop: dict[asyncio.AbstractEventLoop, list[tuple[asyncio.Future[Any], Any]]] = {}
+        pairs: list[tuple[Any, Any]] = []
         for (_, _, fut), res in zip(batch, results, strict=True):
             if not isinstance(res, Exception):
                 self.created += 1
             if isinstance(fut, asyncio.Future):
-                by_loop.setdefault(fut.get_loop(), []).append((fut, res))
+                pairs.append((fut, res))
             elif isinstance(res, Exception):
                 fut.set_exception(res)
             else:
                 fut.set_result(res)
-        for loop, pairs in by_loop.items():
-            try:
-                loop.call_soon_threadsafe(_resolve, pairs)
-            except RuntimeError:  # the loop is closed: nobody waits for these answers
-                log.debug("event loop closed; %d create answers dropped", len(pairs))
+        resolve_in_loop(pairs)
+
+
+def resolve_in_loop(pairs: list[tuple[asyncio.Future[Any], Any]]) -> None:
+    """From a thread: hand each asyncio future its result (or exception), with one
+    `call_soon_threadsafe` per event loop for them all."""
+    by_loop: dict[asyncio.AbstractEventLoop, list[tuple[asyncio.Future[Any], Any]]] = {}
+    for fut, res in pairs:
+        by_loop.setdefault(fut.get_loop(), []).append((fut, res))
+    for loop, mine in by_loop.items():
+        try:
+            loop.call_soon_threadsafe(_resolve, mine)
+        except RuntimeError:  # the loop is closed: nobody waits for these answers
+            log.debug("event loop closed; %d answers dropped", len(mine))
 
 
 def _resolve(pairs: list[tuple[asyncio.Future[Any], Any]]) -> None:

@@ -163,6 +163,18 @@ class RequestLatencyMiddleware:
     def __init__(self, app: ASGIApp, metrics: ServerMetrics) -> None:
         self.app = app
         self.metrics = metrics
+        self._children: dict[tuple[str, str, int], Any] = {}
+
+    def _observe(self, method: str, template: str, status: int, seconds: float) -> None:
+        """The histogram child of (method, route, status) looked up once, then kept (the
+        client's `labels()` checks and joins the labels on every call)."""
+        key = (method, template, status)
+        child = self._children.get(key)
+        if child is None:
+            child = self.metrics.request_seconds.labels(method, template, str(status))
+            if len(self._children) < 4096:  # bounded: methods x route templates x statuses
+                self._children[key] = child
+        child.observe(seconds)
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
@@ -176,9 +188,9 @@ class RequestLatencyMiddleware:
                 status["code"] = int(message["status"])
                 route = scope.get("route")
                 template = getattr(route, "path", None) or "unmatched"
-                self.metrics.request_seconds.labels(
-                    scope.get("method", "?"), template, str(status["code"])
-                ).observe(time.perf_counter() - start)
+                self._observe(
+                    scope.get("method", "?"), template, status["code"], time.perf_counter() - start
+                )
             await send(message)
 
         await self.app(scope, receive, send_wrapper)

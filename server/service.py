@@ -50,6 +50,8 @@ class MissionService:
         # at BEGIN IMMEDIATE; PostgreSQL's row locks), across the API and worker processes.
         self._lock = threading.Lock()
         self._batcher: Any = None
+        self._reads: Any = None
+        self._prep: Any = None
 
     def _get_batcher(self) -> Any:
         if self._batcher is None:
@@ -69,9 +71,45 @@ class MissionService:
         except IntegrityError:  # lost a race on the key with another process: its answer
             return self.store.create_mission(data, first_event=first_event)
 
+    def _read_thread(self) -> Any:
+        if self._reads is None:
+            with self._lock:
+                if self._reads is None:
+                    from server.read_thread import ReadThread
+
+                    self._reads = ReadThread(batch_fn=self.public_many)
+        return self._reads
+
+    def prepare_async(self, fn: Callable[..., Any], *args: Any) -> Any:
+        """Awaitable: `fn(*args)` on the thread that checks new missions' requests (a
+        `server.read_thread.ReadThread` of its own, so a slow check, e.g. a site parsed
+        for its new revision, never holds up the GETs' reads)."""
+        if self._prep is None:
+            with self._lock:
+                if self._prep is None:
+                    from server.read_thread import ReadThread
+
+                    self._prep = ReadThread(name="seek-create-prep")
+        return self._prep.run(fn, *args)
+
+    def public_async(self, mission_id: str) -> Any:
+        """Awaitable: the mission's API form (`public` with its current action), None when
+        there is no such mission; read with the other ids waiting (`public_many`)."""
+        return self._read_thread().read(mission_id)
+
+    def public_many(self, mission_ids: list[str]) -> dict[str, dict[str, Any]]:
+        """The API form of every mission of `mission_ids` that exists, by id: one SELECT of
+        their rows, and for each running one its newest `controller` event."""
+        wanted = {i for i in mission_ids if i and len(i) <= 64}
+        found = self.store.get_missions(sorted(wanted))
+        return {i: self.public(m, self.current_action(m)) for i, m in found.items()}
+
     def close(self) -> None:
         if self._batcher is not None:
             self._batcher.close()
+        for thread in (self._reads, self._prep):
+            if thread is not None:
+                thread.close()
 
     # ----- creating and reading -----
 
@@ -184,8 +222,7 @@ class MissionService:
 
     def request_of(self, mission_id: str) -> dict[str, Any]:
         """The request details stored in the mission's `queued` event."""
-        with self._lock:
-            hit = self._request_cache.get(mission_id)
+        hit = self._request_cache.get(mission_id)  # one dict read: atomic without the lock
         if hit is not None:
             return hit
         first = self.store.events_after(mission_id, 0, limit=1)

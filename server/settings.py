@@ -166,6 +166,18 @@ class Settings(BaseSettings):
         default=False,
         description="Load the RSN in the background at start so the first mission is quick.",
     )
+    hot_path: bool = Field(
+        default=True,
+        description="Serve plainly valid POST /api/missions and GET /api/missions/{id} "
+        "requests without FastAPI's request handling (`server.hot_path`); off: every "
+        "request goes through FastAPI (the same answers, more CPU per request).",
+    )
+    otel_telemetry: bool = Field(
+        default=False,
+        description="FastAPI's native OpenTelemetry spans, metrics and logs, for a process "
+        "that configures an OpenTelemetry provider (off: FastAPI then skips its provider "
+        "check on every request; Prometheus metrics at /metrics are not affected).",
+    )
 
     @field_validator("cors_origins", "site_files", mode="before")
     @classmethod

@@ -218,6 +218,16 @@ class MissionRepo(Database):
         row = self._read_row(sa_select(t).where(t.c.id == mission_id))
         return None if row is None else MissionPublic.model_validate(row)
 
+    def get_missions(self, mission_ids: Sequence[str]) -> dict[str, MissionPublic]:
+        """Several missions in one Core SELECT (`WHERE id IN (...)`), by id; ids that do
+        not exist are left out (the API's batched `GET /api/missions/{id}` reads)."""
+        if not mission_ids:
+            return {}
+        t = MISSION_TABLE
+        with self._reader.connect() as c:
+            rows = c.execute(sa_select(t).where(t.c.id.in_(list(mission_ids)))).mappings().all()
+        return {str(r["id"]): MissionPublic.model_validate(dict(r)) for r in rows}
+
     def list_missions(
         self,
         *,

@@ -33,6 +33,7 @@ Missions
     create_mission(MissionCreate) -> tuple[MissionPublic, bool]  (False: the idempotency key
         was seen before and the existing mission is returned unchanged)
     get_mission(id) -> MissionPublic | None
+    get_missions(ids) -> dict[id, MissionPublic]  (one SELECT; unknown ids left out)
     list_missions(*, site_id=None, status=None, limit=100, offset=0) -> list[MissionPublic]
     set_status(id, status, *, reason=None, t=None) -> MissionPublic  (also appends the
         Contract-4 `state` event in the same transaction: do not append it yourself)

@@ -63,11 +63,19 @@ async def create_mission(
     body: MissionCreate,
     idempotency_key: IdempotencyKey = None,
 ) -> Any:
-    # One thread hop (the site read and the target's resolution); the group commit is
-    # awaited on the event loop (`MissionService.create_async`).
+    return await start_mission(state, who, body, idempotency_key)
+
+
+async def start_mission(
+    state: Any, who: Any, body: MissionCreate, idempotency_key: str | None
+) -> Response:
+    """`POST /api/missions` once its request is checked (the route above, or
+    `server.hot_path` for a request it validated itself): the mission as a response."""
+    # One thread hop (the site read and the target's resolution, on the service's prepare
+    # thread); the group commit is awaited on the event loop (`MissionService.create_async`).
     from storage.repo import ConflictError, NotFoundError
 
-    args = await run_in_threadpool(_create_args, state, who, body, idempotency_key)
+    args = await state.store_adapter.prepare_async(_create_args, state, who, body, idempotency_key)
     try:
         mission, created, _ = await state.store_adapter.create_async(**args)
     except ConflictError as exc:
@@ -85,7 +93,7 @@ async def create_mission(
         # a new mission is queued: its API form needs no database read (see `_out`)
         return _respond(_out(state, mission), 201)
     # an Idempotency-Key replay: the mission as it is now (a second hop, replays only)
-    return _respond(await run_in_threadpool(_read_out, state, mission.id), 200)
+    return await read_mission(state, mission.id)
 
 
 def _create_args(
@@ -137,12 +145,7 @@ def _create_args(
     }
 
 
-def _read_out(state: Any, mission_id: str) -> dict[str, Any]:
-    """A stored mission's API form: its row (and, running, its newest controller event)."""
-    return _out(state, _get(state, mission_id))
-
-
-def _respond(doc: dict[str, Any], status: int) -> Any:
+def _respond(doc: dict[str, Any], status: int) -> Response:
     """`doc` (a `MissionOut` as `MissionService.public` builds it: the model's fields and
     types) encoded once, without FastAPI validating and re-serialising it through the
     response model. A document JSON cannot hold (NaN in a result) goes the usual way."""
@@ -222,7 +225,17 @@ def list_missions(
 
 @router.get("/{mission_id}", response_model=MissionOut, responses=NOT_FOUND, summary="One mission")
 async def get_mission(state: StateDep, _: Viewer, mission_id: MissionId) -> Any:
-    return _respond(await run_in_threadpool(_read_out, state, mission_id), 200)  # one hop
+    return await read_mission(state, mission_id)
+
+
+async def read_mission(state: Any, mission_id: str) -> Response:
+    """`GET /api/missions/{mission_id}` once its request is checked (the route above, or
+    `server.hot_path`): one hop to the read thread, which reads the missions of every GET
+    waiting with one SELECT (`MissionService.public_async`)."""
+    doc = await state.store_adapter.public_async(mission_id)
+    if doc is None:
+        raise HTTPException(404, f"no mission {mission_id!r}")
+    return _respond(doc, 200)
 
 
 @router.post(

@@ -107,6 +107,20 @@ def test_mission_create_is_idempotent_on_key(store: Store, three_room_json: dict
     assert [m.id for m in store.list_missions(status="queued")] == [c.id, a.id]
 
 
+def test_get_missions_reads_many_as_get_mission_reads_one(
+    store: Store, three_room_json: dict
+) -> None:
+    site = store.create_site("hq", three_room_json)
+    ids = [_mission(store, site.id) for _ in range(3)]
+    store.set_status(ids[1], "running")
+    found = store.get_missions([*ids, "no-such-mission", ids[0]])
+    assert sorted(found) == sorted(ids)  # unknown ids left out, duplicates read once
+    for i in ids:
+        assert found[i] == store.get_mission(i)
+    assert found[ids[1]].status == "running"
+    assert store.get_missions([]) == {}
+
+
 def test_status_changes_write_state_events(store: Store, three_room_json: dict) -> None:
     site = store.create_site("hq", three_room_json)
     mid = _mission(store, site.id)
