@@ -48,20 +48,33 @@ def listen(
 ) -> None:
     """Call `on_notify(payload)` for every PostgreSQL NOTIFY on `channel` until `stop` is
     set (reconnecting after errors). Runs in the caller's thread."""
+    listen_many(store, {channel: on_notify}, stop)
+
+
+def listen_many(
+    store: Any, handlers: dict[str, Callable[[str], Any]], stop: threading.Event
+) -> None:
+    """`listen` for several channels on ONE connection: `handlers[channel](payload)` for
+    every NOTIFY on one of them. Notifications sent while the connection is down are lost
+    (callers keep a poll as the safety net)."""
     import psycopg
 
     dsn = store.engine.url.set(drivername="postgresql").render_as_string(hide_password=False)
+    names = ", ".join(handlers)
     while not stop.is_set():
         try:
             with psycopg.connect(dsn, autocommit=True, connect_timeout=5) as conn:
-                conn.execute(f"LISTEN {channel}")
+                for channel in handlers:
+                    conn.execute(f"LISTEN {channel}")
                 while not stop.is_set():
                     for n in conn.notifies(timeout=0.5, stop_after=64):
-                        on_notify(n.payload)
+                        fn = handlers.get(n.channel)
+                        if fn is not None:
+                            fn(n.payload)
         except Exception as exc:
             if stop.is_set():
                 return
-            log.warning("LISTEN %s: %s; reconnecting", channel, exc)
+            log.warning("LISTEN %s: %s; reconnecting", names, exc)
             stop.wait(1.0)
 
 

@@ -131,8 +131,18 @@ class Settings(BaseSettings):
         default=0.25,
         gt=0.0,
         le=5.0,
-        description="How often a worker reads its missions' cancel flags (and renews leases "
-        "every third of a lease).",
+        description="How often a worker checks its missions' claims and cancel flags (and "
+        "renews leases every third of a lease); cancels reach it sooner through "
+        "`cancel_poll_seconds` (and NOTIFY on PostgreSQL).",
+    )
+    cancel_poll_seconds: float = Field(
+        default=0.1,
+        gt=0.0,
+        le=60.0,
+        description="How often a worker reads which of its running missions were cancelled "
+        "(one primary-key query for all of them, in a thread of its own; PostgreSQL also "
+        "wakes it at once on `NOTIFY seek_cancel`, the poll is the safety net there). 0.1 s "
+        "chosen on the dev building generated-office-500 (`seek bench cancel --span 2`).",
     )
     worker_stall_seconds: float = Field(
         default=60.0,

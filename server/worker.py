@@ -18,10 +18,18 @@ database, which is the queue:
   missions no longer hold 64 transactions (on PostgreSQL each held one of the pool's 15
   connections while waiting for the site's row lock, and the other missions waited for a
   connection; on SQLite each waited for the write lock).
-- heartbeat: every `heartbeat_seconds` the worker reads the cancel flags of its missions
-  (one query; a flagged mission is stopped, its body sees `should_stop()` and the planner
-  its `PlannerContext.should_stop`), and renews their leases (one UPDATE) once a third of
-  the lease has passed. It also ends missions of workers that are gone
+- cancel: every `cancel_poll_seconds` (0.1 s) a thread of its own reads which of the
+  worker's running missions have their cancel flag set (`MissionRepo.cancel_requested_of`:
+  one primary-key query for all of them); a flagged mission is stopped, its body sees
+  `should_stop()` and the planner its `PlannerContext.should_stop`. On PostgreSQL the
+  cancel's commit sends `NOTIFY seek_cancel, '<id>'` and the worker's listener stops the
+  mission at once; the poll is then the safety net (a lost connection). The cancel poll
+  has its own thread so that the heartbeat's writes (figures, leases, expiry), which can
+  wait for SQLite's write lock, never delay it.
+- heartbeat: every `heartbeat_seconds` the worker reads the claims and cancel flags of its
+  missions (one query; a mission another process ended is stopped `interrupted`, a
+  cancelled one `cancelled`, as a second safety net), and renews their leases (one UPDATE)
+  once a third of the lease has passed. It also ends missions of workers that are gone
   (`MissionRepo.expire_leases`: lease run out, or a dead process of this host).
 - report: every `REPORT_S` the heartbeat also writes the worker's figures (missions
   running, steps written per second, the mean real-time factor of its running missions)
@@ -213,12 +221,17 @@ class Worker:
     # ----- life cycle -----
 
     def start(self) -> Worker:
-        for name, target in (("claim", self._claim_loop), ("heartbeat", self._heartbeat_loop)):
+        loops = (
+            ("claim", self._claim_loop),
+            ("heartbeat", self._heartbeat_loop),
+            ("cancel", self._cancel_loop),
+        )
+        for name, target in loops:
             t = threading.Thread(target=target, name=f"seek-worker-{name}", daemon=True)
             t.start()
             self._threads.append(t)
         if self.store.dialect == "postgresql":
-            t = threading.Thread(target=self._listen_queue, name="seek-worker-listen", daemon=True)
+            t = threading.Thread(target=self._listen, name="seek-worker-listen", daemon=True)
             t.start()
             self._threads.append(t)
         log.info("worker %s started (%d slots)", self.id, self.slots)
@@ -324,11 +337,40 @@ class Worker:
             except Exception:
                 log.exception("worker %s: heartbeat failed", self.id)
 
-    def _listen_queue(self) -> None:
-        """PostgreSQL: wake the claim loop on `NOTIFY seek_queue`."""
-        from server.event_watch import listen
+    def _cancel_loop(self) -> None:
+        """Stop the running missions whose cancel flag is set, every `cancel_poll_seconds`
+        (one read; nothing while the worker runs no mission)."""
+        every = self.settings.cancel_poll_seconds
+        while not self._stop.wait(every):
+            ids = self.runner.running_ids()
+            if not ids:
+                continue
+            try:
+                for mid in self.store.cancel_requested_of(ids):
+                    self.runner.stop(mid, "cancelled")
+            except Exception:
+                log.exception("worker %s: cancel poll failed", self.id)
 
-        listen(self.store, "seek_queue", lambda _payload: self._wake.set(), self._stop)
+    def _on_cancel_notify(self, mission_id: str) -> None:
+        """`NOTIFY seek_cancel, '<id>'` (sent when the cancel committed): stop the mission if
+        it runs here (any other worker's notification is ignored)."""
+        if mission_id:
+            self.runner.stop(mission_id, "cancelled")
+
+    def _listen(self) -> None:
+        """PostgreSQL, one connection: wake the claim loop on `NOTIFY seek_queue`, stop a
+        mission on `NOTIFY seek_cancel`."""
+        from server.event_watch import listen_many
+        from storage.mission_repo import CANCEL_CHANNEL, QUEUE_CHANNEL
+
+        listen_many(
+            self.store,
+            {
+                QUEUE_CHANNEL: lambda _payload: self._wake.set(),
+                CANCEL_CHANNEL: lambda payload: self._on_cancel_notify(payload),
+            },
+            self._stop,
+        )
 
 
 class StallWatchdog:

@@ -638,6 +638,17 @@ class MissionRepo(Database):
             ).all()
             return {str(i): (str(st), w, bool(c)) for i, st, w, c in rows}
 
+    def cancel_requested_of(self, mission_ids: Sequence[str]) -> list[str]:
+        """Which of the given missions have their cancel flag set: a worker's cancel poll,
+        one primary-key read for all its running missions (cheaper than `claim_states`,
+        which the heartbeat reads)."""
+        if not mission_ids:
+            return []
+        t = MISSION_TABLE  # Core on a reader connection, as `get_mission`: no ORM session
+        stmt = sa_select(t.c.id).where(t.c.id.in_(list(mission_ids)), t.c.cancel_requested)
+        with self._reader.connect() as c:
+            return [str(i) for i in c.execute(stmt).scalars()]
+
     def last_seqs(self, mission_ids: Sequence[str]) -> dict[str, tuple[int, str]]:
         """`id -> (last_seq, status)`: what event-stream waiters poll."""
         if not mission_ids:
@@ -674,7 +685,9 @@ class MissionRepo(Database):
     ) -> tuple[MissionPublic, list[MissionEventPublic]]:
         """Cancel a mission: a queued one is finished `cancelled` at once (its `state` and
         `result` events, one transaction); a running one gets its cancel flag set, which
-        its worker reads within a heartbeat and stops. `ConflictError` when it is final."""
+        its worker reads at its next cancel poll (`cancel_requested_of`) and stops; on
+        PostgreSQL the commit also sends `NOTIFY seek_cancel, '<id>'`, which wakes the
+        worker at once. `ConflictError` when it is final."""
 
         def tx(s: Session) -> tuple[MissionPublic, list[MissionEventPublic]]:
             m = self._lock_mission(s, mission_id)
@@ -688,6 +701,8 @@ class MissionRepo(Database):
                 events.append(
                     _store_result(s, m, {"success": False, "path_length": 0.0, "reason": reason}, t)
                 )
+            else:
+                _notify(s, CANCEL_CHANNEL, m.id)
             s.add(m)
             s.flush()
             return MissionPublic.model_validate(m), events
@@ -947,6 +962,9 @@ EVENTS_CHANNEL = "seek_events"
 """PostgreSQL NOTIFY channel: a mission's stored events advanced (payload: its id)."""
 QUEUE_CHANNEL = "seek_queue"
 """PostgreSQL NOTIFY channel: a mission was queued (workers wake up to claim it)."""
+CANCEL_CHANNEL = "seek_cancel"
+"""PostgreSQL NOTIFY channel: a running mission's cancel flag was set (payload: its id;
+its worker stops it at once, the cancel poll is the safety net)."""
 
 
 def _notify(s: Session, channel: str, payload: str) -> None:
