@@ -16,8 +16,14 @@ Issue 16: "a cancelled mission stops within 1 s, whatever the site". Starts `see
    mission's final state (polled by GET every 20 ms, and the stored `state` event's time).
 
 Prints (and with --out writes) JSON with every trial, p50 / max of the latencies, the
-count that ended `cancelled`, and the load average before and after (the host is shared:
-figures under load are labelled by it).
+count that ended `cancelled`, the command, and the load average before and after (the host
+is shared: figures under load are labelled by it).
+
+    python -m server.bench.cancel --report docs/results/cancel/*.json --doc docs/server.md
+
+prints the Markdown table of result files (one row per file, named by it) and with
+`--doc FILE` writes it between the `<!-- cancel-bench-table ... -->` and
+`<!-- /cancel-bench-table -->` lines of FILE.
 """
 
 from __future__ import annotations
@@ -25,6 +31,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
+import shlex
 import statistics
 import tempfile
 import time
@@ -34,6 +42,10 @@ from typing import Any
 import httpx
 
 FINAL = {"succeeded", "not_found", "failed", "cancelled", "interrupted"}
+GOAL_S = 1.0
+"""Issue 16, point 1: a cancelled mission stops within 1 s, whatever the site."""
+BEGIN = "<!-- cancel-bench-table"
+END = "<!-- /cancel-bench-table -->"
 
 
 def _loadavg() -> list[float]:
@@ -122,23 +134,140 @@ def _summary(xs: list[float]) -> dict[str, float]:
     return {"p50": round(statistics.median(xs), 3), "max": round(xs[-1], 3), "n": len(xs)}
 
 
-def main(argv: list[str] | None = None) -> int:
-    from server.bench.api import _free_port, start_server
+def _safe_command(argv: list[str]) -> str:
+    """The command as run (a password in a --db URL hidden)."""
+    text = "seek bench cancel " + " ".join(shlex.quote(a) for a in argv)
+    return re.sub(r"://([^:/@\s]+):[^@\s]+@", r"://\1:***@", text).strip()
 
-    ap = argparse.ArgumentParser(prog="seek bench cancel", description=__doc__.split("\n")[0])
-    ap.add_argument("--site", default="generated-office-500", help="generated-office-N.")
-    ap.add_argument("--trials", type=int, default=10, help="Cancelled missions (default 10).")
-    ap.add_argument("--db", default=None, help="Database URL (default: a fresh SQLite file).")
-    ap.add_argument("--pace", type=float, default=1.0, help="Mission pace (default 1).")
+
+def _command_of(r: dict[str, Any]) -> str:
+    """The command of a result (files written before `command` was stored: rebuilt from
+    their options, the database shown by its kind)."""
+    if r.get("command"):
+        return str(r["command"])
+    parts = ["seek bench cancel", f"--trials {len(r['trials'])}"]
+    if r.get("span", 1.0) != 1.0:
+        parts.append(f"--span {r['span']:g}")
+    if r.get("site", "generated-office-500") != "generated-office-500":
+        parts.append(f"--site {r['site']}")
+    if r.get("pace", 1.0) != 1.0:
+        parts.append(f"--pace {r['pace']:g}")
+    if str(r.get("database", "")).startswith("postgresql"):
+        parts.append("--db postgresql+psycopg://...")
+    return " ".join(parts)
+
+
+def load_results(paths: list[Path]) -> list[dict[str, Any]]:
+    """Result files, each with its file name under `file` (the table names rows by it)."""
+    return [{**json.loads(p.read_text()), "file": p.name} for p in paths]
+
+
+def table(results: list[dict[str, Any]]) -> str:
+    """The Markdown table of `seek bench cancel` results, one row per result file."""
+
+    def load(xs: list[float]) -> str:
+        return " / ".join(f"{x:g}" for x in xs[:2]) if xs else "-"
+
+    out = [
+        "| result | database | site | start phase (s) | trials (no pose yet) | cancel -> "
+        "final p50 / max (s) | within 1 s | ended cancelled | load avg before (1 / 5 min) | "
+        "load avg after | command |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in sorted(
+        results, key=lambda r: (str(r["database"]), str(r.get("file", "")).removesuffix(".json"))
+    ):
+        n = len(r["trials"])
+        lat = r["cancel_to_final_s"]
+        db = "postgresql" if str(r["database"]).startswith("postgresql") else str(r["database"])
+        name = str(r.get("file", "-")).removesuffix(".json")
+        out.append(
+            f"| {name} | {db} | {r['site']} | {r['start_phase_s']:.2f} | {n} "
+            f"({r['cancelled_while_starting']}) | {lat['p50']:.3f} / {lat['max']:.3f} | "
+            f"{r['within_1s']} of {n} | {r['cancelled']} of {n} | {load(r['loadavg_before'])} "
+            f"| {load(r['loadavg_after'])} | `{_command_of(r)}` |"
+        )
+    return "\n".join(out)
+
+
+def write_doc(doc: Path, text: str) -> None:
+    """Replace the lines between the table's markers in `doc` by `text`."""
+    lines = doc.read_text(encoding="utf-8").splitlines(keepends=True)
+    start = next(i for i, line in enumerate(lines) if line.startswith(BEGIN))
+    end = next(i for i, line in enumerate(lines) if line.startswith(END) and i > start)
+    lines[start + 1 : end] = ["\n", text + "\n", "\n"]
+    doc.write_text("".join(lines), encoding="utf-8")
+
+
+def parser() -> argparse.ArgumentParser:
+    """The options of `seek bench cancel` (each with its help text)."""
+    ap = argparse.ArgumentParser(
+        prog="seek bench cancel",
+        description="Cancel latency while missions start and run on a large generated dev "
+        "office (issue 16: a cancelled mission stops within 1 s). Starts `seek serve` with one "
+        "worker, cancels --trials missions at delays spread over --span times the start "
+        "phase, and times each cancel request to a GET showing the final status.",
+    )
+    ap.add_argument(
+        "--site",
+        default="generated-office-500",
+        help="generated-office-N: the generator's dev office of N rooms, seed 0 (default "
+        "generated-office-500, the largest site the default limits allow).",
+    )
+    ap.add_argument(
+        "--trials", type=int, default=10, help="Missions cancelled and timed (default 10)."
+    )
+    ap.add_argument(
+        "--db",
+        default=None,
+        help="Database URL for the server (default: a fresh SQLite file in a temporary "
+        "folder); a PostgreSQL database should be empty (createdb first).",
+    )
+    ap.add_argument(
+        "--pace",
+        type=float,
+        default=1.0,
+        help="The server's mission pace (real-time factor of the simulated robot; default 1, "
+        "real time).",
+    )
     ap.add_argument(
         "--span",
         type=float,
         default=1.0,
-        help="Spread the delays over this multiple of the start phase (default 1: cancels "
-        "while starting; 2: half of them while the robot moves).",
+        help="Spread the cancel delays over this multiple of the start phase (default 1: "
+        "cancels while starting; 2: half of them while the robot moves).",
     )
     ap.add_argument("--out", type=Path, default=None, help="Also write the JSON here.")
+    ap.add_argument(
+        "--report", nargs="+", type=Path, default=None, metavar="RESULT",
+        help="Print the Markdown table of these result files instead of running.",
+    )  # fmt: skip
+    ap.add_argument(
+        "--doc",
+        type=Path,
+        default=None,
+        help="With --report: also write the table between the cancel-bench-table markers "
+        "of this file (docs/server.md).",
+    )
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    import sys
+
+    from server.bench.api import _free_port, start_server
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ap = parser()
     args = ap.parse_args(argv)
+    if args.report:
+        text = table(load_results(args.report))
+        if args.doc:
+            write_doc(args.doc, text)
+        print(text)
+        return 0
+    if args.doc:
+        ap.error("--doc needs --report")
     if not args.site.startswith("generated-office-"):
         ap.error("--site must be generated-office-N")
     if args.trials < 1:
@@ -189,6 +318,7 @@ def main(argv: list[str] | None = None) -> int:
         "within_1s": sum(x <= 1.0 for x in finals),
         "loadavg_before": load_before,
         "loadavg_after": _loadavg(),
+        "command": _safe_command(argv),
     }
     text = json.dumps(result, indent=2)
     print(text)

@@ -53,9 +53,11 @@ def cancel(ctx: typer.Context) -> None:
     """Cancel latency while missions start on a large site (issue 16: within 1 s).
 
     Starts `seek serve` (one worker, fresh SQLite or --db URL) with generated-office-500,
-    cancels --trials missions at delays spread over the start phase, and reports the time
-    from each cancel to the final state. Options: --site generated-office-N --trials 10
-    --db URL --pace 1 --out FILE (see `seek bench cancel --help`).
+    cancels --trials missions at delays spread over --span times the start phase, and
+    reports the time from each cancel request to a GET showing the final status. Options:
+    --site generated-office-N --trials 10 --span 1 --db URL --pace 1 --out FILE; --report
+    RESULT.json ... [--doc docs/server.md] makes the docs table (see `seek bench cancel
+    --help`).
     """
     from server.bench.cancel import main
 
