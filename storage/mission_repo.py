@@ -26,7 +26,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from sqlalchemy import Table, func
+from sqlalchemy import Table, bindparam, func
 from sqlalchemy import insert as sa_insert
 from sqlalchemy import select as sa_select
 from sqlalchemy.exc import IntegrityError
@@ -66,6 +66,16 @@ from storage.site_repo import _revision
 
 MISSION_TABLE: Table = Mission.__table__  # type: ignore[attr-defined]
 EVENT_TABLE: Table = MissionEvent.__table__  # type: ignore[attr-defined]
+_SITE: Table = Site.__table__  # type: ignore[attr-defined]
+_REVISION: Table = SiteRevision.__table__  # type: ignore[attr-defined]
+CURRENT_REVISION_ID = (
+    sa_select(_REVISION.c.id)
+    .join(_SITE, _SITE.c.id == _REVISION.c.site_id)
+    .where(_SITE.c.id == bindparam("site_id"), _REVISION.c.number == _SITE.c.current_revision)
+)
+"""The id of a site's current revision (none: no such site), built once: Core on the
+session's connection, as the batched create reads it (the ORM form of this SELECT was about
+a third of a one-mission `create_missions`)."""
 """The tables for SQLAlchemy Core statements on the API's hot path (no ORM session)."""
 
 log = logging.getLogger(__name__)
@@ -921,11 +931,9 @@ def _create_one(
                 raise ConflictError(f"idempotency key {key!r} was used for another request")
             return MissionPublic.model_validate(existing), False
     if data.site_id not in batch.revisions:  # its current revision in one query (unknown: None)
-        batch.revisions[data.site_id] = s.exec(
-            select(SiteRevision.id)
-            .join(Site, col(Site.id) == col(SiteRevision.site_id))
-            .where(Site.id == data.site_id, SiteRevision.number == Site.current_revision)
-        ).first()
+        batch.revisions[data.site_id] = (
+            s.connection().execute(CURRENT_REVISION_ID, {"site_id": data.site_id}).scalar()
+        )
     rev_id = batch.revisions[data.site_id]
     if rev_id is None:
         raise NotFoundError(f"site {data.site_id} not found")
