@@ -390,15 +390,28 @@ def run_viewport(
             loads.append({**one, **console_tab_times(extra, console)})
         finally:
             extra.close()
+    c = console.console
+    # Tabs seen before this page (the warm page's and the extra loads' sessions may still
+    # be there: viser reports a closed page's disconnect later). This page's session is a
+    # new key; picking the largest key of all could pick a closed tab's session, whose
+    # drawing never reaches this page.
+    with c.lock:
+        before = {k for k in c.sessions if k is not None}
     page = browser.new_page(viewport={"width": w, "height": h})
     try:
         page.add_init_script(PAGE_PROBE_JS)
         load = measure_page_load(page, url)
-        c = console.console
         deadline = time.monotonic() + 30
-        while not [k for k in c.sessions if k is not None] and time.monotonic() < deadline:
+        new: list[int] = []
+        while time.monotonic() < deadline:
+            with c.lock:
+                new = [k for k in c.sessions if k is not None and k not in before]
+            if new:
+                break
             time.sleep(0.05)
-        tab = c.sessions[max(k for k in c.sessions if k is not None)]
+        if not new:
+            raise RuntimeError("the console made no session for the measured page in 30 s")
+        tab = c.sessions[max(new)]
         c.pose_trace.clear()
         page.wait_for_timeout(1500)  # viser fades new nodes in
         load = {**load, **console_tab_times(page, console)}
