@@ -191,12 +191,10 @@ def table(results: list[dict[str, Any]]) -> str:
 
 
 def write_doc(doc: Path, text: str) -> None:
-    """Replace the lines between the table's markers in `doc` by `text`."""
-    lines = doc.read_text(encoding="utf-8").splitlines(keepends=True)
-    start = next(i for i, line in enumerate(lines) if line.startswith(BEGIN))
-    end = next(i for i, line in enumerate(lines) if line.startswith(END) and i > start)
-    lines[start + 1 : end] = ["\n", text + "\n", "\n"]
-    doc.write_text("".join(lines), encoding="utf-8")
+    """Replace the lines between this table's markers in `doc` by `text`."""
+    from server.bench.shutdown import write_doc as write_between
+
+    write_between(doc, text, BEGIN, END)
 
 
 def parser() -> argparse.ArgumentParser:

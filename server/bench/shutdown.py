@@ -259,11 +259,12 @@ def table(results: list[dict[str, Any]]) -> str:
     return "\n".join(out)
 
 
-def write_doc(doc: Path, text: str) -> None:
-    """Replace the lines between the table's markers in `doc` by `text`."""
+def write_doc(doc: Path, text: str, begin: str = BEGIN, end_marker: str = END) -> None:
+    """Replace the lines between a table's markers in `doc` (this bench's by default) by
+    `text`; `seek bench cancel` writes its table through this too."""
     lines = doc.read_text(encoding="utf-8").splitlines(keepends=True)
-    start = next(i for i, line in enumerate(lines) if line.startswith(BEGIN))
-    end = next(i for i, line in enumerate(lines) if line.startswith(END) and i > start)
+    start = next(i for i, line in enumerate(lines) if line.startswith(begin))
+    end = next(i for i, line in enumerate(lines) if line.startswith(end_marker) and i > start)
     lines[start + 1 : end] = ["\n", text + "\n", "\n"]
     doc.write_text("".join(lines), encoding="utf-8")
 
